@@ -1,0 +1,89 @@
+"""Build every neurofmu FMU into ``dist/`` and validate each one with fmpy.
+
+Usage::
+
+    python build_fmu.py                      # NeuroController.fmu (n = 2) and TwoLinkRobot.fmu
+    python build_fmu.py --n 3 --only controller --dist out/
+
+The build is idempotent: re-running overwrites the FMUs with identical content. Any problem
+reported by ``fmpy.validation.validate_fmu`` fails the build with a non-zero exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+TARGETS = ("controller", "plant")
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built or failed validation."""
+
+
+def validate(fmu: Path) -> None:
+    """Run fmpy's validation on ``fmu`` and raise :class:`BuildError` on any problem."""
+    from fmpy.validation import validate_fmu
+
+    problems = validate_fmu(str(fmu))
+    if problems:
+        raise BuildError(f"{fmu.name} failed fmpy validation: " + "; ".join(problems))
+
+
+def build(dist: Path, n: int = 2, only: Sequence[str] = TARGETS) -> list[Path]:
+    """Build the requested FMUs into ``dist`` and validate them.
+
+    Parameters
+    ----------
+    dist : Path
+        Output folder, created if missing.
+    n : int
+        Dimension of the neural state of the controller FMU (structural).
+    only : sequence of {"controller", "plant"}
+        Which FMUs to build.
+
+    Returns
+    -------
+    list of Path
+        The built and validated FMUs.
+    """
+    dist.mkdir(parents=True, exist_ok=True)
+    built = []
+    if "plant" in only:
+        from plant_models.build import build_plant_fmu
+
+        built.append(build_plant_fmu(dist))
+    if "controller" in only:
+        from fmu_controller.build import build_controller_fmu
+
+        built.append(build_controller_fmu(dist, n=n))
+    for fmu in built:
+        validate(fmu)
+    return built
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point; returns the process exit code."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dist", type=Path, default=Path("dist"), help="output folder")
+    parser.add_argument("--n", type=int, default=2, help="controller state dimension")
+    parser.add_argument(
+        "--only", choices=TARGETS, action="append", help="build only this FMU (repeatable)"
+    )
+    args = parser.parse_args(argv)
+    if args.n < 1:
+        print(f"build_fmu: --n: must be a positive integer, got {args.n}", file=sys.stderr)
+        return 2
+    try:
+        for fmu in build(args.dist, n=args.n, only=args.only or TARGETS):
+            print(f"built and validated {fmu}")
+    except BuildError as error:
+        print(f"build_fmu: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
