@@ -1,0 +1,23 @@
+"""Session-wide fixtures: each FMU is built once per test session from the real build path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def plant_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``TwoLinkRobot.fmu`` built by :func:`plant_models.build.build_plant_fmu`."""
+    from plant_models.build import build_plant_fmu
+
+    return build_plant_fmu(tmp_path_factory.mktemp("dist-plant"))
+
+
+@pytest.fixture(scope="session")
+def controller_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``NeuroController.fmu`` (n = 2) from :func:`fmu_controller.build.build_controller_fmu`."""
+    from fmu_controller.build import build_controller_fmu
+
+    return build_controller_fmu(tmp_path_factory.mktemp("dist-controller"), n=2)
