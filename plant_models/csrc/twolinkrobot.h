@@ -1,0 +1,80 @@
+/* TwoLinkRobot: planar two-link arm of Rodriguez & Yu (2012), Section 4, eq. (79),
+ * as an FMI 2.0 co-simulation FMU.
+ *
+ *   M(theta) ddtheta + C(theta, dtheta) dtheta + G(theta) + F(dtheta) = tau + d(t)
+ *
+ * Links are solid cylinders (mass m, length l, radius r, centre of mass at l/2, inertia
+ * m (3 r^2 + l^2) / 12 about the centre), theta1 from the horizontal, theta2 relative to link 1,
+ * gravity along -y. F = v dtheta + k tanh(dtheta / eps) before t_change; from t_change on the
+ * links have m_after, l_after, F = 0 and d_i = D sin(pi t / 3).
+ *
+ * The Python twin of these equations is plant_models/dynamics.py (same expressions, same
+ * order). The variable table twolinkrobot_variables.h is generated from
+ * plant_models/variables.py by plant_models/build.py.
+ */
+#ifndef TWOLINKROBOT_H
+#define TWOLINKROBOT_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* Serialized FMU state: header (magic, version, payload size, FNV-1a checksum) + ModelData. */
+#define TLR_STATE_MAGIC 0x53524C54u /* "TLRS" little-endian */
+#define TLR_STATE_VERSION 1u
+
+/* Largest number of RK4 sub-steps accepted in one fmi2DoStep (guards against h_internal that
+ * is positive but absurdly small, which would otherwise hang the host). */
+#define TLR_MAX_SUBSTEPS 100000000.0
+
+typedef enum {
+    TLR_INSTANTIATED = 0,
+    TLR_INITIALIZATION = 1,
+    TLR_STEP = 2,
+    TLR_TERMINATED = 3
+} TLRMode;
+
+typedef enum { TLR_OUTPUT = 0, TLR_INPUT = 1, TLR_PARAMETER = 2 } TLRCausality;
+
+/* Admissibility rules, mirrored from plant_models.parameters.RULES. */
+typedef enum {
+    TLR_RULE_ANY = 0,
+    TLR_RULE_POSITIVE,
+    TLR_RULE_NONNEGATIVE,
+    TLR_RULE_FINITE,
+    TLR_RULE_NOT_NAN,
+    TLR_RULE_NONNEGATIVE_OR_INF
+} TLRRule;
+
+/* Everything that makes up the FMU state: copied whole by fmi2GetFMUstate and serialized. */
+typedef struct {
+    /* parameters (variability fixed) */
+    double m[2], l[2], r[2], v[2], k[2];
+    double eps, g;
+    double theta0[2], dtheta0[2];
+    double t_change;
+    double m_after[2], l_after[2];
+    double D, h_internal, torque_limit, noise_std;
+    int32_t noise_seed;
+    int32_t mode; /* TLRMode */
+    /* inputs */
+    double tau[2];
+    /* time and continuous state x = (theta1, theta2, dtheta1, dtheta2) */
+    double start_time;
+    double time;
+    double x[4];
+    /* sensor-noise generator (SplitMix64) and the sample of the current communication point */
+    uint64_t rng;
+    double noise[6];
+    /* outputs */
+    double y_theta[2], y_dtheta[2], y_ddtheta[2], y_energy;
+} ModelData;
+
+typedef struct {
+    const char *name;
+    size_t offset; /* of the double in ModelData */
+    int causality; /* TLRCausality */
+    int rule;      /* TLRRule */
+    double start;
+} TLRReal;
+
+#endif /* TWOLINKROBOT_H */
