@@ -1,0 +1,869 @@
+"""Fixed-step co-simulation master on fmpy's ``FMU2Slave``.
+
+Timing (Gauss–Seidel, the default). With communication points ``t_k = t0 + k·h``, one
+communication step does, for the components in ``System.order``::
+
+    evaluate every source at t_k
+    for each component c in order:
+        gather c's connected inputs from the current signal values   (one setReal call)
+        c.doStep(t_k, h)
+        read c's outputs into the signal values                      (one getReal call)
+
+so a component listed later sees the outputs of the earlier ones *from the same step*. With the
+order ``[controller, plant]`` the controller's step at t_k reads the plant outputs x(t_k) (the
+plant's step ending at t_k), computes u from them and holds it over [t_k, t_{k+1}] (sampled-data
+zero-order hold); the plant then integrates [t_k, t_{k+1}] with that u. There is no delay in the
+loop: this is the discrete-time controller the paper's continuous-time analysis approximates.
+
+Jacobi (``algorithm="jacobi"``): every component's inputs for the step [t_k, t_{k+1}] are the
+outputs at t_k, set for all components before any of them steps; every connection then adds one
+step of delay. ``ssp_compatible=True`` additionally reproduces the conventions of fmpy's SSP
+master (:func:`fmpy.ssp.simulation.simulate_ssp`): all connected values start at 0 instead of the
+FMU outputs after initialization, inputs are not set before initialization, sources reach the
+FMUs one step late (a source value at t_k is applied in the step starting at t_{k+1}), and time
+is accumulated as ``t += h``.
+
+Per communication step every FMU gets exactly one batched ``fmi2SetReal`` (its connected inputs)
+and one batched ``fmi2GetReal`` (its needed outputs), with value-reference and value buffers
+allocated once: ``fmi2GetReal`` writes straight into the master's signal vector. A non-Real
+output that is recorded costs one more batched call of its type.
+
+Recording. The result has one row per output interval, the first at ``t0`` (after
+initialization). A row at t_k holds every signal as it is at the communication point t_k: the
+sources at t_k and each FMU's outputs after its step ending at t_k (so a sampled-data
+controller's ``u`` in that row is the control held over [t_{k−1}, t_k]).
+
+Divergence. After every step the master checks every recorded signal: a non-finite value, a
+value beyond its bound (``System.bounds``), or an FMU call returning ``fmi2Error``/``fmi2Fatal``
+stops the run. The rows recorded so far plus a last row at the failure time are kept and the run
+is marked diverged at that time: a diverged run is a result, not an exception.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import time as _time
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Real,
+    fmi2ValueReference,
+)
+
+from .errors import ScenarioError, SimulationError
+from .system import Component, System, split_signal
+
+Algorithm = Literal["gauss-seidel", "jacobi"]
+_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+
+class DivergenceWarning(RuntimeWarning):
+    """Issued by :func:`simulate_system` when a run stopped early (diverged or FMU error)."""
+
+
+@dataclass
+class RunOutcome:
+    """Everything one co-simulation run produced.
+
+    Attributes
+    ----------
+    result : numpy.ndarray
+        Structured array: ``time`` then one float64 column per recorded signal.
+    diverged : bool
+        True when the run stopped before ``stop_time``.
+    diverged_at : float or None
+        Communication point at which the run stopped.
+    reason : str
+        One line saying why it stopped ("" when it completed).
+    steps : int
+        Communication steps completed.
+    wall_time : float
+        Seconds spent in the stepping loop (initialization excluded).
+    init_time : float
+        Seconds spent instantiating and initializing.
+    messages : list of str
+        Log messages the FMUs sent (``instance [status] message``).
+    settings : dict
+        Algorithm, step size, output interval, start and stop time of the run.
+    """
+
+    result: np.ndarray
+    diverged: bool
+    diverged_at: float | None
+    reason: str
+    steps: int
+    wall_time: float
+    init_time: float
+    messages: list[str] = field(default_factory=list)
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def us_per_step(self) -> float:
+        """Wall time of the stepping loop per communication step, in µs."""
+        return 1e6 * self.wall_time / self.steps if self.steps else math.nan
+
+
+def _expand(name: str, variables: Mapping[str, Any]) -> list[str]:
+    """``name`` itself if it is a variable, else all ``name[...]`` elements in index order."""
+    if name in variables:
+        return [name]
+    prefix = name + "["
+    found = [v for v in variables if v.startswith(prefix) and v.endswith("]")]
+
+    def key(v: str) -> tuple[int, ...]:
+        try:
+            return tuple(int(i) for i in v[len(prefix) : -1].split(","))
+        except ValueError:
+            return (1 << 30,)
+
+    return sorted(found, key=key)
+
+
+def _indices(name: str) -> str:
+    """The ``[...]`` suffix of a structured name ('' for a scalar)."""
+    i = name.find("[")
+    return name[i:] if i >= 0 else ""
+
+
+def _flatten_parameter(name: str, value: Any, variables: Mapping[str, Any]) -> dict[str, Any]:
+    """Expand a list (of lists) value onto ``name[i]`` / ``name[i,j]`` variables."""
+    if name in variables or not isinstance(value, list | tuple):
+        return {name: value}
+    out: dict[str, Any] = {}
+    for i, item in enumerate(value, start=1):
+        if isinstance(item, list | tuple):
+            for j, element in enumerate(item, start=1):
+                out[f"{name}[{i},{j}]"] = element
+        else:
+            out[f"{name}[{i}]"] = item
+    return out
+
+
+class _Slave:
+    """One loaded FMU with its pre-allocated I/O buffers."""
+
+    def __init__(self, component: Component, messages: list[str]) -> None:
+        self.name = component.name
+        self.component = component
+        path = component.fmu
+        if not path.is_file():
+            raise ScenarioError(f"components.{self.name}.fmu", f"no such file {str(path)!r}")
+        try:
+            self.model_description = read_model_description(str(path), validate=False)
+        except Exception as error:
+            raise ScenarioError(
+                f"components.{self.name}.fmu", f"{path} is not a readable FMU: {error}"
+            ) from None
+        md = self.model_description
+        if md.fmiVersion != "2.0" or md.coSimulation is None:
+            raise ScenarioError(
+                f"components.{self.name}.fmu", f"{path.name} is not an FMI 2.0 co-simulation FMU"
+            )
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.unzipdir = extract(str(path))
+        self._messages = messages
+        self._callbacks = self._make_callbacks()
+        self.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=self.unzipdir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=self.name,
+        )
+        self.instantiated = False
+        # raw ctypes functions (argtypes set by fmpy): the per-step calls skip fmpy's wrapper
+        dll = self.fmu.dll
+        self.set_real = dll.fmi2SetReal
+        self.get_real = dll.fmi2GetReal
+        self.do_step = dll.fmi2DoStep
+
+    def _make_callbacks(self) -> fmi2CallbackFunctions:
+        from fmpy import calloc, free
+
+        def log(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+            text = message.decode("utf-8", "replace") if message else ""
+            label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+            self._messages.append(f"{self.name} [{label}] {text}")
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(callbacks))
+        except Exception:  # pragma: no cover - fmpy without its logging helper
+            pass
+        return callbacks
+
+    def variable(self, name: str, where: str) -> Any:
+        """The model variable ``name`` or a ScenarioError naming ``where``."""
+        try:
+            return self.variables[name]
+        except KeyError:
+            raise ScenarioError(where, f"{self.name} has no variable {name!r}") from None
+
+    def resolve(self, name: str, where: str) -> list[str]:
+        """Expand ``name`` (vector shorthand) against the model description."""
+        names = _expand(name, self.variables)
+        if not names:
+            raise ScenarioError(where, f"{self.name} has no variable {name!r}")
+        return names
+
+    def parameter_values(self, parameters: Mapping[str, Any]) -> list[tuple[Any, Any]]:
+        """Validate ``parameters`` against the model description: (variable, typed value)."""
+        out = []
+        for name, value in parameters.items():
+            for flat, item in _flatten_parameter(name, value, self.variables).items():
+                where = f"components.{self.name}.parameters.{flat}"
+                variable = self.variable(flat, where)
+                if variable.causality not in ("parameter", "input") or (
+                    variable.variability == "constant"
+                ):
+                    raise ScenarioError(where, f"is a {variable.causality}, not a parameter")
+                out.append((variable, _typed(variable.type, item, where)))
+        return out
+
+    def apply(self, values: list[tuple[Any, Any]]) -> None:
+        """Set typed start values (before initialization)."""
+        groups: dict[str, tuple[list[int], list[Any]]] = {}
+        for variable, value in values:
+            vrs, vals = groups.setdefault(variable.type, ([], []))
+            vrs.append(variable.valueReference)
+            vals.append(value)
+        for kind, (vrs, vals) in groups.items():
+            if kind == "Real":
+                self.fmu.setReal(vrs, vals)
+            elif kind in ("Integer", "Enumeration"):
+                self.fmu.setInteger(vrs, vals)
+            elif kind == "Boolean":
+                self.fmu.setBoolean(vrs, vals)
+            else:
+                self.fmu.setString(vrs, vals)
+
+    def start(self, start_time: float, parameters: list[tuple[Any, Any]]) -> None:
+        """Instantiate (first run) or reset (later runs), set up and enter initialization."""
+        if self.instantiated:
+            self.fmu.reset()
+        else:
+            self.fmu.instantiate(callbacks=self._callbacks)
+            self.instantiated = True
+        self.fmu.setupExperiment(startTime=start_time)
+        self.apply(parameters)
+        self.fmu.enterInitializationMode()
+
+    def free(self) -> None:
+        """Terminate and free the instance, remove the unpacked FMU."""
+        try:
+            if self.instantiated:
+                try:
+                    self.fmu.terminate()
+                except Exception:  # noqa: S110 - a failed FMU may refuse terminate
+                    pass
+                self.fmu.freeInstance()
+            else:
+                self.fmu.freeLibrary()
+        finally:
+            self.instantiated = False
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+def _typed(kind: str, value: Any, where: str) -> Any:
+    """Convert a scenario value to the FMI type ``kind`` or raise naming ``where``."""
+    if kind == "Real":
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ScenarioError(where, f"must be a number, got {value!r}")
+        return float(value)
+    if kind in ("Integer", "Enumeration"):
+        if isinstance(value, bool) or not isinstance(value, int | float) or value != int(value):
+            raise ScenarioError(where, f"must be an integer, got {value!r}")
+        return int(value)
+    if kind == "Boolean":
+        if isinstance(value, bool) or value in (0, 1):
+            return bool(value)
+        raise ScenarioError(where, f"must be true or false, got {value!r}")
+    if not isinstance(value, str):
+        raise ScenarioError(where, f"must be a string, got {value!r}")
+    return value
+
+
+@dataclass
+class _Route:
+    """Per-FMU I/O plan: inputs gathered from, outputs written to the signal vector."""
+
+    in_names: list[str]
+    in_index: np.ndarray
+    in_vr: Any
+    in_buf: Any
+    in_view: np.ndarray
+    out_offset: int
+    out_names: list[str]
+    out_vr: Any
+    out_ptr: Any
+    other: list[tuple[str, Any, Any, np.ndarray, slice]]  # (type, vr array, buffer, view, slot)
+
+
+class Master:
+    """Loads a :class:`System` once and runs it any number of times.
+
+    FMUs are unpacked and their libraries loaded in the constructor; the first run instantiates
+    them and later runs reuse the instances through ``fmi2Reset`` (many short runs, such as the
+    Remark-4 weight search, do not re-instantiate). Use as a context manager or call
+    :meth:`close`.
+
+    Parameters
+    ----------
+    system : System
+        Components, sources, connections, order, recorded outputs, divergence bounds.
+    """
+
+    def __init__(self, system: System) -> None:
+        self.system = system
+        self.messages: list[str] = []
+        self.slaves: dict[str, _Slave] = {}
+        try:
+            for component in system.components:
+                self.slaves[component.name] = _Slave(component, self.messages)
+            self._plan()
+        except BaseException:
+            self.close()
+            raise
+
+    # -- layout ------------------------------------------------------------------------------
+    def _signal_names(self, name: str, where: str) -> list[str]:
+        """Expand ``element.variable`` into full signal names."""
+        element, variable = split_signal(name)
+        if element in self.system.sources:
+            source = self.system.sources[element]
+            names = _expand(variable, dict.fromkeys(source.names))
+            if not names:
+                raise ScenarioError(where, f"source {element} has no output {variable!r}")
+            return [f"{element}.{v}" for v in names]
+        slave = self.slaves[element]
+        return [f"{element}.{v}" for v in slave.resolve(variable, where)]
+
+    def _plan(self) -> None:
+        system = self.system
+        pairs: list[tuple[str, str]] = []  # (end, start) full signal names
+        for connection in system.connections:
+            where = f"connections.{connection.end}"
+            ends = self._signal_names(connection.end, where)
+            starts = self._signal_names(connection.start, where)
+            if len(ends) != len(starts):
+                raise ScenarioError(
+                    where, f"{len(ends)} inputs but {len(starts)} outputs in {connection.start}"
+                )
+            if len(ends) > 1 and [_indices(e) for e in ends] != [_indices(s) for s in starts]:
+                raise ScenarioError(where, f"indices do not match those of {connection.start}")
+            pairs.extend(zip(ends, starts, strict=True))
+        driven: dict[str, str] = {}
+        for end, start in pairs:
+            if end in driven:
+                raise ScenarioError(f"connections.{end}", "input is connected twice")
+            element, variable = split_signal(end)
+            v = self.slaves[element].variable(variable, f"connections.{end}")
+            if v.causality != "input":
+                raise ScenarioError(f"connections.{end}", f"is a {v.causality}, not an input")
+            if v.type != "Real":
+                raise ScenarioError(f"connections.{end}", "only Real inputs can be connected")
+            element, variable = split_signal(start)
+            if element in self.slaves:
+                w = self.slaves[element].variable(variable, f"connections.{end}")
+                if w.causality != "output":
+                    raise ScenarioError(
+                        f"connections.{end}", f"{start} is a {w.causality}, not an output"
+                    )
+            driven[end] = start
+        self.connections = driven
+        # signals: every source output, then per FMU the outputs needed (connected/recorded)
+        needed: dict[str, list[str]] = {name: [] for name in self.slaves}
+        extra = list(system.outputs) + list(system.bounds)
+        wanted = [s for s in driven.values()]
+        for name in extra:
+            wanted.extend(self._signal_names(name, f"outputs.{name}"))
+        for signal in wanted:
+            element, variable = split_signal(signal)
+            if element in needed and variable not in needed[element]:
+                needed[element].append(variable)
+        names: list[str] = []
+        self.source_slots: list[tuple[Callable[[float], tuple[float, ...]], int, int]] = []
+        for sname, source in system.sources.items():
+            start = len(names)
+            names.extend(f"{sname}.{v}" for v in source.names)
+            self.source_slots.append((source.values, start, len(names)))
+        real_blocks: dict[str, tuple[int, list[str]]] = {}
+        other_blocks: dict[str, list[tuple[str, list[str], int]]] = {}
+        for sname in system.order:  # type: ignore[union-attr]
+            slave = self.slaves[sname]
+            reals = [v for v in needed[sname] if slave.variables[v].type == "Real"]
+            real_blocks[sname] = (len(names), reals)
+            names.extend(f"{sname}.{v}" for v in reals)
+            other_blocks[sname] = []
+            for kind in ("Integer", "Enumeration", "Boolean"):
+                vs = [v for v in needed[sname] if slave.variables[v].type == kind]
+                if vs:
+                    other_blocks[sname].append((kind, vs, len(names)))
+                    names.extend(f"{sname}.{v}" for v in vs)
+        self.signal_names = names
+        index = {n: i for i, n in enumerate(names)}
+        self.signals = (ctypes.c_double * max(len(names), 1))()
+        self.signal_view = np.ctypeslib.as_array(self.signals)[: len(names)]
+        base = ctypes.addressof(self.signals)
+        self.routes: dict[str, _Route] = {}
+        for sname in system.order:  # type: ignore[union-attr]
+            slave = self.slaves[sname]
+            ins = [e for e in driven if split_signal(e)[0] == sname]
+            in_vars = [slave.variables[split_signal(e)[1]] for e in ins]
+            in_buf = (fmi2Real * max(len(ins), 1))()
+            offset, reals = real_blocks[sname]
+            other = []
+            for kind, vs, slot in other_blocks[sname]:
+                ctype = ctypes.c_int
+                buf = (ctype * len(vs))()
+                vr = (fmi2ValueReference * len(vs))(*[slave.variables[v].valueReference for v in vs])
+                other.append(
+                    (kind, vr, buf, np.ctypeslib.as_array(buf), slice(slot, slot + len(vs)))
+                )
+            self.routes[sname] = _Route(
+                in_names=ins,
+                in_index=np.array([index[driven[e]] for e in ins], dtype=np.intp),
+                in_vr=(fmi2ValueReference * max(len(ins), 1))(
+                    *[v.valueReference for v in in_vars]
+                ),
+                in_buf=in_buf,
+                in_view=np.ctypeslib.as_array(in_buf)[: len(ins)],
+                out_offset=offset,
+                out_names=reals,
+                out_vr=(fmi2ValueReference * max(len(reals), 1))(
+                    *[slave.variables[v].valueReference for v in reals]
+                ),
+                out_ptr=ctypes.cast(base + 8 * offset, ctypes.POINTER(ctypes.c_double)),
+                other=other,
+            )
+        bounds = np.full(len(names), math.inf)
+        for name, bound in system.bounds.items():
+            for signal in self._signal_names(name, f"divergence.bounds.{name}"):
+                bounds[index[signal]] = float(bound)
+        # |s|·(1/bound) > 1 or non-finite (inf·0 = NaN) stops the run
+        self.inverse_bounds = np.where(np.isinf(bounds), 0.0, 1.0 / bounds)
+        self.bounds = bounds
+        self.start_values = np.zeros(len(names))
+        for i, name in enumerate(names):
+            element, variable = split_signal(name)
+            if element in self.slaves:
+                start = self.slaves[element].variables[variable].start
+                try:
+                    self.start_values[i] = float(start) if start is not None else 0.0
+                except (TypeError, ValueError):
+                    self.start_values[i] = 0.0
+
+    # -- running -----------------------------------------------------------------------------
+    def _read_outputs(self, sname: str) -> int:
+        """Read one FMU's outputs into the signal vector; returns the worst status."""
+        slave, route = self.slaves[sname], self.routes[sname]
+        status = 0
+        if route.out_names:
+            status = slave.get_real(
+                slave.fmu.component, route.out_vr, len(route.out_names), route.out_ptr
+            )
+        for kind, vr, buf, view, slot in route.other:
+            getter = (
+                slave.fmu.dll.fmi2GetBoolean if kind == "Boolean" else slave.fmu.dll.fmi2GetInteger
+            )
+            status = max(status, getter(slave.fmu.component, vr, len(buf), buf))
+            self.signal_view[slot] = view
+        return status
+
+    def _write_inputs(self, sname: str) -> int:
+        slave, route = self.slaves[sname], self.routes[sname]
+        n = len(route.in_names)
+        if not n:
+            return 0
+        np.take(self.signal_view, route.in_index, out=route.in_view)
+        return slave.set_real(slave.fmu.component, route.in_vr, n, route.in_buf)
+
+    def _set_sources(self, t: float) -> None:
+        for values, a, b in self.source_slots:
+            self.signals[a:b] = values(t)
+
+    def run(
+        self,
+        stop_time: float,
+        step_size: float,
+        output_interval: float | None = None,
+        *,
+        start_time: float = 0.0,
+        algorithm: Algorithm = "gauss-seidel",
+        parameters: Mapping[str, Mapping[str, Any]] | None = None,
+        ssp_compatible: bool = False,
+        progress: bool | None = None,
+        description: str = "co-simulation",
+    ) -> RunOutcome:
+        """Run the system once.
+
+        Parameters
+        ----------
+        stop_time, step_size : float
+            End time and fixed communication step h (s); ``stop_time − start_time`` must be a
+            whole number of steps.
+        output_interval : float, optional
+            Recording interval, a whole multiple of ``step_size`` (default: ``step_size``).
+        start_time : float
+            Initial time t0.
+        algorithm : {"gauss-seidel", "jacobi"}
+            Stepping order (see the module docstring).
+        parameters : mapping, optional
+            ``{component: {name: value}}`` overriding the components' parameters for this run.
+        ssp_compatible : bool
+            Jacobi with the conventions of fmpy's ``simulate_ssp`` (for the cross-check).
+        progress : bool, optional
+            Show a tqdm progress bar (appears only after 1 s); default: when stderr is a tty.
+        description : str
+            Label of the progress bar.
+
+        Returns
+        -------
+        RunOutcome
+            The recorded result and how the run ended.
+        """
+        h, t0 = float(step_size), float(start_time)
+        n_steps, every = _step_counts(t0, float(stop_time), h, output_interval)
+        if algorithm not in ("gauss-seidel", "jacobi"):
+            raise ScenarioError("simulation.algorithm", f"unknown algorithm {algorithm!r}")
+        if ssp_compatible and algorithm != "jacobi":
+            raise ScenarioError("simulation.ssp_compatible", "requires algorithm = 'jacobi'")
+        parameters = parameters or {}
+        unknown = set(parameters) - set(self.slaves)
+        if unknown:
+            raise ScenarioError(sorted(unknown)[0], "no such component")
+        typed = {
+            name: slave.parameter_values(
+                {**slave.component.parameters, **dict(parameters.get(name, {}))}
+            )
+            for name, slave in self.slaves.items()
+        }
+        self.messages.clear()
+        n_rows = n_steps // every + 1
+        records = np.empty((n_rows + 1, 1 + len(self.signal_names)))
+        clock = _time.perf_counter()
+        order = list(self.system.order)  # type: ignore[arg-type]
+        sig = self.signal_view
+        try:
+            sig[:] = self.start_values
+            if not ssp_compatible:
+                self._set_sources(t0)
+            # initialization in reverse stepping order: for [controller, plant] the plant's
+            # initial outputs x(t0) are available when the controller initializes
+            for sname in reversed(order):
+                self.slaves[sname].start(t0, typed[sname])
+                if not ssp_compatible:
+                    self._write_inputs(sname)
+                self.slaves[sname].fmu.exitInitializationMode()
+                if not ssp_compatible:
+                    self._read_outputs(sname)
+            if ssp_compatible:
+                sig[:] = 0.0
+        except ScenarioError:
+            raise
+        except Exception as error:
+            detail = self.messages[-1] if self.messages else str(error)
+            raise SimulationError(f"initialization failed: {detail}") from None
+        init_time = _time.perf_counter() - clock
+        records[0, 0] = t0
+        records[0, 1:] = sig
+        stepper = self._gauss_seidel if algorithm == "gauss-seidel" else self._jacobi
+        show = progress if progress is not None else _stderr_is_tty()
+        clock = _time.perf_counter()
+        steps, failure, t_fail, rows = stepper(
+            t0, h, n_steps, every, records, show, description, ssp_compatible
+        )
+        wall = _time.perf_counter() - clock
+        if failure:
+            records[rows, 0] = t_fail
+            records[rows, 1:] = sig
+            rows += 1
+        dtype = np.dtype([("time", np.float64)] + [(n, np.float64) for n in self.signal_names])
+        result = np.empty(rows, dtype=dtype)
+        flat = result.view(np.float64).reshape(rows, -1)
+        flat[:] = records[:rows]
+        return RunOutcome(
+            result=result,
+            diverged=bool(failure),
+            diverged_at=t_fail if failure else None,
+            reason=failure,
+            steps=steps,
+            wall_time=wall,
+            init_time=init_time,
+            messages=list(self.messages),
+            settings={
+                "algorithm": algorithm,
+                "ssp_compatible": ssp_compatible,
+                "start_time": t0,
+                "stop_time": float(stop_time),
+                "step_size": h,
+                "output_interval": every * h,
+                "order": order,
+            },
+        )
+
+    def _check(self, check: np.ndarray) -> str:
+        """'' when every signal is finite and within its bound, else a one-line reason."""
+        sig = self.signal_view
+        np.multiply(sig, self.inverse_bounds, out=check)
+        np.abs(check, out=check)
+        if check.max(initial=0.0) <= 1.0:
+            return ""
+        for name, value, bound in zip(self.signal_names, sig, self.bounds, strict=True):
+            if not math.isfinite(value):
+                return f"{name} = {value} is not finite"
+            if abs(value) > bound:
+                return f"|{name}| = {abs(value):.6g} exceeds the bound {bound:g}"
+        return "non-finite signal"  # pragma: no cover
+
+    def _fmu_failure(self, sname: str, call: str, status: int) -> str:
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        last = [m for m in self.messages if m.startswith(sname + " ")]
+        detail = f": {last[-1].split('] ', 1)[-1]}" if last else ""
+        return f"{sname}.{call} returned {label}{detail}"
+
+    def _gauss_seidel(
+        self,
+        t0: float,
+        h: float,
+        n_steps: int,
+        every: int,
+        records: np.ndarray,
+        show: bool,
+        description: str,
+        ssp_compatible: bool,
+    ) -> tuple[int, str, float, int]:
+        sig = self.signal_view
+        check = np.empty_like(sig)
+        inv = self.inverse_bounds
+        sources = self.source_slots
+        signals = self.signals
+        take = np.take
+        multiply, absolute = np.multiply, np.abs
+        plan = []
+        for sname in self.system.order:  # type: ignore[union-attr]
+            slave, route = self.slaves[sname], self.routes[sname]
+            plan.append(
+                (
+                    sname,
+                    slave.fmu.component,
+                    slave.set_real,
+                    slave.do_step,
+                    slave.get_real,
+                    len(route.in_names),
+                    route.in_index,
+                    route.in_view,
+                    route.in_vr,
+                    route.in_buf,
+                    len(route.out_names),
+                    route.out_vr,
+                    route.out_ptr,
+                    bool(route.other),
+                )
+            )
+        bar = _progress(n_steps, show, description)
+        chunk = max(1, min(n_steps // 100, 10000))
+        row = 1
+        k = 0
+        t = t0
+        try:
+            for k in range(n_steps):
+                t = t0 + k * h
+                for values, a, b in sources:
+                    signals[a:b] = values(t)
+                for sname, comp, set_real, do_step, get_real, n_in, idx, view, ivr, ibuf, n_out, ovr, optr, other in plan:  # noqa: E501
+                    if n_in:
+                        take(sig, idx, out=view)
+                        if set_real(comp, ivr, n_in, ibuf) > 1:
+                            return k, self._fmu_failure(sname, "setReal", 3), t, row
+                    status = do_step(comp, t, h, 1)
+                    if status > 1:
+                        return k, self._fmu_failure(sname, "doStep", status), t, row
+                    if n_out and get_real(comp, ovr, n_out, optr) > 1:
+                        return k, self._fmu_failure(sname, "getReal", 3), t, row
+                    if other:
+                        self._read_outputs(sname)
+                multiply(sig, inv, out=check)
+                absolute(check, out=check)
+                if not check.max(initial=0.0) <= 1.0:
+                    return k + 1, self._check(check), t0 + (k + 1) * h, row
+                if (k + 1) % every == 0:
+                    records[row, 0] = t0 + (k + 1) * h
+                    records[row, 1:] = sig
+                    row += 1
+                if (k + 1) % chunk == 0 and bar is not None:
+                    bar.update(chunk)
+            return n_steps, "", t0 + n_steps * h, row
+        finally:
+            if bar is not None:
+                bar.close()
+
+    def _jacobi(
+        self,
+        t0: float,
+        h: float,
+        n_steps: int,
+        every: int,
+        records: np.ndarray,
+        show: bool,
+        description: str,
+        ssp_compatible: bool,
+    ) -> tuple[int, str, float, int]:
+        sig = self.signal_view
+        check = np.empty_like(sig)
+        order = list(self.system.order)  # type: ignore[arg-type]
+        slaves = [self.slaves[s] for s in order]
+        bar = _progress(n_steps, show, description)
+        chunk = max(1, min(n_steps // 100, 10000))
+        row = 1
+        t = t0
+        try:
+            for k in range(n_steps):
+                if not ssp_compatible:
+                    t = t0 + k * h
+                    self._set_sources(t)
+                for sname in order:
+                    if self._write_inputs(sname) > 1:
+                        return k, self._fmu_failure(sname, "setReal", 3), t, row
+                for sname, slave in zip(order, slaves, strict=True):
+                    status = slave.do_step(slave.fmu.component, t, h, 1)
+                    if status > 1:
+                        return k, self._fmu_failure(sname, "doStep", status), t, row
+                for sname in order:
+                    if self._read_outputs(sname) > 1:
+                        return k, self._fmu_failure(sname, "getReal", 3), t, row
+                if ssp_compatible:
+                    # fmpy applies the source value at t to the inputs after the step at t
+                    self._set_sources(t)
+                    t += h
+                    t_end = t
+                else:
+                    t_end = t0 + (k + 1) * h
+                reason = self._check(check)
+                if reason:
+                    return k + 1, reason, t_end, row
+                if (k + 1) % every == 0:
+                    records[row, 0] = t_end
+                    records[row, 1:] = sig
+                    row += 1
+                if (k + 1) % chunk == 0 and bar is not None:
+                    bar.update(chunk)
+            return n_steps, "", t, row
+        finally:
+            if bar is not None:
+                bar.close()
+
+    def close(self) -> None:
+        """Free every FMU instance and remove the unpacked files."""
+        for slave in self.slaves.values():
+            slave.free()
+        self.slaves.clear()
+
+    def __enter__(self) -> Master:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _stderr_is_tty() -> bool:
+    import sys
+
+    return sys.stderr.isatty()
+
+
+def _progress(total: int, show: bool, description: str) -> Any:
+    """A tqdm bar that appears only after one second (runs shorter than that show none)."""
+    if not show:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, delay=1.0, desc=description, unit="step", unit_scale=True)
+
+
+def _step_counts(
+    t0: float, stop: float, h: float, output_interval: float | None
+) -> tuple[int, int]:
+    """Number of steps and of steps per recorded row, validated."""
+    if not (math.isfinite(h) and h > 0):
+        raise ScenarioError("simulation.step_size", f"must be > 0, got {h!r}")
+    if not (math.isfinite(stop) and stop > t0):
+        raise ScenarioError("simulation.stop_time", f"must be > start time {t0}, got {stop!r}")
+    n = round((stop - t0) / h)
+    if abs(n * h - (stop - t0)) > 1e-9 * max(1.0, abs(stop)):
+        raise ScenarioError("simulation.stop_time", f"{stop} is not a whole number of steps {h}")
+    interval = h if output_interval is None else float(output_interval)
+    every = round(interval / h)
+    if every < 1 or abs(every * h - interval) > 1e-9 * max(1.0, interval):
+        raise ScenarioError(
+            "simulation.output_interval", f"{interval} is not a whole multiple of the step {h}"
+        )
+    return n, every
+
+
+def run_system(
+    system: System,
+    stop_time: float,
+    step_size: float,
+    output_interval: float | None = None,
+    **options: Any,
+) -> RunOutcome:
+    """Load ``system``, run it once and free it (see :meth:`Master.run` for the options)."""
+    with Master(system) as master:
+        return master.run(stop_time, step_size, output_interval, **options)
+
+
+def simulate_system(
+    system: System,
+    stop_time: float,
+    step_size: float,
+    output_interval: float | None = None,
+    **options: Any,
+) -> np.ndarray:
+    """Co-simulate ``system`` and return the recorded signals (fmpy's result convention).
+
+    Parameters
+    ----------
+    system : System
+        The system description.
+    stop_time, step_size : float
+        End time and fixed communication step (s).
+    output_interval : float, optional
+        Recording interval, a multiple of ``step_size`` (default ``step_size``).
+    **options
+        ``start_time``, ``algorithm`` ("gauss-seidel" or "jacobi"), ``parameters``,
+        ``ssp_compatible``, ``progress`` -- see :meth:`Master.run`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Structured array with a ``time`` field and one field per recorded signal
+        (``plant.theta[1]``, ``reference.theta[2]``, ...). If the run diverged the array ends
+        at the divergence time and a :class:`DivergenceWarning` is issued; use
+        :func:`run_system` to get the status as data.
+    """
+    outcome = run_system(system, stop_time, step_size, output_interval, **options)
+    if outcome.diverged:
+        warnings.warn(
+            f"run stopped at t = {outcome.diverged_at}: {outcome.reason}",
+            DivergenceWarning,
+            stacklevel=2,
+        )
+    return outcome.result

@@ -1,0 +1,298 @@
+"""Running scenarios: one co-simulation, the Remark-4 weight search, the gain-matched PD.
+
+:func:`run_scenario` runs a :class:`~cosim.scenario.Scenario` of any kind, computes its
+metrics and (with ``out_dir``) writes ``<out_dir>/<name>.csv`` and ``<out_dir>/<name>.json``.
+A diverged run is written like any other, marked ``"diverged": true`` with the time and reason.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import time as _time
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ScenarioError
+from .master import Master, RunOutcome
+from .metrics import columns, compute_metrics
+from .results import fmu_info, versions, write_metadata, write_result
+from .scenario import Scenario, load_scenario
+from .sources import Constant
+from .system import Component, Connection, System
+
+
+@dataclass
+class RunRecord:
+    """A finished scenario run: outcome, metrics, files written and kind-specific extras."""
+
+    scenario: Scenario
+    outcome: RunOutcome
+    metrics: dict[str, Any]
+    csv: Path | None = None
+    json: Path | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _metadata(scenario: Scenario, outcome: RunOutcome, metrics: Mapping[str, Any]) -> dict:
+    system = scenario.system
+    return {
+        "scenario": scenario.name,
+        "description": scenario.description,
+        "kind": scenario.kind,
+        "file": str(scenario.path) if scenario.path else None,
+        "overrides": scenario.overrides,
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "seed": scenario.simulation.seed,
+        "simulation": outcome.settings,
+        "diverged": outcome.diverged,
+        "diverged_at": outcome.diverged_at,
+        "reason": outcome.reason,
+        "steps": outcome.steps,
+        "wall_time_s": outcome.wall_time,
+        "init_time_s": outcome.init_time,
+        "us_per_step": outcome.us_per_step,
+        "components": {
+            c.name: {**fmu_info(c.fmu), "parameters": c.parameters} for c in system.components
+        },
+        "sources": {name: s.settings() for name, s in system.sources.items()},
+        "connections": {c.end: c.start for c in system.connections},
+        "columns": list(outcome.result.dtype.names or ()),
+        "bounds": dict(system.bounds),
+        "report": scenario.report,
+        "metrics": dict(metrics),
+        "messages": outcome.messages[-50:],
+        "versions": versions(),
+    }
+
+
+def _finish(
+    scenario: Scenario, outcome: RunOutcome, out_dir: Path | None, extra: dict[str, Any]
+) -> RunRecord:
+    metrics = compute_metrics(outcome.result, scenario.metrics)
+    metrics.update(
+        diverged=outcome.diverged,
+        diverged_at=outcome.diverged_at,
+        wall_time_s=outcome.wall_time,
+        us_per_step=outcome.us_per_step,
+        steps=outcome.steps,
+    )
+    record = RunRecord(scenario, outcome, metrics, extra=extra)
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        record.csv = write_result(out_dir / f"{scenario.name}.csv", outcome.result)
+        meta = _metadata(scenario, outcome, metrics)
+        meta.update(extra)
+        record.json = write_metadata(out_dir / f"{scenario.name}.json", meta)
+    return record
+
+
+def run_scenario(
+    scenario: Scenario, out_dir: Path | None = None, *, progress: bool | None = None
+) -> RunRecord:
+    """Run a scenario of any kind and write its result files into ``out_dir`` (if given)."""
+    if scenario.kind == "weight_search":
+        return _weight_search(scenario, out_dir, progress)
+    if scenario.kind == "matched_pd":
+        return _matched_pd(scenario, out_dir, progress)
+    sim = scenario.simulation
+    with Master(scenario.system) as master:
+        outcome = master.run(
+            sim.stop_time,
+            sim.step_size,
+            sim.output_interval,
+            start_time=sim.start_time,
+            algorithm=sim.algorithm,  # type: ignore[arg-type]
+            progress=progress,
+            description=scenario.name,
+        )
+    return _finish(scenario, outcome, out_dir, {})
+
+
+def _matrix(result: np.ndarray, signal: str, n: int) -> list[list[float]]:
+    """The last recorded value of ``signal[i,j]`` as an n×n nested list."""
+    return [[float(result[f"{signal}[{i},{j}]"][-1]) for j in range(1, n + 1)] for i in range(1, n + 1)]
+
+
+def _window_error(result: np.ndarray, signal: str) -> float:
+    """RMS of the identification error ‖Δ‖ over a window (Remark 4's decrease test)."""
+    cols = columns(result, signal)
+    if not cols:
+        raise ScenarioError("record.signals", f"the weight search needs {signal} recorded")
+    values = result[cols[0]]
+    return float(np.sqrt(np.mean(values**2))) if np.isfinite(values).all() else math.inf
+
+
+def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | None) -> RunRecord:
+    """Remark 4: identify over windows of T0, restart from the final weights while ‖Δ‖ falls.
+
+    The paper's test ``‖Δ(T0)‖ < ‖Δ(0)‖`` is degenerate when x̂(0) = x(0) (Δ(0) = 0), so a
+    window's error is the RMS of ‖Δ‖ over it; the weights at the end of window k become the
+    initial weights of window k + 1 while that RMS decreases. Every window restarts the plant
+    and the identifier at t0 (instances are reused through ``fmi2Reset``).
+    """
+    ws = scenario.weight_search
+    sim = scenario.simulation
+    ctrl = ws["controller"]
+    rng = np.random.default_rng(scenario.simulation.seed)
+    params = scenario.system.component(ctrl).parameters
+    history: list[dict[str, Any]] = []
+    wall = 0.0
+    with Master(scenario.system) as master:
+        variables = master.slaves[ctrl].variables
+        n = sum(1 for v in variables if v.startswith("x_hat["))
+        if ws["init"] == "parameters":
+            w1 = np.array(params.get("W1_0", _start_matrix(variables, "W1_0", n)), dtype=float)
+            w2 = np.array(params.get("W2_0", _start_matrix(variables, "W2_0", n)), dtype=float)
+        else:
+            r = float(params.get("r", variables["r"].start if "r" in variables else 0.0))
+            w1 = ws["scale"] * rng.standard_normal((n, n))
+            w2 = ws["scale"] * rng.standard_normal((n, n))
+            while np.linalg.norm(w2) <= 1.2 * r or abs(np.linalg.det(w2)) < 1e-3:
+                w2 = ws["scale"] * rng.standard_normal((n, n))
+        best: dict[str, Any] | None = None
+        outcome = None
+        best_outcome = None
+        for loop in range(ws["loops"]):
+            outcome = master.run(
+                ws["window"],
+                sim.step_size,
+                sim.output_interval,
+                start_time=sim.start_time,
+                algorithm=sim.algorithm,  # type: ignore[arg-type]
+                parameters={ctrl: {"W1_0": w1.tolist(), "W2_0": w2.tolist()}},
+                progress=progress,
+                description=f"{scenario.name} window {loop + 1}",
+            )
+            wall += outcome.wall_time
+            error = math.inf if outcome.diverged else _window_error(
+                outcome.result, f"{ctrl}.identification_error"
+            )
+            entry = {"loop": loop + 1, "W1_0": w1.tolist(), "W2_0": w2.tolist(), "rms_error": error}
+            history.append(entry)
+            if best is not None and not error < best["rms_error"]:
+                break
+            best, best_outcome = entry, outcome
+            if outcome.diverged:
+                break
+            w1 = np.array(_matrix(outcome.result, f"{ctrl}.w1", n))
+            w2 = np.array(_matrix(outcome.result, f"{ctrl}.w2", n))
+    assert best is not None and best_outcome is not None
+    best_outcome.wall_time = wall
+    extra = {
+        "weight_search": {
+            "windows": history,
+            "accepted_W1_0": best["W1_0"],
+            "accepted_W2_0": best["W2_0"],
+            "accepted_loop": best["loop"],
+        }
+    }
+    record = _finish(scenario, best_outcome, out_dir, extra)
+    if out_dir is not None:
+        snippet = Path(out_dir) / f"{scenario.name}_weights.toml"
+        snippet.write_text(
+            f"# initial weights found by the Remark-4 search ({scenario.name})\n"
+            f"[components.{ctrl}.parameters]\n"
+            f"W1_0 = {best['W1_0']!r}\nW2_0 = {best['W2_0']!r}\n"
+        )
+        record.extra["weights_file"] = str(snippet)
+    return record
+
+
+def _start_matrix(variables: Mapping[str, Any], name: str, n: int) -> list[list[float]]:
+    return [
+        [float(variables[f"{name}[{i},{j}]"].start) for j in range(1, n + 1)]
+        for i in range(1, n + 1)
+    ]
+
+
+def effective_gains(
+    scenario: Scenario, probe: list[float], delta: float, controller: str = "controller"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Effective linear gains of a position-level controller FMU, learning off.
+
+    The controller runs alone with constant inputs x = θ, dx = θ̇ = 0, x_ref = θ* = ``probe``,
+    dx_ref = 0 for one step; ``Kp = −∂u/∂x`` and ``Kd = −∂u/∂dx`` by central differences of
+    step ``delta``. At the probe the identifier has x̂ = x (zero identification error), the
+    weights are W1⁰, W2⁰ and learning is off, so these are the gains of the neurocontroller's
+    control law (39)-(40) linearised at the reference: the gains a PD must have to react to a
+    small tracking error the same way.
+    """
+    comp = scenario.system.component(controller)
+    n = len(probe)
+    params = {**comp.parameters, "learning": False}
+    h = scenario.simulation.step_size
+
+    def u_at(x: list[float], dx: list[float]) -> np.ndarray:
+        sources = {
+            "x": Constant(tuple(x)),
+            "dx": Constant(tuple(dx)),
+            "ref": Constant(tuple(probe)),
+            "zero": Constant((0.0,) * n),
+        }
+        connections = [
+            Connection("x.value", f"{controller}.x"),
+            Connection("dx.value", f"{controller}.dx"),
+            Connection("ref.value", f"{controller}.x_ref"),
+            Connection("zero.value", f"{controller}.dx_ref"),
+        ]
+        system = System([Component(controller, comp.fmu, params)], connections, sources,
+                        outputs=[f"{controller}.u"])
+        with Master(system) as master:
+            out = master.run(h, h, progress=False).result
+        return np.array([out[f"{controller}.u[{i}]"][-1] for i in range(1, n + 1)])
+
+    kp = np.zeros((n, n))
+    kd = np.zeros((n, n))
+    zero = [0.0] * n
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = delta
+        kp[:, j] = -(u_at(list(probe + e), zero) - u_at(list(probe - e), zero)) / (2 * delta)
+        kd[:, j] = -(u_at(list(probe), list(e)) - u_at(list(probe), list(-e))) / (2 * delta)
+    return kp, kd
+
+
+def _matched_pd(scenario: Scenario, out_dir: Path | None, progress: bool | None) -> RunRecord:
+    """PD whose gains are the effective linear gains of a neurocontroller scenario."""
+    mp = scenario.matched_pd
+    dist = scenario.system.component(mp["controller"]).fmu.parent
+    reference = load_scenario(mp["reference"], dist=dist)
+    kp, kd = effective_gains(
+        reference, mp["probe"], mp["delta"], controller=mp["controller"]
+    )
+    system = scenario.system.with_parameters(
+        {mp["controller"]: {"kp": kp.tolist(), "kd": kd.tolist()}}
+    )
+    run = replace(scenario, system=system, kind="run")
+    record = run_scenario(run, None, progress=progress)
+    extra = {"matched_pd": {"reference": mp["reference"], "kp": kp.tolist(), "kd": kd.tolist()}}
+    record = _finish(replace(scenario, system=system), record.outcome, out_dir, extra)
+    return record
+
+
+def scenario_metrics(scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any]:
+    """Run a named scenario with ``{"plant.D": 2, ...}`` overrides and return its metrics.
+
+    A picklable runner for sweeps (``runner(scenario, parameters) -> metrics``).
+    """
+    overrides = [f"{key}={_toml_literal(value)}" for key, value in parameters.items()]
+    started = _time.perf_counter()
+    record = run_scenario(load_scenario(scenario, overrides), None, progress=False)
+    metrics = dict(record.metrics)
+    metrics.setdefault("wall_time_s", _time.perf_counter() - started)
+    return metrics
+
+
+def _toml_literal(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_literal(v) for v in value) + "]"
+    return repr(value)

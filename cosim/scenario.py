@@ -1,0 +1,506 @@
+"""Scenario files (TOML): a system, its run settings, metrics and report settings as data.
+
+Scenario files are parsed with :mod:`tomllib` and validated key by key; they are data, never
+code. Every error is one line naming the file and the dotted key (``pd.toml:
+simulation.stop_time: must be a number, got 'x'``). ``docs/cosim.md`` lists every key; in short::
+
+    name = "neuro_b"                 # default: the file stem
+    description = "..."
+    extends = "_position.toml"       # optional base file (same folder), merged key by key
+    kind = "run"                     # "run" | "weight_search" | "matched_pd"
+
+    [simulation]                     # stop_time, step_size, output_interval, start_time,
+    stop_time = 3000.0               # algorithm ("gauss-seidel" | "jacobi"), order, seed
+    [components.plant]               # fmu (relative to the dist folder) and parameters
+    fmu = "TwoLinkRobot.fmu"
+    parameters = { D = 1.0 }
+    [sources.reference]              # type = "reference" | "sine" | "constant" + its fields
+    type = "reference"
+    [connections]                    # "input" = "output", vector shorthand allowed
+    "controller.x" = "plant.theta"
+    [record]                         # signals = [...] extra FMU outputs to record
+    [divergence]                     # bounds = { "plant.theta" = 100.0 }
+    [metrics]                        # which signals the metrics read, t_change
+    [report]                         # group, baseline, title
+    [weight_search]                  # window, loops, init, scale (kind = "weight_search")
+    [matched_pd]                     # probe settings (kind = "matched_pd")
+
+Overrides (``--set a.b=value``): ``a`` is a top-level table (``simulation.stop_time=100``,
+``sources.reference.period=50``) or a component name (``plant.D=2`` sets
+``components.plant.parameters.D``; ``controller.W1_0[1,2]=0.5``). The value is read as a TOML
+value (``2``, ``2.5``, ``true``, ``[1, 2]``, ``"text"``); anything that is not valid TOML is taken
+as a string (``simulation.algorithm=jacobi``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ScenarioError
+from .sources import Source, make_source
+from .system import Component, Connection, System
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+KINDS = ("run", "weight_search", "matched_pd")
+_TOP_KEYS = {
+    "name",
+    "description",
+    "extends",
+    "kind",
+    "simulation",
+    "components",
+    "sources",
+    "connections",
+    "record",
+    "divergence",
+    "metrics",
+    "report",
+    "weight_search",
+    "matched_pd",
+}
+_TABLES = _TOP_KEYS - {"name", "description", "extends", "kind"}
+_SIMULATION_KEYS = {
+    "stop_time",
+    "step_size",
+    "output_interval",
+    "start_time",
+    "algorithm",
+    "order",
+    "seed",
+}
+_METRIC_KEYS = {"theta", "theta_ref", "torque", "w2_distance", "dead_zone", "t_change"}
+_REPORT_KEYS = {"group", "baseline", "title", "figure", "paper_claim", "order"}
+_WEIGHT_SEARCH_KEYS = {"window", "loops", "init", "scale", "controller"}
+_MATCHED_PD_KEYS = {"reference", "controller", "probe", "delta"}
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Run settings of a scenario (the ``[simulation]`` table)."""
+
+    stop_time: float
+    step_size: float
+    output_interval: float
+    start_time: float = 0.0
+    algorithm: str = "gauss-seidel"
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class MetricsSpec:
+    """Which recorded signals the metrics read (the ``[metrics]`` table)."""
+
+    theta: str = "plant.theta"
+    theta_ref: str = "reference.theta"
+    torque: str = "controller.u"
+    w2_distance: str = "controller.w2_distance"
+    dead_zone: str = "controller.dead_zone_active"
+    t_change: float | None = None
+
+
+@dataclass
+class Scenario:
+    """A validated scenario.
+
+    Attributes
+    ----------
+    name, description, kind : str
+        Identity and kind ("run", "weight_search" or "matched_pd").
+    path : Path or None
+        The file it came from.
+    system : System
+        Components (FMU paths resolved against the dist folder), sources, connections.
+    simulation : Simulation
+        Run settings.
+    metrics : MetricsSpec
+        Signals read by the metrics.
+    report, weight_search, matched_pd : dict
+        The corresponding tables (validated keys).
+    data : dict
+        The merged data after overrides (recorded in the metadata).
+    overrides : list of str
+        The ``--set`` items applied.
+    """
+
+    name: str
+    description: str
+    kind: str
+    path: Path | None
+    system: System
+    simulation: Simulation
+    metrics: MetricsSpec
+    report: dict[str, Any] = field(default_factory=dict)
+    weight_search: dict[str, Any] = field(default_factory=dict)
+    matched_pd: dict[str, Any] = field(default_factory=dict)
+    data: dict[str, Any] = field(default_factory=dict)
+    overrides: list[str] = field(default_factory=list)
+
+
+def list_scenarios(directory: Path = SCENARIO_DIR) -> list[Path]:
+    """The scenario files of ``directory`` (files starting with ``_`` are bases, not listed)."""
+    return sorted(p for p in Path(directory).glob("*.toml") if not p.name.startswith("_"))
+
+
+def find_scenario(name: str | Path, directory: Path = SCENARIO_DIR) -> Path:
+    """Resolve a scenario name (``pd``) or path (``my/pd.toml``) to a file."""
+    path = Path(name)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ScenarioError(str(path), "no such scenario file")
+        return path
+    candidate = Path(directory) / f"{name}.toml"
+    if not candidate.is_file():
+        known = ", ".join(p.stem for p in list_scenarios(directory))
+        raise ScenarioError(str(name), f"no such scenario (known: {known})")
+    return candidate
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(path.name, f"invalid TOML: {error}") from None
+    except OSError as error:
+        raise ScenarioError(str(path), f"cannot read: {error.strerror}") from None
+
+
+def _merge(base: dict[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    """Recursive merge of tables (``extra`` wins)."""
+    out = copy.deepcopy(base)
+    for key, value in extra.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def read_scenario_data(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The raw data of a scenario file with its ``extends`` chain merged in."""
+    path = Path(path).resolve()
+    if path in _seen:
+        raise ScenarioError(path.name, "extends: circular chain of base files")
+    data = _read_toml(path)
+    base_name = data.pop("extends", None)
+    if base_name is None:
+        return data
+    if not isinstance(base_name, str):
+        raise ScenarioError(f"{path.name}: extends", "must be a file name")
+    base_path = path.parent / base_name
+    if not base_path.is_file():
+        raise ScenarioError(f"{path.name}: extends", f"no such file {base_name!r}")
+    return _merge(read_scenario_data(base_path, (*_seen, path)), data)
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: TOML if it parses (``2``, ``true``, ``[1, 2]``), else the string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def parse_override(item: str) -> tuple[list[str], Any]:
+    """Split ``a.b.c=value`` into the key path and the parsed value."""
+    key, eq, text = item.partition("=")
+    key = key.strip()
+    if not eq or not key:
+        raise ScenarioError(f"--set {item}", "expected KEY=VALUE, e.g. plant.D=2")
+    head, dot, rest = key.partition(".")
+    if not dot or not rest:
+        if head in ("name", "description", "kind"):
+            return [head], parse_value(text.strip())
+        raise ScenarioError(f"--set {item}", "expected TABLE.KEY=VALUE or COMPONENT.PARAMETER=VALUE")
+    return [head, rest], parse_value(text.strip())
+
+
+def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
+    """Apply ``--set`` items to raw scenario data (returns a new dict)."""
+    out = copy.deepcopy(data)
+    components = out.get("components", {})
+    for item in overrides:
+        path, value = parse_override(item)
+        if len(path) == 1:
+            out[path[0]] = value
+            continue
+        head, rest = path
+        if isinstance(components, dict) and head in components and head not in _TABLES:
+            target = components[head].setdefault("parameters", {})
+            target[rest] = value
+        elif head in _TABLES:
+            node = out.setdefault(head, {})
+            keys = [rest] if head == "connections" else rest.split(".")
+            for key in keys[:-1]:
+                if not isinstance(node.get(key, {}), dict):
+                    raise ScenarioError(f"--set {item}", f"{key} is not a table")
+                node = node.setdefault(key, {})
+            if not isinstance(node, dict):
+                raise ScenarioError(f"--set {item}", f"{head} is not a table")
+            node[keys[-1]] = value
+        else:
+            known = sorted(components) if isinstance(components, dict) else []
+            raise ScenarioError(
+                f"--set {item}", f"{head!r} is neither a table nor a component {known}"
+            )
+    return out
+
+
+def _number(where: str, value: Any, *, positive: bool = False, integer: bool = False) -> Any:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(where, f"must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ScenarioError(where, f"must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise ScenarioError(where, f"must be > 0, got {value!r}")
+    if integer:
+        if value != int(value):
+            raise ScenarioError(where, f"must be an integer, got {value!r}")
+        return int(value)
+    return float(value)
+
+
+def _table(where: str, value: Any, keys: set[str] | None = None) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ScenarioError(where, f"must be a table, got {value!r}")
+    if keys is not None:
+        for key in value:
+            if key not in keys:
+                raise ScenarioError(f"{where}.{key}", f"unknown key (known: {sorted(keys)})")
+    return value
+
+
+def _signal_name(where: str, value: Any) -> str:
+    if not isinstance(value, str) or "." not in value:
+        raise ScenarioError(where, f"must be a signal name like 'plant.theta', got {value!r}")
+    return value
+
+
+def build_scenario(
+    data: Mapping[str, Any],
+    *,
+    name: str,
+    path: Path | None = None,
+    dist: Path = Path("dist"),
+    overrides: Sequence[str] = (),
+) -> Scenario:
+    """Validate raw scenario data and build the :class:`Scenario`.
+
+    Raises
+    ------
+    ScenarioError
+        On the first bad key or value, naming it (without the file name; see
+        :func:`load_scenario`).
+    """
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise ScenarioError(key, f"unknown top-level key (known: {sorted(_TOP_KEYS)})")
+    name = data.get("name", name)
+    if not isinstance(name, str) or not name:
+        raise ScenarioError("name", f"must be a non-empty string, got {name!r}")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError("description", "must be a string")
+    kind = data.get("kind", "run")
+    if kind not in KINDS:
+        raise ScenarioError("kind", f"must be one of {list(KINDS)}, got {kind!r}")
+
+    sim = _table("simulation", data.get("simulation", {}), _SIMULATION_KEYS)
+    for key in ("stop_time", "step_size"):
+        if key not in sim:
+            raise ScenarioError(f"simulation.{key}", "is required")
+    stop = _number("simulation.stop_time", sim["stop_time"], positive=True)
+    step = _number("simulation.step_size", sim["step_size"], positive=True)
+    interval = _number(
+        "simulation.output_interval", sim.get("output_interval", step), positive=True
+    )
+    start = _number("simulation.start_time", sim.get("start_time", 0.0))
+    algorithm = sim.get("algorithm", "gauss-seidel")
+    if algorithm not in ("gauss-seidel", "jacobi"):
+        raise ScenarioError(
+            "simulation.algorithm", f"must be 'gauss-seidel' or 'jacobi', got {algorithm!r}"
+        )
+    seed = _number("simulation.seed", sim.get("seed", 0), integer=True)
+    if stop <= start:
+        raise ScenarioError("simulation.stop_time", f"must be > start_time {start}")
+    ratio = interval / step
+    if round(ratio) < 1 or abs(round(ratio) - ratio) > 1e-9 * max(1.0, ratio):
+        raise ScenarioError(
+            "simulation.output_interval", f"{interval} is not a whole multiple of {step}"
+        )
+    simulation = Simulation(stop, step, interval, start, algorithm, seed)
+
+    components_data = _table("components", data.get("components", {}))
+    if not components_data:
+        raise ScenarioError("components", "at least one component is required")
+    components = []
+    for cname, cdata in components_data.items():
+        where = f"components.{cname}"
+        cdata = _table(where, cdata, {"fmu", "parameters"})
+        fmu = cdata.get("fmu")
+        if not isinstance(fmu, str) or not fmu:
+            raise ScenarioError(f"{where}.fmu", "must be the FMU file name")
+        fmu_path = Path(fmu) if Path(fmu).is_absolute() else Path(dist) / fmu
+        parameters = _table(f"{where}.parameters", cdata.get("parameters", {}))
+        for pname, value in parameters.items():
+            _parameter_value(f"{where}.parameters.{pname}", value)
+        components.append(Component(cname, fmu_path, dict(parameters)))
+
+    sources: dict[str, Source] = {}
+    for sname, sdata in _table("sources", data.get("sources", {})).items():
+        sources[sname] = make_source(_table(f"sources.{sname}", sdata), f"sources.{sname}")
+
+    connections = []
+    for end, start_signal in _table("connections", data.get("connections", {})).items():
+        connections.append(
+            Connection(
+                _signal_name(f"connections.{end}", start_signal),
+                _signal_name(f"connections.{end}", end),
+            )
+        )
+
+    record = _table("record", data.get("record", {}), {"signals"})
+    signals = record.get("signals", [])
+    if not isinstance(signals, list):
+        raise ScenarioError("record.signals", "must be a list of signal names")
+    outputs = [_signal_name("record.signals", s) for s in signals]
+
+    divergence = _table("divergence", data.get("divergence", {}), {"bounds"})
+    bounds = {}
+    for signal, bound in _table("divergence.bounds", divergence.get("bounds", {})).items():
+        bounds[_signal_name(f"divergence.bounds.{signal}", signal)] = _number(
+            f"divergence.bounds.{signal}", bound, positive=True
+        )
+
+    order = sim.get("order")
+    if order is not None and (
+        not isinstance(order, list) or not all(isinstance(o, str) for o in order)
+    ):
+        raise ScenarioError("simulation.order", "must be a list of component names")
+    system = System(components, connections, sources, order, outputs, bounds)
+
+    mdata = _table("metrics", data.get("metrics", {}), _METRIC_KEYS)
+    mkw: dict[str, Any] = {}
+    for key, value in mdata.items():
+        if key == "t_change":
+            mkw[key] = _number("metrics.t_change", value)
+        else:
+            mkw[key] = _signal_name(f"metrics.{key}", value)
+    if "t_change" not in mkw:
+        for component in components:
+            if "t_change" in component.parameters:
+                mkw["t_change"] = float(component.parameters["t_change"])
+    metrics = MetricsSpec(**mkw)
+
+    report = dict(_table("report", data.get("report", {}), _REPORT_KEYS))
+    weight_search = dict(
+        _table("weight_search", data.get("weight_search", {}), _WEIGHT_SEARCH_KEYS)
+    )
+    if kind == "weight_search":
+        weight_search["window"] = _number(
+            "weight_search.window", weight_search.get("window", 100.0), positive=True
+        )
+        weight_search["loops"] = _number(
+            "weight_search.loops", weight_search.get("loops", 5), positive=True, integer=True
+        )
+        weight_search["scale"] = _number(
+            "weight_search.scale", weight_search.get("scale", 3.0), positive=True
+        )
+        init = weight_search.get("init", "random")
+        if init not in ("random", "parameters"):
+            raise ScenarioError("weight_search.init", f"must be 'random' or 'parameters', got {init!r}")
+        weight_search["init"] = init
+        weight_search["controller"] = weight_search.get("controller", "controller")
+        if weight_search["controller"] not in components_data:
+            raise ScenarioError("weight_search.controller", "must name a component")
+    matched_pd = dict(_table("matched_pd", data.get("matched_pd", {}), _MATCHED_PD_KEYS))
+    if kind == "matched_pd":
+        ref = matched_pd.get("reference", "neuro_b")
+        if not isinstance(ref, str):
+            raise ScenarioError("matched_pd.reference", "must name a scenario")
+        matched_pd["reference"] = ref
+        matched_pd["controller"] = matched_pd.get("controller", "controller")
+        matched_pd["delta"] = _number(
+            "matched_pd.delta", matched_pd.get("delta", 1e-4), positive=True
+        )
+        probe = matched_pd.get("probe", [3.0, 1.0])
+        if not isinstance(probe, list) or not all(
+            isinstance(p, int | float) and not isinstance(p, bool) for p in probe
+        ):
+            raise ScenarioError("matched_pd.probe", "must be a list of numbers (θ at the probe)")
+        matched_pd["probe"] = [float(p) for p in probe]
+    return Scenario(
+        name=name,
+        description=description,
+        kind=kind,
+        path=path,
+        system=system,
+        simulation=simulation,
+        metrics=metrics,
+        report=report,
+        weight_search=weight_search,
+        matched_pd=matched_pd,
+        data=dict(data),
+        overrides=list(overrides),
+    )
+
+
+def _parameter_value(where: str, value: Any) -> None:
+    """Parameter values are numbers, booleans, strings or (nested) lists of numbers."""
+    if isinstance(value, bool | int | float | str):
+        if isinstance(value, float) and math.isnan(value):
+            raise ScenarioError(where, "must not be NaN")
+        return
+    if isinstance(value, list):
+        for item in value:
+            _parameter_value(where, item)
+        return
+    raise ScenarioError(where, f"must be a number, boolean, string or list, got {value!r}")
+
+
+def load_scenario(
+    name: str | Path,
+    overrides: Sequence[str] = (),
+    *,
+    stop_time: float | None = None,
+    dist: Path = Path("dist"),
+    directory: Path = SCENARIO_DIR,
+) -> Scenario:
+    """Read, override and validate a scenario.
+
+    Parameters
+    ----------
+    name : str or Path
+        Scenario name (file stem in ``directory``) or path of a TOML file.
+    overrides : sequence of str
+        ``--set`` items (``plant.D=2``), applied in order.
+    stop_time : float, optional
+        ``--stop-time`` (applied after the overrides).
+    dist : Path
+        Folder of the FMUs named by relative ``fmu`` keys.
+    directory : Path
+        Folder of the named scenarios.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file and the bad key or value.
+    """
+    path = find_scenario(name, directory)
+    data = read_scenario_data(path)
+    items = list(overrides)
+    if stop_time is not None:
+        items.append(f"simulation.stop_time={stop_time!r}")
+    try:
+        data = apply_overrides(data, items)
+        return build_scenario(data, name=path.stem, path=path, dist=dist, overrides=items)
+    except ScenarioError as error:
+        if error.field.startswith("--set"):
+            raise
+        raise ScenarioError(f"{path.name}: {error.field}", error.reason) from None
