@@ -1,0 +1,397 @@
+"""Driving an FMI 2.0 co-simulation FMU through fmpy, with the FMI call in progress recorded.
+
+The validator runs every check in a worker process. Before each FMI call the worker writes the
+call's name to a small *progress file* (one ``pwrite`` at offset 0, so it survives the process
+dying) and marks it as returned afterwards; when the worker dies with a signal the parent reads
+the file and reports "host process died with signal 11 (SIGSEGV) during fmi2DoStep".
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from fmpy import calloc, free
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.model_description import ModelDescription, ModelVariable
+
+__all__ = [
+    "STATUS_NAMES",
+    "CallTracker",
+    "CheckFailure",
+    "Drive",
+    "FmuUnderTest",
+    "Instance",
+    "LogCollector",
+    "Trajectory",
+    "first_difference",
+]
+
+STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
+_SLOT = 96  # bytes reserved in the progress file for the current call's name
+RETURNED = "~"  # prefix marking a call that has returned
+
+
+class CheckFailure(Exception):
+    """A check found a defect; the message is the detail shown in the report."""
+
+
+class CallTracker:
+    """Record the FMI call in progress in a file, so a crash can be attributed to a call.
+
+    Parameters
+    ----------
+    path : Path or None
+        Progress file, created or truncated. ``None`` disables tracking.
+    """
+
+    def __init__(self, path: Path | None) -> None:
+        self._fd: int | None = None
+        if path is not None:
+            self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+
+    def mark(self, phase: str) -> None:
+        """Write ``phase`` (a call name, or ``"~name"`` once it has returned)."""
+        if self._fd is not None:
+            os.pwrite(self._fd, phase.encode("utf-8")[:_SLOT].ljust(_SLOT), 0)
+
+    @staticmethod
+    def read(path: Path) -> str:
+        """Return the phase last written to ``path`` ("" if none)."""
+        try:
+            return path.read_bytes()[:_SLOT].decode("utf-8", "replace").strip()
+        except OSError:
+            return ""
+
+
+class LogCollector:
+    """FMI logger callback that keeps the FMU's messages instead of printing them."""
+
+    def __init__(self) -> None:
+        self.messages: list[tuple[int, str, str]] = []
+        self._logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = self._logger
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+
+    def _log(self, env: object, instance: bytes, status: int, category: bytes, msg: bytes) -> None:
+        def text(raw: bytes | None) -> str:
+            return raw.decode("utf-8", "replace") if raw else ""
+
+        self.messages.append((int(status), text(category), text(msg)))
+        del self.messages[:-200]  # keep the tail only
+
+    def last_problem(self) -> str:
+        """The last message logged with a status worse than OK ("" if none)."""
+        for status, _, message in reversed(self.messages):
+            if status > 0:
+                return message.strip()
+        return ""
+
+
+class FMU2TrackedSlave(FMU2Slave):  # fmpy picks the fmi2 prefix by the "FMU2" name
+    """``FMU2Slave`` that marks every FMI call in the tracker before and after it runs."""
+
+    def __init__(self, tracker: CallTracker, **kwargs: object) -> None:
+        self._tracker = tracker
+        tracker.mark("loading the shared library")
+        super().__init__(**kwargs)
+        tracker.mark(RETURNED + "loading the shared library")
+
+    def _call(self, fname: str, *args: object) -> object:
+        self._tracker.mark(fname)
+        try:
+            return super()._call(fname, *args)
+        finally:
+            self._tracker.mark(RETURNED + fname)
+
+
+@dataclass
+class Drive:
+    """Real input values as a function of time: start values, or a table interpolated linearly.
+
+    A table row repeated at the same time is a discontinuity; the value after it is used at that
+    time (right-continuous), as in the fmi-cross-check input files.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Names of the Real inputs driven.
+    start : sequence of float
+        Value used when no table is given.
+    times : numpy.ndarray or None
+        Monotonically increasing sample times of the table.
+    table : numpy.ndarray or None
+        Values, shape (len(times), len(names)).
+    """
+
+    names: Sequence[str]
+    start: Sequence[float]
+    times: np.ndarray | None = None
+    table: np.ndarray | None = None
+
+    def at(self, t: float) -> list[float]:
+        """Input values at time ``t``."""
+        if self.times is None or self.table is None:
+            return list(self.start)
+        times, table = self.times, self.table
+        i = int(np.searchsorted(times, t, side="right")) - 1
+        if i < 0:
+            return [float(v) for v in table[0]]
+        if i >= len(times) - 1:
+            return [float(v) for v in table[-1]]
+        w = (t - times[i]) / (times[i + 1] - times[i])
+        return [float(v) for v in table[i] + w * (table[i + 1] - table[i])]
+
+
+@dataclass
+class Trajectory:
+    """Outputs sampled at the communication points of one run."""
+
+    names: list[str]
+    times: list[float] = field(default_factory=list)
+    rows: list[list[float]] = field(default_factory=list)
+
+    def array(self) -> np.ndarray:
+        """Samples as an array of shape (len(times), len(names))."""
+        return np.asarray(self.rows, dtype=np.float64).reshape(len(self.rows), len(self.names))
+
+
+def first_difference(a: Trajectory, b: Trajectory) -> str | None:
+    """Describe the first sample where two trajectories differ bit for bit (None if identical).
+
+    NaN compares equal to a NaN with the same bits, so a run is compared with itself exactly.
+    """
+    xa, xb = a.array(), b.array()
+    if xa.shape != xb.shape:
+        return f"different lengths: {xa.shape[0]} and {xb.shape[0]} samples"
+    same = xa.view(np.uint64) == xb.view(np.uint64)
+    if same.all():
+        return None
+    k, j = (int(v) for v in np.argwhere(~same)[0])
+    return (
+        f"{a.names[j]} differs at t={a.times[k]:.17g}: {float(xa[k, j])!r} vs {float(xb[k, j])!r} "
+        f"({int((~same).any(axis=1).sum())} of {xa.shape[0]} samples differ)"
+    )
+
+
+class FmuUnderTest:
+    """An extracted FMU, its model description and the signals the checks drive and observe.
+
+    Parameters
+    ----------
+    unzip_dir : Path
+        Folder the FMU was extracted to.
+    model_description : fmpy.model_description.ModelDescription
+        Its parsed model description.
+    tracker : CallTracker
+        Where to record the FMI call in progress.
+    drive : Drive or None
+        Real input values; default: the inputs' start values (0.0 where none is given).
+    log : LogCollector or None
+        Collects the FMU's log messages (a new one by default).
+    """
+
+    def __init__(
+        self,
+        unzip_dir: Path,
+        model_description: ModelDescription,
+        tracker: CallTracker,
+        drive: Drive | None = None,
+        log: LogCollector | None = None,
+    ) -> None:
+        md = model_description
+        if md.coSimulation is None:
+            raise CheckFailure("the FMU does not support co-simulation")
+        self.unzip_dir = unzip_dir
+        self.md = md
+        self.tracker = tracker
+        self.log = LogCollector() if log is None else log
+        self.real_inputs = [
+            v for v in md.modelVariables if v.causality == "input" and v.type == "Real"
+        ]
+        if drive is None:
+            drive = Drive(
+                [v.name for v in self.real_inputs],
+                [_start_float(v) for v in self.real_inputs],
+            )
+        self.drive = drive
+        by_name = {v.name: v for v in md.modelVariables}
+        self._input_vrs = [by_name[n].valueReference for n in drive.names]
+        self.outputs = [v for v in md.modelVariables if v.causality == "output"]
+        de = md.defaultExperiment
+        self.start_time = float(de.startTime) if de and de.startTime is not None else 0.0
+        stop = float(de.stopTime) if de and de.stopTime is not None else self.start_time + 1.0
+        self.stop_time = stop
+        if de and de.stepSize is not None and float(de.stepSize) > 0:
+            self.step_size = float(de.stepSize)
+        else:
+            self.step_size = (stop - self.start_time) / 500.0
+        self._count = 0
+
+    @property
+    def cosim(self):
+        """The ``<CoSimulation>`` capability flags."""
+        return self.md.coSimulation
+
+    def variables(self, names: Sequence[str]) -> list[ModelVariable]:
+        """Model variables by name (raises CheckFailure naming an unknown one)."""
+        by_name = {v.name: v for v in self.md.modelVariables}
+        missing = [n for n in names if n not in by_name]
+        if missing:
+            raise CheckFailure(f"unknown variable(s) {', '.join(missing)}")
+        return [by_name[n] for n in names]
+
+    def new_instance(self, observed: Sequence[ModelVariable] | None = None) -> Instance:
+        """Load the library and create (not yet instantiate) one more instance wrapper."""
+        self._count += 1
+        slave = FMU2TrackedSlave(
+            self.tracker,
+            guid=self.md.guid,
+            unzipDirectory=str(self.unzip_dir),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=f"validate{self._count}",
+        )
+        return Instance(self, slave, list(self.outputs if observed is None else observed))
+
+    def input_vrs(self) -> list[int]:
+        """Value references of the driven inputs, in the order of ``drive.names``."""
+        return self._input_vrs
+
+
+def _start_float(v: ModelVariable) -> float:
+    try:
+        value = float(v.start) if v.start is not None else 0.0
+    except ValueError:
+        value = 0.0
+    return value if math.isfinite(value) else 0.0
+
+
+class Instance:
+    """One FMU instance through its life cycle: start, step, observe, terminate and free."""
+
+    def __init__(self, fut: FmuUnderTest, slave: FMU2Slave, observed: list[ModelVariable]):
+        self.fut = fut
+        self.slave = slave
+        self.observed = observed
+        self.names = [v.name for v in observed]
+        self._by_type: dict[str, list[tuple[int, int]]] = {}
+        for j, v in enumerate(observed):
+            kind = "Real" if v.type in ("Real", "Float64") else v.type
+            self._by_type.setdefault(kind, []).append((j, v.valueReference))
+        self.live = False
+        self.time = fut.start_time
+
+    def start(self, start_time: float | None = None) -> None:
+        """Instantiate, set up the experiment, set the inputs and initialize."""
+        fut = self.fut
+        self.time = fut.start_time if start_time is None else start_time
+        self.slave.instantiate(callbacks=fut.log.callbacks)
+        self.live = True
+        self.slave.setupExperiment(startTime=self.time)
+        self.slave.enterInitializationMode()
+        self.set_inputs(self.time)
+        self.slave.exitInitializationMode()
+
+    def restart(self) -> None:
+        """After ``fmi2Reset``: set up the experiment and initialize again."""
+        self.time = self.fut.start_time
+        self.slave.setupExperiment(startTime=self.time)
+        self.slave.enterInitializationMode()
+        self.set_inputs(self.time)
+        self.slave.exitInitializationMode()
+
+    def set_inputs(self, t: float) -> None:
+        """Set the driven Real inputs to their values at time ``t``."""
+        vrs = self.fut.input_vrs()
+        if vrs:
+            self.slave.setReal(vrs, self.fut.drive.at(t))
+
+    def observe(self) -> list[float]:
+        """Current values of the observed variables (Integers and Booleans as floats)."""
+        row = [0.0] * len(self.observed)
+        getters: dict[str, Callable[[list[int]], list]] = {
+            "Real": self.slave.getReal,
+            "Integer": self.slave.getInteger,
+            "Enumeration": self.slave.getInteger,
+            "Boolean": self.slave.getBoolean,
+        }
+        for kind, pairs in self._by_type.items():
+            if kind not in getters:
+                continue
+            values = getters[kind]([vr for _, vr in pairs])
+            for (j, _), value in zip(pairs, values, strict=True):
+                row[j] = float(value)
+        return row
+
+    def step(self, h: float) -> None:
+        """Set the inputs at the current time and advance by one communication step ``h``."""
+        self.set_inputs(self.time)
+        self.slave.doStep(self.time, h)
+        self.time = self.time + h
+
+    def run(
+        self, steps: int, h: float | None = None, record: Trajectory | None = None
+    ) -> Trajectory:
+        """Take ``steps`` steps of size ``h`` (default step), recording outputs after each."""
+        h = self.fut.step_size if h is None else h
+        trajectory = record if record is not None else Trajectory(self.names)
+        t0 = self.time
+        for k in range(1, steps + 1):
+            self.set_inputs(self.time)
+            self.slave.doStep(self.time, h)
+            self.time = t0 + k * h  # no accumulation of rounding errors
+            trajectory.times.append(self.time)
+            trajectory.rows.append(self.observe())
+        return trajectory
+
+    def get_state(self) -> object:
+        """``fmi2GetFMUstate``."""
+        return self.slave.getFMUstate()
+
+    def set_state(self, state: object, time: float) -> None:
+        """``fmi2SetFMUstate`` and rewind the communication time to ``time``."""
+        self.slave.setFMUstate(state)
+        self.time = time
+
+    def close(self, terminate: bool = True) -> None:
+        """Terminate (optionally) and free the instance; safe to call twice."""
+        if not self.live:
+            return
+        self.live = False
+        if terminate:
+            self.slave.terminate()
+        self.slave.freeInstance()
+
+    def abandon(self) -> None:
+        """Free the instance after an error status, without terminating it."""
+        if self.live:
+            self.live = False
+            with contextlib.suppress(FMICallException):
+                self.slave.freeInstance()
+
+
+def describe_call_error(error: FMICallException, log: LogCollector) -> str:
+    """Human-readable "fmi2DoStep returned fmi2Error: <last message of the FMU>"."""
+    status = int(getattr(error, "status", -1))
+    name = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else f"status {status}"
+    message = log.last_problem()
+    return f"{error.function} returned {name}" + (f": {message}" if message else "")
+
+
+def status_of(error: FMICallException) -> int:
+    """The FMI status code carried by an fmpy ``FMICallException``."""
+    return int(getattr(error, "status", -1))

@@ -1,0 +1,143 @@
+"""Reports of a validation run: a terminal table, JUnit XML for CI systems, and JSON."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+from .runner import FmuReport
+
+__all__ = ["format_table", "write_json", "write_junit"]
+
+_MARK = {"pass": "PASS", "fail": "FAIL", "skip": "skip", "error": "ERROR"}
+
+
+def _clip(text: str, width: int) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= width else text[: max(0, width - 1)] + "…"
+
+
+def format_table(reports: Sequence[FmuReport], width: int | None = None) -> str:
+    """A plain-text table per FMU (check, verdict, detail), regression deviations, a summary.
+
+    Parameters
+    ----------
+    reports : sequence of FmuReport
+        One report per validated FMU.
+    width : int or None
+        Line width; default the terminal's (at least 80).
+    """
+    width = width or max(80, shutil.get_terminal_size((100, 24)).columns)
+    lines: list[str] = []
+    for report in reports:
+        results = report.results
+        name_w = max([len("check"), *(len(r.name) for r in results)])
+        detail_w = max(20, width - name_w - 11)
+        lines.append(f"{report.model}  ({report.fmu})")
+        lines.append(f"  {'check':<{name_w}}  verdict  detail")
+        lines.append(f"  {'-' * name_w}  -------  {'-' * min(detail_w, 40)}")
+        for r in results:
+            lines.append(
+                f"  {r.name:<{name_w}}  {_MARK[r.verdict]:<7}  {_clip(r.detail, detail_w)}"
+            )
+        for r in results:
+            signals = r.data.get("signals") if r.name == "regression" else None
+            if signals:
+                lines.append("")
+                lines.append(_deviation_table(signals))
+        counts = {v: sum(r.verdict == v for r in results) for v in _MARK}
+        verdict = "PASSED" if report.passed else "FAILED"
+        lines.append(
+            f"  {verdict}: {counts['pass']} passed, {counts['fail']} failed, "
+            f"{counts['error']} errors, {counts['skip']} not applicable"
+        )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _deviation_table(signals: list[dict]) -> str:
+    name_w = max(len("signal"), *(len(s["signal"]) for s in signals))
+    rows = [
+        f"  {'signal':<{name_w}}  {'max |dev|':>10}  {'at t':>9}  {'rtol':>8}  {'atol':>8}  "
+        f"{'of band':>8}  verdict"
+    ]
+    for s in signals:
+        rows.append(
+            f"  {s['signal']:<{name_w}}  {s['max_abs_deviation']:>10.3g}  {s['time']:>9.4g}  "
+            f"{s['rtol']:>8.2g}  {s['atol']:>8.2g}  {s['worst_ratio']:>8.2g}  "
+            f"{'ok' if s['passed'] else 'FAIL'}"
+        )
+    return "\n".join(rows)
+
+
+def _json_safe(value: object) -> object:
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def write_json(reports: Sequence[FmuReport], path: Path) -> None:
+    """Write the JSON report: ``{"passed": bool, "fmus": [{fmu, model, passed, checks}]}``."""
+    document = {
+        "tool": "neurofmu validate",
+        "passed": all(report.passed for report in reports),
+        "fmus": [report.to_dict() for report in reports],
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_json_safe(document), indent=2, allow_nan=False) + "\n")
+
+
+def write_junit(reports: Sequence[FmuReport], path: Path) -> None:
+    """Write JUnit XML: one ``<testsuite>`` per FMU, one ``<testcase>`` per check.
+
+    A failed check becomes ``<failure>``, a check that could not run ``<error>``, a check not
+    applicable to the FMU ``<skipped>``; the detail is both the message and the text.
+    """
+    suites = ET.Element("testsuites", name="neurofmu validate")
+    totals = {"tests": 0, "failures": 0, "errors": 0, "skipped": 0, "time": 0.0}
+    for report in reports:
+        results = report.results
+        counts = {
+            "tests": len(results),
+            "failures": sum(r.verdict == "fail" for r in results),
+            "errors": sum(r.verdict == "error" for r in results),
+            "skipped": sum(r.verdict == "skip" for r in results),
+            "time": sum(r.duration for r in results),
+        }
+        for key, value in counts.items():
+            totals[key] += value
+        suite = ET.SubElement(
+            suites,
+            "testsuite",
+            {"name": report.model, **{k: _attr(v) for k, v in counts.items()}},
+        )
+        ET.SubElement(ET.SubElement(suite, "properties"), "property", name="fmu", value=report.fmu)
+        for r in results:
+            case = ET.SubElement(
+                suite,
+                "testcase",
+                classname=f"{report.model}.{r.group}",
+                name=r.name,
+                time=_attr(r.duration),
+            )
+            tag = {"fail": "failure", "error": "error", "skip": "skipped"}.get(r.verdict)
+            if tag:
+                element = ET.SubElement(case, tag, message=_clip(r.detail, 500))
+                extra = r.data.get("stderr") or r.data.get("traceback") or ""
+                element.text = r.detail + (f"\n\n{extra}" if extra else "")
+    for key, value in totals.items():
+        suites.set(key, _attr(value))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ET.ElementTree(suites).write(path, encoding="utf-8", xml_declaration=True)
+
+
+def _attr(value: float) -> str:
+    return f"{value:.3f}" if isinstance(value, float) else str(value)
