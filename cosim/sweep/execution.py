@@ -1,0 +1,272 @@
+"""Executing runs: the worker-side wrapper, a serial executor and the Dask executor.
+
+A *run function* (or runner) is any picklable callable ``runner(scenario, parameters) ->
+metrics`` returning a mapping of metric names to plain values; a truthy ``"diverged"`` metric
+marks the run as diverged. :func:`execute_run` wraps it so that a run never raises: an exception
+becomes a row with status ``"error"`` and a one-line message. The executors only differ in
+*where* :func:`execute_run` is called.
+
+Runners may expose ``shipped_files: Mapping[str, tuple[str, bytes]]`` (digest -> file name and
+content, see :mod:`cosim.sweep.shipping`); the Dask executor then installs them on every worker
+(present and future) through a worker plugin before the first run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import socket
+import time
+import uuid
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from cosim.sweep.runs import RunSpec
+
+__all__ = [
+    "DaskExecutor",
+    "Executor",
+    "RunOutcome",
+    "Runner",
+    "SerialExecutor",
+    "dask_client",
+    "execute_run",
+]
+
+
+class Runner(Protocol):
+    """What a campaign calls once per run (on a worker, or in-process when serial)."""
+
+    def __call__(self, scenario: str, parameters: Mapping[str, Any]) -> Mapping[str, Any]:
+        """Run one co-simulation; return its metrics (``"diverged"`` truthy if it diverged)."""
+        ...
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What one run produced.
+
+    Parameters
+    ----------
+    key : str
+        Run key.
+    status : str
+        ``"ok"``, ``"diverged"`` or ``"error"``.
+    message : str
+        Empty when ok; why it diverged or failed otherwise (one line).
+    metrics : Mapping[str, Any]
+        Metrics (empty on error).
+    wall_time_s : float
+        Wall time of the run function on the worker.
+    worker : str
+        ``host:pid`` of the process that ran it.
+    """
+
+    key: str
+    status: str
+    message: str
+    metrics: Mapping[str, Any] = field(default_factory=dict)
+    wall_time_s: float = math.nan
+    worker: str = ""
+
+
+def _one_line(text: str, limit: int = 500) -> str:
+    line = " ".join(str(text).split())
+    return line if len(line) <= limit else line[: limit - 1] + "…"
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", 1) == 0:
+        return value.item()
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
+def _status(metrics: Mapping[str, Any]) -> tuple[str, str]:
+    if not metrics.get("diverged"):
+        return "ok", ""
+    reason = metrics.get("diverged_reason") or metrics.get("message") or ""
+    at = metrics.get("diverged_at")
+    where = f"diverged at t = {at:g} s" if isinstance(at, int | float) else "diverged"
+    return "diverged", _one_line(f"{where}: {reason}" if reason else where)
+
+
+def execute_run(runner: Runner, spec: RunSpec) -> RunOutcome:
+    """Run ``spec`` with ``runner``; never raises (except ``KeyboardInterrupt``/``SystemExit``).
+
+    Parameters
+    ----------
+    runner : Runner
+    spec : RunSpec
+
+    Returns
+    -------
+    RunOutcome
+        With the metrics converted to plain Python values.
+    """
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    start = time.perf_counter()
+    try:
+        raw = runner(spec.scenario, dict(spec.parameters))
+        metrics = {str(k): _plain(v) for k, v in dict(raw).items()}
+        status, message = _status(metrics)
+    except Exception as exc:  # a failed run is a row, not the end of the campaign
+        metrics, status = {}, "error"
+        message = _one_line(f"{type(exc).__name__}: {exc}")
+    wall = time.perf_counter() - start
+    return RunOutcome(spec.key, status, message, metrics, wall, worker)
+
+
+class Executor(Protocol):
+    """Runs specs and yields their outcomes as they finish (any order)."""
+
+    def map(self, runner: Runner, specs: Iterable[RunSpec]) -> Iterator[tuple[RunSpec, RunOutcome]]:
+        """Yield ``(spec, outcome)`` for every spec."""
+        ...
+
+
+class SerialExecutor:
+    """Runs every spec in this process, in order (the reference for the Dask path)."""
+
+    def map(self, runner: Runner, specs: Iterable[RunSpec]) -> Iterator[tuple[RunSpec, RunOutcome]]:
+        """Yield ``(spec, execute_run(runner, spec))`` in order."""
+        for spec in specs:
+            yield spec, execute_run(runner, spec)
+
+
+class DaskExecutor:
+    """Runs specs as tasks on a ``dask.distributed`` cluster.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        Connected client (local cluster or ``--scheduler ADDRESS``).
+    window : int, optional
+        Most tasks submitted at once (default: 4 per worker thread, at least 16), so that huge
+        campaigns do not flood the scheduler and results stream back in order of completion.
+
+    Notes
+    -----
+    Tasks are submitted with ``pure=False`` and fresh keys, so nothing is shared with another
+    campaign on the same cluster. When a worker dies, the scheduler reschedules the tasks it
+    held on other workers; a task that kills ``distributed.scheduler.allowed-failures`` + 1
+    workers (default 3 + 1) fails with ``KilledWorker``, which is recorded as that run's error.
+    """
+
+    def __init__(self, client: Any, window: int | None = None) -> None:
+        self.client = client
+        self.window = window
+
+    def _install(self, runner: Runner) -> None:
+        files = getattr(runner, "shipped_files", None)
+        if files:
+            from cosim.sweep.shipping import FileShippingPlugin
+
+            self.client.register_plugin(FileShippingPlugin(files))
+
+    def map(self, runner: Runner, specs: Iterable[RunSpec]) -> Iterator[tuple[RunSpec, RunOutcome]]:
+        """Submit specs (bounded window) and yield ``(spec, outcome)`` as tasks finish."""
+        from distributed import as_completed
+
+        self._install(runner)
+        window = self.window or max(16, 4 * sum(self.client.nthreads().values()))
+        token = uuid.uuid4().hex[:8]
+        pending = iter(specs)
+        in_flight: dict[str, RunSpec] = {}
+        completed = as_completed()
+
+        def submit_next() -> bool:
+            spec = next(pending, None)
+            if spec is None:
+                return False
+            key = f"neurofmu-run-{spec.index}-{spec.key}-{token}"
+            future = self.client.submit(execute_run, runner, spec, key=key, pure=False)
+            in_flight[future.key] = spec
+            completed.add(future)
+            return True
+
+        for _ in range(window):
+            if not submit_next():
+                break
+        try:
+            for future in completed:
+                spec = in_flight.pop(future.key)
+                if future.status == "finished":
+                    outcome = future.result()
+                elif future.status == "cancelled":
+                    continue  # not recorded: it runs again on resume
+                else:
+                    exc = future.exception()
+                    message = _one_line(f"{type(exc).__name__}: {exc}")
+                    outcome = RunOutcome(spec.key, "error", message)
+                future.release()
+                yield spec, outcome
+                submit_next()
+        finally:
+            for key in list(in_flight):
+                with contextlib.suppress(Exception):
+                    self.client.cancel([key])
+
+
+@contextlib.contextmanager
+def dask_client(
+    scheduler: str | None = None, workers: int | None = None, quiet: bool = True
+) -> Iterator[Any]:
+    """A Dask client: on ``scheduler`` if given, else on a new local cluster.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        Address of an existing scheduler (``tcp://host:8786``) or a scheduler file path.
+    workers : int, optional
+        Local worker processes (default: ``min(2, cpu_count)``), each with one thread: pythonfmu
+        FMUs run in one interpreter per process, so threads would not run FMU calls in parallel.
+    quiet : bool
+        Silence the cluster's info logging (worker restarts are still logged as warnings).
+
+    Yields
+    ------
+    distributed.Client
+    """
+    from distributed import Client, LocalCluster
+
+    if quiet:
+        logging.getLogger("distributed").setLevel(logging.WARNING)
+    if scheduler is not None:
+        kwargs = {"scheduler_file": scheduler} if os.path.isfile(scheduler) else {}
+        client = Client(scheduler if not kwargs else None, **kwargs)
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or min(2, os.cpu_count() or 1)
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.WARNING if quiet else logging.INFO,
+    )
+    client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
+
+
+def make_executor(
+    serial: bool, client: Any | None = None, window: int | None = None
+) -> SerialExecutor | DaskExecutor:
+    """Serial executor, or a Dask executor on ``client``."""
+    if serial or client is None:
+        return SerialExecutor()
+    return DaskExecutor(client, window)
+
+
+RunFunction = Callable[[str, Mapping[str, Any]], Mapping[str, Any]]
