@@ -1,0 +1,400 @@
+"""Dynamic neural network identifier (2)/(84): learning law (15), dead zone (17), projection (16).
+
+Continuous-time model, with z = x (series-parallel, (84)) or z = x̂ (parallel, (2)) and
+Δ = x̂ − x:
+
+.. math::
+    \\dot{x̂} = A x̂ + W_1 σ(z) + W_2 φ(z) γ(u),                                   \\\\
+    \\dot W_1 = −s\\,K_1P\\,Δ\\,σ(z)ᵀ, \\qquad \\dot W_2 = −s\\,K_2P\\,Δ\\,(φ(z)γ(u))ᵀ,
+
+with s the dead zone (17). The W2 law is the gradient form that cancels 2ΔᵀP W̃2 φγ in the
+Lyapunov derivative; (15) prints the factors as K2P φ γ Δᵀ (the transpose), see
+``docs/identifier.md``.
+
+Discrete time (:func:`advance`): x and u are held over [t, t + dt] (zero-order hold, the
+sampled data of a co-simulation step); the state (x̂, W1, W2) is integrated with
+``config.substeps`` classical RK4 sub-steps. The dead zone is evaluated from Δ at the start of
+each sub-step and held over it, so weights do not move at all while ‖Δ‖² ≤ η/λmin(Q0). After
+every sub-step W2 is projected onto the ball ‖W2 − W2⁰‖_F ≤ r (the Euclidean projection, the
+discrete-time counterpart of (16)), so the ball holds after every step.
+
+For n = 2 in series-parallel form :func:`advance` uses a plain-float kernel. Because x, u are held,
+σ(x) and v = φ(x)γ(u) are constant over a step and the weight rates are rank one; RK4 of the
+full system then equals RK4 of the reduced system (x̂, y = W1σ + W2v),
+ẏ = −s (‖σ‖² K1P + ‖v‖² K2P) Δ, followed by the rank-one weight updates
+W1 ← W1 − K1P E σᵀ, W2 ← W2 − K2P E vᵀ with E = h/6 (Δ₁ + 2Δ₂ + 2Δ₃ + Δ₄) the RK4 average of
+the stage errors. The tests check it against the general NumPy path.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+
+from fmu_controller.activations import phi, saturation, sigma
+from fmu_controller.identifier_config import IdentifierConfig
+
+__all__ = [
+    "IdentifierState",
+    "StepInfo",
+    "advance",
+    "dead_zone_active",
+    "identification_error",
+    "learning_law",
+    "neural_model_rhs",
+    "project_w2",
+]
+
+# After a projection the distance is r·(1 − 4ε): rounding can never leave it above r.
+_INSIDE_BALL = 1.0 - 4.0 * np.finfo(float).eps
+
+
+def _float_array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    """Strictly parse nested lists of real numbers (no bools, strings or None) of ``shape``."""
+
+    def parse(item: object, dims: tuple[int, ...]) -> list:
+        if not dims:
+            if isinstance(item, bool) or not isinstance(item, int | float):
+                raise ValueError(f"{name}: entries must be real numbers, got {type(item).__name__}")
+            number = float(item)
+            if not math.isfinite(number):
+                raise ValueError(f"{name}: entries must be finite")
+            return number
+        if not isinstance(item, list | tuple) or len(item) != dims[0]:
+            raise ValueError(f"{name}: expected a list of length {dims[0]}")
+        return [parse(entry, dims[1:]) for entry in item]
+
+    return np.array(parse(value, shape), dtype=float)
+
+
+@dataclass(slots=True)
+class IdentifierState:
+    """State of the identifier: neural state x̂ (n,) and weights W1, W2 (n, n) of (2)."""
+
+    x_hat: np.ndarray
+    w1: np.ndarray
+    w2: np.ndarray
+
+    def copy(self) -> IdentifierState:
+        """Deep copy (independent arrays)."""
+        return IdentifierState(self.x_hat.copy(), self.w1.copy(), self.w2.copy())
+
+    def to_dict(self) -> dict[str, list]:
+        """JSON-safe dict of lists of floats; :meth:`from_dict` restores it exactly."""
+        return {"x_hat": self.x_hat.tolist(), "w1": self.w1.tolist(), "w2": self.w2.tolist()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, object], n: int) -> IdentifierState:
+        """Restore a state written by :meth:`to_dict`.
+
+        Raises
+        ------
+        ValueError
+            When ``data`` is not a mapping with exactly the keys ``x_hat``, ``w1``, ``w2`` holding
+            finite real numbers of shapes (n,), (n, n), (n, n).
+        """
+        if not isinstance(data, Mapping) or set(data) != {"x_hat", "w1", "w2"}:
+            raise ValueError("identifier state must be a mapping with keys x_hat, w1, w2")
+        return cls(
+            x_hat=_float_array("x_hat", data["x_hat"], (n,)),
+            w1=_float_array("w1", data["w1"], (n, n)),
+            w2=_float_array("w2", data["w2"], (n, n)),
+        )
+
+    @classmethod
+    def initial(cls, config: IdentifierConfig, x0: np.ndarray) -> IdentifierState:
+        """x̂ = x0, W1 = W1⁰, W2 = W2⁰."""
+        x_hat = np.array(x0, dtype=float)
+        if x_hat.shape != (config.n,) or not np.all(np.isfinite(x_hat)):
+            raise ValueError(f"x0 must be a finite vector of length {config.n}")
+        return cls(x_hat, config.w1_0.copy(), config.w2_0.copy())
+
+
+class StepInfo(NamedTuple):
+    """Facts about one :func:`advance` call, at the start of the step (time t).
+
+    Attributes
+    ----------
+    dead_zone_active : bool
+        ‖Δ(t)‖² ≤ η/λmin(Q0) (17): learning was off during the first sub-step.
+    identification_error : float
+        ‖x̂(t) − x(t)‖, the error the learning law saw.
+    """
+
+    dead_zone_active: bool
+    identification_error: float
+
+
+def _activation_argument(config: IdentifierConfig, x_hat: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return x if config.series_parallel else x_hat
+
+
+def neural_model_rhs(
+    config: IdentifierConfig, state: IdentifierState, x: np.ndarray, u: np.ndarray
+) -> np.ndarray:
+    """dx̂/dt = A x̂ + W1 σ(z) + W2 φ(z) γ(u) of (2) (z = x̂) or (84) (z = x, series-parallel).
+
+    Parameters
+    ----------
+    x : np.ndarray
+        Measured plant state (activation argument in series-parallel form).
+    u : np.ndarray
+        Plant input before the saturation γ (3).
+    """
+    z = _activation_argument(config, state.x_hat, x)
+    p = config.activation
+    return (
+        config.a_matrix @ state.x_hat
+        + state.w1 @ sigma(z, p)
+        + state.w2 @ (phi(z, p) * saturation(u, config.input_bound))
+    )
+
+
+def learning_law(
+    config: IdentifierConfig, state: IdentifierState, x: np.ndarray, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Weight rates of (15) outside the dead zone (s = 1) and before the projection (16).
+
+    Returns
+    -------
+    (np.ndarray, np.ndarray)
+        dW1/dt = −K1P Δ σ(z)ᵀ and dW2/dt = −K2P Δ (φ(z) γ(u))ᵀ, Δ = x̂ − x.
+    """
+    z = _activation_argument(config, state.x_hat, x)
+    p = config.activation
+    delta = state.x_hat - x
+    dw1 = -np.outer(config.k1p @ delta, sigma(z, p))
+    dw2 = -np.outer(config.k2p @ delta, phi(z, p) * saturation(u, config.input_bound))
+    return dw1, dw2
+
+
+def dead_zone_active(config: IdentifierConfig, delta: np.ndarray) -> bool:
+    """True inside the dead zone of (17), ‖Δ‖² ≤ η/λmin(Q0), where learning stops (s = 0)."""
+    delta = np.asarray(delta, dtype=float)
+    return bool(delta @ delta <= config.dead_zone_threshold)
+
+
+def project_w2(config: IdentifierConfig, w2: np.ndarray) -> np.ndarray:
+    """Euclidean projection of W2 onto the ball ‖W2 − W2⁰‖_F ≤ r (discrete-time (16)).
+
+    Inside the ball W2 is returned unchanged; outside, W2 − W2⁰ is scaled radially back onto
+    the sphere (just inside it). Since r < ‖W2⁰‖_F the result is never zero.
+    """
+    offset = w2 - config.w2_0
+    distance = float(np.linalg.norm(offset))
+    if distance <= config.r:
+        return w2
+    return config.w2_0 + offset * (config.r / distance * _INSIDE_BALL)
+
+
+def identification_error(state: IdentifierState, x: np.ndarray) -> float:
+    """‖Δ‖ = ‖x̂ − x‖ (Euclidean)."""
+    return float(np.linalg.norm(state.x_hat - np.asarray(x, dtype=float)))
+
+
+def _checked_inputs(
+    config: IdentifierConfig, x: np.ndarray, u: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    x = np.asarray(x, dtype=float)
+    u = np.asarray(u, dtype=float)
+    n = config.n
+    if x.shape != (n,) or u.shape != (n,):
+        raise ValueError(f"x and u must have shape ({n},), got {x.shape} and {u.shape}")
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt must be finite and > 0, got {dt}")
+    if not math.isfinite(float(x @ x + u @ u)):
+        raise ValueError("x and u must be finite")
+    return x, u
+
+
+def _rk4_substep(
+    config: IdentifierConfig,
+    state: IdentifierState,
+    x: np.ndarray,
+    u: np.ndarray,
+    h: float,
+    learn: bool,
+) -> IdentifierState:
+    """One classical RK4 step of (2)+(15) with x, u and the dead zone s held, then (16)."""
+
+    def rates(st: IdentifierState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        dw1, dw2 = learning_law(config, st, x, u) if learn else (0.0 * st.w1, 0.0 * st.w2)
+        return neural_model_rhs(config, st, x, u), dw1, dw2
+
+    def shifted(k: tuple[np.ndarray, ...], c: float) -> IdentifierState:
+        return IdentifierState(state.x_hat + c * k[0], state.w1 + c * k[1], state.w2 + c * k[2])
+
+    k1 = rates(state)
+    k2 = rates(shifted(k1, 0.5 * h))
+    k3 = rates(shifted(k2, 0.5 * h))
+    k4 = rates(shifted(k3, h))
+    x_hat, w1, w2 = (
+        base + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d)
+        for base, a, b, c, d in zip((state.x_hat, state.w1, state.w2), k1, k2, k3, k4, strict=True)
+    )
+    return IdentifierState(x_hat, w1, project_w2(config, w2))
+
+
+def advance(
+    config: IdentifierConfig,
+    state: IdentifierState,
+    x: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    *,
+    fast_path: bool = True,
+) -> tuple[IdentifierState, StepInfo]:
+    """Integrate the identifier (2)/(84) and the learning law (15)–(17) over [t, t + dt].
+
+    x and u are held constant over the step (zero-order hold); ``config.substeps`` RK4
+    sub-steps, dead zone (17) held per sub-step, projection (16) after every sub-step.
+
+    Parameters
+    ----------
+    config : IdentifierConfig
+    state : IdentifierState
+        State at t; not modified.
+    x : np.ndarray
+        Measured plant state at t, shape (n,).
+    u : np.ndarray
+        Plant input over [t, t + dt] (before the saturation γ), shape (n,).
+    dt : float
+        Step length, > 0.
+    fast_path : bool
+        Use the plain-float kernel for n = 2 in series-parallel form (same result to rounding).
+
+    Returns
+    -------
+    (IdentifierState, StepInfo)
+        The state at t + dt and facts about the step (at t).
+
+    Raises
+    ------
+    ValueError
+        For wrong shapes, non-finite x or u, or dt not finite and > 0.
+    """
+    x, u = _checked_inputs(config, x, u, dt)
+    if fast_path and config.n == 2 and config.series_parallel:
+        return _advance_two_channel(config, state, x, u, dt)
+    delta = state.x_hat - x
+    info = StepInfo(dead_zone_active(config, delta), float(np.linalg.norm(delta)))
+    h = dt / config.substeps
+    for _ in range(config.substeps):
+        learn = config.learning and not dead_zone_active(config, state.x_hat - x)
+        state = _rk4_substep(config, state, x, u, h, learn)
+    return state, info
+
+
+def _logistic(z: float) -> float:
+    """1 / (1 + e^(−z)) without overflow."""
+    if z >= 0.0:
+        return 1.0 / (1.0 + math.exp(-z))
+    e = math.exp(z)
+    return e / (1.0 + e)
+
+
+@lru_cache(maxsize=16)
+def _two_channel_constants(config: IdentifierConfig) -> tuple:
+    """The configuration as plain floats for the n = 2 kernel (cached per config object)."""
+    p = config.activation
+    return (
+        *config.a_matrix.ravel().tolist(),
+        *config.k1p.ravel().tolist(),
+        *config.k2p.ravel().tolist(),
+        *p.a.tolist(),
+        *p.b.tolist(),
+        *p.c.tolist(),
+        *config.w2_0.ravel().tolist(),
+        config.r,
+        config.dead_zone_threshold,
+        config.input_bound,
+        config.substeps,
+        config.learning,
+    )
+
+
+def _advance_two_channel(
+    config: IdentifierConfig, state: IdentifierState, x: np.ndarray, u: np.ndarray, dt: float
+) -> tuple[IdentifierState, StepInfo]:
+    """:func:`advance` for n = 2, series-parallel, on plain floats (see the module docstring)."""
+    (
+        a11, a12, a21, a22,
+        k11, k12, k21, k22,
+        l11, l12, l21, l22,
+        act_a1, act_a2, act_b1, act_b2, act_c1, act_c2,
+        c11, c12, c21, c22,
+        r, threshold, bound, substeps, learning,
+    ) = _two_channel_constants(config)  # fmt: skip
+    x1, x2 = x.tolist()
+    u1, u2 = u.tolist()
+    xh1, xh2 = state.x_hat.tolist()
+    (p11, p12), (p21, p22) = state.w1.tolist()
+    (q11, q12), (q21, q22) = state.w2.tolist()
+
+    g1 = min(max(u1, -bound), bound)  # γ(u), (3)
+    g2 = min(max(u2, -bound), bound)
+    logistic1 = act_a1 * _logistic(act_b1 * x1)
+    logistic2 = act_a2 * _logistic(act_b2 * x2)
+    s1, s2 = logistic1 - act_c1, logistic2 - act_c2  # σ(x), (4)
+    v1, v2 = (logistic1 + act_c1) * g1, (logistic2 + act_c2) * g2  # φ(x) γ(u), (5)
+    ss, vv = s1 * s1 + s2 * s2, v1 * v1 + v2 * v2
+    m11, m12 = ss * k11 + vv * l11, ss * k12 + vv * l12  # M = ‖σ‖² K1P + ‖v‖² K2P
+    m21, m22 = ss * k21 + vv * l21, ss * k22 + vv * l22
+
+    e1, e2 = xh1 - x1, xh2 - x2
+    info = StepInfo(e1 * e1 + e2 * e2 <= threshold, math.sqrt(e1 * e1 + e2 * e2))
+    h = dt / substeps
+    half, sixth = 0.5 * h, h / 6.0
+    for _ in range(substeps):
+        e1, e2 = xh1 - x1, xh2 - x2
+        learn = learning and e1 * e1 + e2 * e2 > threshold
+        n11, n12, n21, n22 = (m11, m12, m21, m22) if learn else (0.0, 0.0, 0.0, 0.0)
+        y1 = p11 * s1 + p12 * s2 + q11 * v1 + q12 * v2
+        y2 = p21 * s1 + p22 * s2 + q21 * v1 + q22 * v2
+        # stage 1: (x̂, y); the stage errors E are accumulated for the weight updates
+        f1, f2 = a11 * xh1 + a12 * xh2 + y1, a21 * xh1 + a22 * xh2 + y2
+        d1, d2 = -(n11 * e1 + n12 * e2), -(n21 * e1 + n22 * e2)
+        E1, E2 = e1, e2
+        sum1, sum2 = f1, f2
+        # stages 2 and 3 at t + h/2
+        X1, X2, Y1, Y2 = xh1 + half * f1, xh2 + half * f2, y1 + half * d1, y2 + half * d2
+        e1, e2 = X1 - x1, X2 - x2
+        f1, f2 = a11 * X1 + a12 * X2 + Y1, a21 * X1 + a22 * X2 + Y2
+        d1, d2 = -(n11 * e1 + n12 * e2), -(n21 * e1 + n22 * e2)
+        E1, E2, sum1, sum2 = E1 + 2.0 * e1, E2 + 2.0 * e2, sum1 + 2.0 * f1, sum2 + 2.0 * f2
+        X1, X2, Y1, Y2 = xh1 + half * f1, xh2 + half * f2, y1 + half * d1, y2 + half * d2
+        e1, e2 = X1 - x1, X2 - x2
+        f1, f2 = a11 * X1 + a12 * X2 + Y1, a21 * X1 + a22 * X2 + Y2
+        d1, d2 = -(n11 * e1 + n12 * e2), -(n21 * e1 + n22 * e2)
+        E1, E2, sum1, sum2 = E1 + 2.0 * e1, E2 + 2.0 * e2, sum1 + 2.0 * f1, sum2 + 2.0 * f2
+        # stage 4 at t + h
+        X1, X2, Y1, Y2 = xh1 + h * f1, xh2 + h * f2, y1 + h * d1, y2 + h * d2
+        e1, e2 = X1 - x1, X2 - x2
+        E1, E2 = sixth * (E1 + e1), sixth * (E2 + e2)
+        xh1 += sixth * (sum1 + a11 * X1 + a12 * X2 + Y1)
+        xh2 += sixth * (sum2 + a21 * X1 + a22 * X2 + Y2)
+        if learn:  # rank-one weight updates W1 -= K1P E σᵀ, W2 -= K2P E vᵀ (15)
+            z1, z2 = k11 * E1 + k12 * E2, k21 * E1 + k22 * E2
+            p11, p12, p21, p22 = p11 - z1 * s1, p12 - z1 * s2, p21 - z2 * s1, p22 - z2 * s2
+            z1, z2 = l11 * E1 + l12 * E2, l21 * E1 + l22 * E2
+            q11, q12, q21, q22 = q11 - z1 * v1, q12 - z1 * v2, q21 - z2 * v1, q22 - z2 * v2
+        # projection onto ‖W2 − W2⁰‖_F ≤ r (16)
+        o11, o12, o21, o22 = q11 - c11, q12 - c12, q21 - c21, q22 - c22
+        distance = math.sqrt(o11 * o11 + o12 * o12 + o21 * o21 + o22 * o22)
+        if distance > r:
+            scale = r / distance * _INSIDE_BALL
+            q11, q12, q21, q22 = (
+                c11 + o11 * scale,
+                c12 + o12 * scale,
+                c21 + o21 * scale,
+                c22 + o22 * scale,
+            )
+    new_state = IdentifierState(
+        np.array([xh1, xh2]), np.array([[p11, p12], [p21, p22]]), np.array([[q11, q12], [q21, q22]])
+    )
+    return new_state, info
