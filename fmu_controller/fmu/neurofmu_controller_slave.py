@@ -1,0 +1,1012 @@
+"""pythonfmu slave of ``NeuroController.fmu``: a thin FMI facade over the controller core.
+
+The class :class:`NeuroController` only maps FMI variables onto the core of
+:mod:`fmu_controller` (identifier (2)/(84) with the learning law (15)–(17), control law
+(39)–(40), compensators (43), (47), (61), (77)–(78), PD (87)); it contains no control maths.
+
+FMI timing (co-simulation): ``doStep(t, h)`` reads the inputs set for time ``t``, computes the
+control ``u(t)`` (held over ``[t, t + h]``) and advances the identifier to ``t + h`` with that
+``u`` (:func:`controller_step` of the core). The outputs after ``doStep`` are ``u(t)``, ``u1``,
+``u2``, ``tracking_error`` at ``t`` and ``x_hat``, ``w1``, ``w2``, ``identification_error`` at
+``t + h``. After ``exitInitializationMode`` all outputs are valid: they are computed from the
+parameters and the inputs set during initialization.
+
+Error handling follows ``/work/shared/FINDINGS.md``: no exception ever escapes a callback
+(pythonfmu would turn it into ``fmi2Fatal`` and later crash the host). Errors are logged through
+the FMI logger with status ``fmi2Error`` and a message naming the offending variable; ``do_step``
+then returns ``False`` (pythonfmu 0.7.0 reports that as ``fmi2Discard``, the only recoverable
+non-OK status it can return from Python) and leaves the state unchanged.
+
+The bundled copy of this module is named ``neurofmu_controller_slave_<hash>`` and imports the
+core from ``neurofmu_core_<hash>``; :mod:`fmu_controller.build` rewrites ``_CORE_PACKAGE``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import sys
+import warnings
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, ClassVar
+from xml.etree.ElementTree import Element, SubElement
+
+import numpy as np
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Boolean, Integer, Real, ScalarVariable
+
+_CORE_PACKAGE = "fmu_controller"
+_activations = importlib.import_module(f"{_CORE_PACKAGE}.activations")
+_errors = importlib.import_module(f"{_CORE_PACKAGE}.errors")
+_identifier_config = importlib.import_module(f"{_CORE_PACKAGE}.identifier_config")
+_identifier = importlib.import_module(f"{_CORE_PACKAGE}.identifier")
+_control_law = importlib.import_module(f"{_CORE_PACKAGE}.control_law")
+_controller = importlib.import_module(f"{_CORE_PACKAGE}.controller")
+
+BUILD_INFO_FILE = "neurofmu_controller_build.json"
+STATE_FORMAT = "neurofmu-controller-state"
+STATE_VERSION = 1
+
+# Log categories (FMI 2.0 LogCategories); the host selects them with fmi2SetDebugLogging.
+LOG_ERROR = "logStatusError"
+LOG_WARNING = "logStatusWarning"
+LOG_EVENTS = "logEvents"
+
+_UNITS = {
+    # name: exponents of the SI base units (FMI 2.0 BaseUnit attributes)
+    "rad": {"rad": "1"},
+    "N.m": {"kg": "1", "m": "2", "s": "-2"},
+    "s": {"s": "1"},
+    "1/s": {"s": "-1"},
+}
+
+
+# ------------------------------------------------------------------------------------------
+# Variables
+# ------------------------------------------------------------------------------------------
+
+
+def _xml_double(value: float) -> str:
+    """``value`` as an exact, schema-valid xs:double (``repr`` round-trips; INF, -INF, NaN)."""
+    value = float(value)
+    if math.isnan(value):
+        return "NaN"
+    if math.isinf(value):
+        return "INF" if value > 0 else "-INF"
+    return repr(value)
+
+
+class _RealVariable(Real):
+    """pythonfmu ``Real`` with a ``unit`` attribute and exact start values."""
+
+    def __init__(self, name: str, unit: str | None = None, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.unit = unit
+
+    def to_xml(self) -> Element:
+        """The ``ScalarVariable`` element with its ``Real`` child (unit, exact start)."""
+        parent = ScalarVariable.to_xml(self)
+        attrib = {}
+        if self.unit is not None:
+            attrib["unit"] = self.unit
+        if self.start is not None:
+            attrib["start"] = _xml_double(self.start)
+        SubElement(parent, "Real", attrib)
+        return parent
+
+
+@dataclass(frozen=True)
+class _Group:
+    """One FMU variable group: a scalar, a vector ``name[i]`` or a matrix ``name[i,j]``."""
+
+    name: str
+    kind: str  # "real" | "integer" | "boolean"
+    causality: str  # "parameter" | "input" | "output" | "constant"
+    shape: tuple[int, ...]
+    description: str
+    unit: str | None = None
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.shape)
+
+    def element_names(self) -> list[str]:
+        """FMI structured names, 1-based: ``eta``, ``x[1]``, ``w1[1,2]``."""
+        if not self.shape:
+            return [self.name]
+        if len(self.shape) == 1:
+            return [f"{self.name}[{i + 1}]" for i in range(self.shape[0])]
+        rows, cols = self.shape
+        return [f"{self.name}[{i + 1},{j + 1}]" for i in range(rows) for j in range(cols)]
+
+
+_COMPENSATOR_DOC = (
+    "0 = PD (87), 1 = exact (43), 2 = approximate (47), 3 = sliding mode (61), "
+    "4 = local optimal (77)-(78), 5 = none (U2 = 0)"
+)
+
+
+def _interface(n: int, m: int) -> list[_Group]:
+    """Every variable of the FMU, in value-reference order (inputs, outputs, parameters)."""
+    v, mat = (n,), (n, n)
+    x_doc = "(position level: joint angle θ [rad]; velocity level: joint rate θ̇ [rad/s])"
+    return [
+        # inputs
+        _Group("x", "real", "input", v, f"measured plant state x {x_doc}"),
+        _Group("dx", "real", "input", v, "measured derivative dx/dt (exact compensator (43))"),
+        _Group("x_ref", "real", "input", v, f"reference x* of (36) {x_doc}"),
+        _Group("dx_ref", "real", "input", v, "reference derivative ϕ(x*, t) = dx*/dt of (36)"),
+        _Group("u_excitation", "real", "input", v, "control applied in identify mode", "N.m"),
+        _Group("q", "real", "input", v, "measured joint angle θ (velocity level only)", "rad"),
+        _Group("q_ref", "real", "input", v, "joint angle reference θ* (velocity level)", "rad"),
+        # outputs
+        _Group("u", "real", "output", v, "control u(t), held over [t, t+h] (39)", "N.m"),
+        _Group("x_hat", "real", "output", v, "neural state x̂ at the end of the step (2)/(84)"),
+        _Group("u1", "real", "output", v, "direct part U1 of the control (40)", "N.m"),
+        _Group("u2", "real", "output", v, "compensation U2 in (39) (units of dx/dt)"),
+        _Group("identification_error", "real", "output", (), "‖Δ‖ = ‖x̂ − x‖ after the step"),
+        _Group("tracking_error", "real", "output", (), "‖Δ*‖ = ‖x − x*‖ at t (41)"),
+        _Group("dead_zone_active", "boolean", "output", (), "learning stopped by dead zone (17)"),
+        _Group("w2_distance", "real", "output", (), "‖W2 − W2⁰‖_F, ≤ r by projection (16)"),
+        _Group("w2phi_condition", "real", "output", (), "condition number of W2φ (inf = singular)"),
+        _Group("w1", "real", "output", mat, "weight W1 at the end of the step (15)"),
+        _Group("w2", "real", "output", mat, "weight W2 at the end of the step (15)-(16)"),
+        # identifier parameters (2), (15)-(17)
+        _Group("A", "real", "parameter", mat, "Hurwitz matrix A of (2)", "1/s"),
+        _Group("act_a", "real", "parameter", v, "activation gain a_i > 0 of (4)-(5)"),
+        _Group("act_b", "real", "parameter", v, "activation slope b_i > 0 of (4)-(5)"),
+        _Group("act_c", "real", "parameter", v, "activation offset c_i > 0 of (4)-(5)"),
+        _Group("K1P", "real", "parameter", mat, "learning rate K1·P of (15) (Remark 5)"),
+        _Group("K2P", "real", "parameter", mat, "learning rate K2·P of (15) (Remark 5)"),
+        _Group("eta", "real", "parameter", (), "η ≥ 0: dead zone ‖Δ‖² ≤ η/λmin(Q0) (17)"),
+        _Group("Q0", "real", "parameter", mat, "Q0 = Q0ᵀ > 0 of (12), (17)"),
+        _Group("r", "real", "parameter", (), "projection radius ‖W2 − W2⁰‖_F ≤ r (16)"),
+        _Group("W1_0", "real", "parameter", mat, "initial weight W1⁰ (Remark 4)"),
+        _Group("W2_0", "real", "parameter", mat, "initial weight and projection centre W2⁰"),
+        _Group(
+            "input_bound", "real", "parameter", (), "saturation bound of γ (3), inf = none", "N.m"
+        ),
+        _Group(
+            "series_parallel",
+            "boolean",
+            "parameter",
+            (),
+            "true: σ(x), φ(x) (84); false: parallel form σ(x̂), φ(x̂) (2)",
+        ),
+        _Group("substeps", "integer", "parameter", (), "RK4 sub-steps of the identifier per step"),
+        _Group("learning", "boolean", "parameter", (), "false freezes the weights"),
+        # controller parameters (39)-(40), (43), (47), (61), (77)-(78), (87)
+        _Group("mode", "integer", "parameter", (), "0 = identify (u = u_excitation), 1 = control"),
+        _Group("compensator", "integer", "parameter", (), _COMPENSATOR_DOC),
+        _Group("level", "integer", "parameter", (), "0 = position level, 1 = velocity level"),
+        _Group("kp", "real", "parameter", mat, "PD proportional gain (87)"),
+        _Group("kd", "real", "parameter", mat, "PD derivative gain (87)"),
+        _Group("k_sliding", "real", "parameter", (), "sliding-mode gain k of (61)"),
+        _Group(
+            "sliding_p3_inverse",
+            "boolean",
+            "parameter",
+            (),
+            "true: U2 = −k P3⁻¹ sgn(Δ*) (61); false: U2 = −k sgn(Δ*) as printed in (90)",
+        ),
+        _Group(
+            "disturbance_bound",
+            "real",
+            "parameter",
+            (),
+            "d̄ of (35) for the gain check k > λmax(P3)·d̄ (64), 0 = not checked",
+        ),
+        _Group(
+            "boundary_layer",
+            "real",
+            "parameter",
+            (),
+            "boundary layer ε of sat(Δ*/ε) (Remark 7), 0 = sgn",
+        ),
+        _Group("difference_interval", "real", "parameter", (), "τ of the difference (46)", "s"),
+        _Group("q4", "real", "parameter", mat, "Q4 of (70)"),
+        _Group("r4", "real", "parameter", mat, "R4 of Ψ (72)"),
+        _Group(
+            "k_local_optimal",
+            "real",
+            "parameter",
+            (),
+            "direct gain of U2 = −k Δ* (78)/(92); negative or NaN = LQ gain R4⁻¹P4",
+        ),
+        _Group("a0", "real", "parameter", (m, n), "constraint matrix A0 of (77)"),
+        _Group("b0", "real", "parameter", (m,), "constraint bound B0 of (77)"),
+        _Group("torque_limit", "real", "parameter", (), "actuator limit on |u|, inf = none", "N.m"),
+        _Group(
+            "lambda_outer", "real", "parameter", mat, "outer-loop gain Λ (velocity level)", "1/s"
+        ),
+        _Group(
+            "inverse_method",
+            "integer",
+            "parameter",
+            (),
+            "robust inverse of W2φ in (39)-(40): 0 = cutoff, 1 = damped, 2 = pseudo (88)",
+        ),
+        _Group(
+            "inverse_threshold", "real", "parameter", (), "ε of the robust inverse of W2φ (39)-(40)"
+        ),
+        # structure (build options)
+        _Group("n", "integer", "constant", (), "dimension of x (structural, build option)"),
+        _Group(
+            "n_constraints", "integer", "constant", (), "rows of A0, B0 (structural, build option)"
+        ),
+    ]
+
+
+# ------------------------------------------------------------------------------------------
+# Parameters <-> core configuration (pure mapping, no maths)
+# ------------------------------------------------------------------------------------------
+
+# FMU parameter -> (configuration object, field); "activation" is IdentifierConfig.activation.
+_FIELDS: dict[str, tuple[str, str]] = {
+    "A": ("identifier", "a_matrix"),
+    "act_a": ("activation", "a"),
+    "act_b": ("activation", "b"),
+    "act_c": ("activation", "c"),
+    "K1P": ("identifier", "k1p"),
+    "K2P": ("identifier", "k2p"),
+    "eta": ("identifier", "eta"),
+    "Q0": ("identifier", "q0"),
+    "r": ("identifier", "r"),
+    "W1_0": ("identifier", "w1_0"),
+    "W2_0": ("identifier", "w2_0"),
+    "input_bound": ("identifier", "input_bound"),
+    "series_parallel": ("identifier", "series_parallel"),
+    "substeps": ("identifier", "substeps"),
+    "learning": ("identifier", "learning"),
+    "mode": ("controller", "mode"),
+    "compensator": ("controller", "compensator"),
+    "level": ("controller", "level"),
+    "kp": ("controller", "kp"),
+    "kd": ("controller", "kd"),
+    "k_sliding": ("controller", "k_sliding"),
+    "sliding_p3_inverse": ("controller", "sliding_p3_inverse"),
+    "disturbance_bound": ("controller", "disturbance_bound"),
+    "boundary_layer": ("controller", "boundary_layer"),
+    "difference_interval": ("controller", "difference_interval"),
+    "q4": ("controller", "q4"),
+    "r4": ("controller", "r4"),
+    "k_local_optimal": ("controller", "k_local_optimal"),
+    "a0": ("controller", "a0"),
+    "b0": ("controller", "b0"),
+    "torque_limit": ("controller", "torque_limit"),
+    "lambda_outer": ("controller", "lambda_outer"),
+    "inverse_method": ("controller", "inverse_method"),
+    "inverse_threshold": ("controller", "inverse_threshold"),
+}
+_PARAMETER_OF_FIELD = {(obj, f): p for p, (obj, f) in _FIELDS.items()}
+_ENUMS = {"mode": "Mode", "compensator": "Compensator", "level": "ControlLevel"}
+
+
+class ParameterError(ValueError):
+    """An FMU parameter is invalid: ``parameter`` names the FMU variable (group)."""
+
+    def __init__(self, parameter: str, reason: str) -> None:
+        super().__init__(f"parameter {parameter}: {reason}")
+        self.parameter = parameter
+        self.reason = reason
+
+
+def _default_configuration(n: int) -> Any:
+    """The core configuration whose values are the FMU's parameter defaults.
+
+    n = 2: the paper's Section 4 configuration ``ControllerConfig.paper()`` (local optimal
+    compensator with the printed gain (92), W1⁰, W2⁰ of Remark 4, ...). Other n: the same
+    settings channel by channel (A = −diag(1.5, 1, 1.5, ...), K1P = K2P = diag(5, 2, 5, ...),
+    a = b = 2, c = 1/2, η = 0.1, Q0 = I) with W1⁰ = 0, W2⁰ = 3·I and r = 1 (the paper's
+    weights exist for n = 2 only).
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if n == 2:
+            return _controller.ControllerConfig.paper()
+        pattern = np.resize(np.array([1.5, 1.0]), n)
+        rates = np.diag(np.resize(np.array([5.0, 2.0]), n))
+        identifier = _identifier_config.IdentifierConfig(
+            a_matrix=-np.diag(pattern),
+            activation=_activations.ActivationParameters.paper(n),
+            k1p=rates,
+            k2p=rates,
+            eta=0.1,
+            q0=np.eye(n),
+            r=1.0,
+            w1_0=np.zeros((n, n)),
+            w2_0=3.0 * np.eye(n),
+            input_bound=math.inf,
+            series_parallel=True,
+            substeps=1,
+        )
+        paper = _controller.ControllerConfig.paper()
+        return _controller.ControllerConfig(
+            identifier=identifier,
+            compensator=paper.compensator,
+            level=paper.level,
+            mode=paper.mode,
+            k_sliding=paper.k_sliding,
+            sliding_p3_inverse=paper.sliding_p3_inverse,
+            boundary_layer=paper.boundary_layer,
+            k_local_optimal=paper.k_local_optimal,
+        )
+
+
+def _inverse_methods() -> list[Any]:
+    return list(_control_law.InverseMethod)
+
+
+def _parameter_defaults(config: Any, groups: list[_Group]) -> dict[str, list]:
+    """Flat start values of every parameter group, read from ``config``."""
+    objects = {
+        "controller": config,
+        "identifier": config.identifier,
+        "activation": config.identifier.activation,
+    }
+    out: dict[str, list] = {}
+    for group in groups:
+        if group.causality != "parameter":
+            continue
+        obj, field = _FIELDS[group.name]
+        value = getattr(objects[obj], field)
+        if group.name in _ENUMS:
+            out[group.name] = [int(value)]
+        elif group.name == "inverse_method":
+            out[group.name] = [_inverse_methods().index(value)]
+        elif group.name == "k_local_optimal":
+            out[group.name] = [-1.0 if value is None else float(value)]
+        elif group.name in ("a0", "b0"):
+            array = np.asarray(value, dtype=float)
+            if array.shape != group.shape:  # built for another number of constraint rows
+                array = np.zeros(group.shape) if group.name == "a0" else np.ones(group.shape)
+            out[group.name] = [float(a) for a in array.ravel()]
+        elif group.kind == "boolean":
+            out[group.name] = [bool(value)]
+        elif group.kind == "integer":
+            out[group.name] = [int(value)]
+        else:
+            array = np.broadcast_to(np.asarray(value, dtype=float), group.shape)
+            out[group.name] = [float(a) for a in array.ravel()]
+    return out
+
+
+def _reraise_as_parameter(exc: Exception, obj: str) -> ParameterError:
+    """Translate a core ConfigurationError of ``obj`` into the FMU parameter name."""
+    field = getattr(exc, "field", "")
+    reason = getattr(exc, "reason", str(exc))
+    leaf = field.split(".")[-1]
+    parameter = _PARAMETER_OF_FIELD.get((obj, leaf))
+    if parameter is None and obj == "controller":
+        parameter = _PARAMETER_OF_FIELD.get(("identifier", leaf))
+    if parameter is None:
+        return ParameterError(field or "configuration", reason)
+    return ParameterError(parameter, f"{reason} (core field {field})")
+
+
+def _configuration(base: Any, values: dict[str, Any]) -> tuple[Any, list[str]]:
+    """Build the core ``ControllerConfig`` from FMU parameter values (validated by the core).
+
+    Parameters
+    ----------
+    base : ControllerConfig
+        Configuration providing every field the FMU does not expose.
+    values : dict
+        Parameter group name -> scalar or ``numpy.ndarray`` of the group's shape.
+
+    Returns
+    -------
+    config : ControllerConfig
+    warnings : list of str
+        Warnings issued by the core's validation (e.g. ``SingularWeightWarning``).
+
+    Raises
+    ------
+    ParameterError
+        Naming the FMU parameter and the rule it breaks.
+    InfeasibleDesignError
+        From the core, when a design equation has no admissible solution.
+    """
+    sections: dict[str, dict[str, Any]] = {"identifier": {}, "activation": {}, "controller": {}}
+    for name, value in values.items():
+        obj, field = _FIELDS[name]
+        if name in _ENUMS:
+            value = int(value)  # validated (and named) by the core
+        elif name == "inverse_method":
+            methods = _inverse_methods()
+            if not 0 <= int(value) < len(methods):
+                allowed = ", ".join(f"{i} = {v.value}" for i, v in enumerate(methods))
+                raise ParameterError(name, f"must be one of {allowed}, got {value}")
+            value = methods[int(value)]
+        elif name == "k_local_optimal":
+            value = None if (math.isnan(value) or value < 0.0) else float(value)
+        sections[obj][field] = value
+    caught: list[str] = []
+    with warnings.catch_warnings(record=True) as records:
+        warnings.simplefilter("always")
+        try:
+            activation = _activations.ActivationParameters(**sections["activation"])
+        except _errors.ConfigurationError as exc:
+            raise _reraise_as_parameter(exc, "activation") from None
+        try:
+            identifier = replace(base.identifier, activation=activation, **sections["identifier"])
+        except _errors.ConfigurationError as exc:
+            raise _reraise_as_parameter(exc, "identifier") from None
+        try:
+            config = replace(base, identifier=identifier, **sections["controller"])
+        except _errors.ConfigurationError as exc:
+            raise _reraise_as_parameter(exc, "controller") from None
+    caught = [str(r.message) for r in records]
+    return config, caught
+
+
+# ------------------------------------------------------------------------------------------
+# The slave
+# ------------------------------------------------------------------------------------------
+
+
+class NeuroController(Fmi2Slave):
+    """Robust adaptive neurocontroller of Rodríguez & Yu (2012) as an FMI 2.0 co-simulation slave.
+
+    Variables, defaults and timing are documented in ``docs/fmu.md``. State handling: the FMU
+    state (``fmi2GetFMUstate``/``fmi2SetFMUstate``, serialisation) covers every variable value
+    plus the whole core ``ControllerState`` (x̂, W1, W2, compensator memory); it is serialised
+    as JSON, never pickled.
+    """
+
+    author = "neurofmu"
+    description = (
+        "Robust adaptive control via neural linearization and compensation "
+        "(Rodriguez & Yu 2012): dynamic neural identifier (2)/(84), learning law (15)-(17), "
+        "control law (39)-(40), compensators (43), (47), (61), (77)-(78), PD (87)"
+    )
+    log_categories: ClassVar[dict[str, str]] = {
+        LOG_ERROR: "Errors: invalid inputs, parameters, designs or FMU states.",
+        LOG_WARNING: "Warnings: questionable but accepted configurations.",
+        LOG_EVENTS: "Events: initialization summary, dead-zone switches, state restores.",
+        "logAll": "All messages.",
+    }
+
+    _defaults_cache: ClassVar[dict[tuple[int, int], tuple[Any, dict[str, list], list]]] = {}
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self._values: list[Any] = []
+        self._kind: list[str] = []
+        self._settable: list[str] = []  # "input" | "parameter" | ""
+        self._slices: dict[str, tuple[int, int, tuple[int, ...]]] = {}
+        self._phase = "instantiated"
+        self._error: str | None = None
+        self._config: Any = None
+        self._config_key: tuple | None = None
+        self._state: Any = None
+        self._time = 0.0
+        self._dead_zone = False
+        self._n = 0
+        self._m = 0
+        self._groups: list[_Group] = []
+        try:
+            _forget_duplicate_path(self.resources)
+            info = self._read_build_info()
+            self._n = int(info["n"])
+            self._setup_variables(info.get("n_constraints"))
+        except Exception as exc:  # never let an exception reach pythonfmu
+            self._error = f"instantiation failed: {type(exc).__name__}: {exc}"
+            self._log_error(self._error)
+
+    # -- construction ---------------------------------------------------------------------
+
+    def _read_build_info(self) -> dict:
+        candidates = []
+        if self.resources:
+            candidates.append(Path(self.resources) / BUILD_INFO_FILE)
+        candidates.append(Path(__file__).resolve().parent / BUILD_INFO_FILE)
+        for path in candidates:
+            if path.is_file():
+                return json.loads(path.read_text())
+        return {"n": 2, "n_constraints": None}
+
+    def _setup_variables(self, n_constraints: int | None) -> None:
+        n = self._n
+        base, defaults, initial_outputs = self._defaults(n, n_constraints)
+        self._base = base
+        m = len(defaults["b0"])
+        self._m = m
+        self._groups = _interface(n, m)
+        for group in self._groups:
+            start = len(self._values)
+            self._slices[group.name] = (start, start + group.size, group.shape)
+            if group.causality == "parameter":
+                values = defaults[group.name]
+            elif group.causality == "output":
+                values = initial_outputs.get(group.name, [0.0] * group.size)
+            elif group.causality == "constant":
+                values = [n if group.name == "n" else m]
+            else:
+                values = [0.0] * group.size
+            for name, value in zip(group.element_names(), values, strict=True):
+                self._register(group, name, value)
+
+    @classmethod
+    def _defaults(cls, n: int, n_constraints: int | None) -> tuple[Any, dict[str, list], dict]:
+        """Base configuration, parameter start values and initial outputs (cached per n, m).
+
+        The initial outputs are those of the default parameters with all inputs at their start
+        value 0, i.e. exactly what the outputs are after initialization with the defaults.
+        """
+        key = (n, n_constraints)
+        if key not in cls._defaults_cache:
+            config = _default_configuration(n)
+            m = config.n_constraints if n_constraints is None else n_constraints
+            groups = _interface(n, m)
+            defaults = _parameter_defaults(config, groups)
+            outputs: dict[str, list] = {}
+            try:
+                values = {
+                    g.name: _group_value(g, defaults[g.name])
+                    for g in groups
+                    if g.causality == "parameter"
+                }
+                start_config, _ = _configuration(config, values)
+                zeros = np.zeros(n)
+                measurement = _measurement_from(dict.fromkeys(_INPUTS, zeros))
+                state = _initial_state(start_config, measurement)
+                output = _controller.initial_output(start_config, state, measurement)
+                outputs = _output_values(output)
+            except Exception:  # defaults that cannot initialise: outputs start at 0
+                outputs = {}
+            cls._defaults_cache[key] = (config, defaults, outputs)
+        return cls._defaults_cache[key]
+
+    def _register(self, group: _Group, name: str, value: Any) -> None:
+        vr = len(self._values)
+        self._values.append(value)
+        self._kind.append(group.kind)
+        self._settable.append(group.causality if group.causality in ("input", "parameter") else "")
+        common: dict[str, Any] = {
+            "description": group.description,
+            "getter": lambda vr=vr: self._values[vr],
+            "setter": lambda v, vr=vr: self._values.__setitem__(vr, v),
+        }
+        if group.causality == "input":
+            common.update(causality=Fmi2Causality.input, variability=Fmi2Variability.continuous)
+        elif group.causality == "output":
+            variability = (
+                Fmi2Variability.discrete if group.kind == "boolean" else Fmi2Variability.continuous
+            )
+            common.update(
+                causality=Fmi2Causality.output, variability=variability, initial=Fmi2Initial.exact
+            )
+        elif group.causality == "parameter":
+            common.update(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
+        else:  # structural constant
+            common.update(
+                causality=Fmi2Causality.local,
+                variability=Fmi2Variability.constant,
+                initial=Fmi2Initial.exact,
+            )
+            common.pop("setter")
+        if group.kind == "real":
+            variable = _RealVariable(name, unit=group.unit, **common)
+        elif group.kind == "integer":
+            variable = Integer(name, **common)
+        else:
+            variable = Boolean(name, **common)
+        self.register_variable(variable, nested=False)
+
+    # -- model description ----------------------------------------------------------------
+
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
+        """pythonfmu's model description plus the ``UnitDefinitions`` the variables use."""
+        root = super().to_xml(model_options or {})
+        units = SubElement(root, "UnitDefinitions")
+        for name, exponents in _UNITS.items():
+            unit = SubElement(units, "Unit", {"name": name})
+            SubElement(unit, "BaseUnit", exponents)
+        # FMI 2.0 element order: CoSimulation, UnitDefinitions, ..., LogCategories
+        root.remove(units)
+        index = [child.tag for child in root].index("CoSimulation") + 1
+        root.insert(index, units)
+        return root
+
+    # -- logging --------------------------------------------------------------------------
+
+    def _log_error(self, message: str) -> None:
+        self.log(message, status=Fmi2Status.error, category=LOG_ERROR)
+
+    def _log_warning(self, message: str) -> None:
+        self.log(message, status=Fmi2Status.warning, category=LOG_WARNING)
+
+    def _log_event(self, message: str) -> None:
+        self.log(message, status=Fmi2Status.ok, category=LOG_EVENTS)
+
+    # -- value access (never raises) ------------------------------------------------------
+
+    def _get(self, vrs: list[int], kind: str, default: Any) -> list:
+        try:
+            values = self._values
+            kinds = self._kind
+            out = []
+            for vr in vrs:
+                if 0 <= vr < len(values) and kinds[vr] == kind:
+                    out.append(values[vr])
+                else:
+                    self._log_error(f"get: value reference {vr} is not a {kind} variable")
+                    out.append(default)
+            return out
+        except Exception as exc:
+            self._log_error(f"get: {type(exc).__name__}: {exc}")
+            return [default] * len(vrs)
+
+    def _set(self, vrs: list[int], values: list, kind: str) -> None:
+        try:
+            for vr, value in zip(vrs, values, strict=False):
+                if not (0 <= vr < len(self._values)) or self._kind[vr] != kind:
+                    self._log_error(f"set: value reference {vr} is not a {kind} variable")
+                    continue
+                settable = self._settable[vr]
+                name = self.vars[vr].name
+                if settable == "input":
+                    self._values[vr] = value
+                elif settable == "parameter":
+                    if self._phase in ("instantiated", "initialization"):
+                        self._values[vr] = value
+                    else:
+                        self._log_error(
+                            f"set: parameter {name} is fixed; it can only be set before "
+                            "exitInitializationMode (value ignored)"
+                        )
+                else:
+                    self._log_error(f"set: {name} is not an input or parameter (value ignored)")
+        except Exception as exc:
+            self._log_error(f"set: {type(exc).__name__}: {exc}")
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return self._get(vrs, "real", math.nan)
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        return self._get(vrs, "integer", 0)
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        return self._get(vrs, "boolean", False)
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        self._log_error("get: the FMU has no String variables")
+        return [""] * len(vrs)
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._set(vrs, values, "real")
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._set(vrs, values, "integer")
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._set(vrs, values, "boolean")
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self._log_error("set: the FMU has no String variables")
+
+    # -- group helpers --------------------------------------------------------------------
+
+    def _group(self, name: str) -> Any:
+        start, stop, shape = self._slices[name]
+        return _group_value_shape(shape, self._values[start:stop])
+
+    def _write(self, name: str, values: list) -> None:
+        start, stop, _ = self._slices[name]
+        self._values[start:stop] = values
+
+    def _parameter_values(self) -> dict[str, Any]:
+        return {g.name: self._group(g.name) for g in self._groups if g.causality == "parameter"}
+
+    def _parameter_key(self) -> tuple:
+        key = []
+        for g in self._groups:
+            if g.causality == "parameter":
+                start, stop, _ = self._slices[g.name]
+                key.extend(self._values[start:stop])
+        return tuple(key)
+
+    def _read_measurement(self) -> Any:
+        """The core ``Measurement`` of the current inputs, or None (logged) if not finite."""
+        start = self._slices["x"][0]
+        stop = self._slices["q_ref"][1]
+        raw = np.array(self._values[start:stop], dtype=float)
+        if not np.isfinite(raw).all():
+            bad = [start + int(i) for i in np.flatnonzero(~np.isfinite(raw))]
+            shown = ", ".join(f"{self.vars[vr].name} = {self._values[vr]}" for vr in bad)
+            self._log_error(
+                f"input {self.vars[bad[0]].name} is not finite ({shown}); step rejected"
+            )
+            return None
+        rows = raw.reshape(len(_INPUTS), self._n)
+        return _measurement_from(dict(zip(_INPUTS, rows, strict=True)))
+
+    # -- FMI callbacks --------------------------------------------------------------------
+
+    def setup_experiment(
+        self, start_time: float, stop_time: float | None = None, tolerance: float | None = None
+    ) -> None:
+        try:
+            self._time = float(start_time)
+        except Exception as exc:
+            self._log_error(f"setupExperiment: {exc}")
+
+    def enter_initialization_mode(self) -> None:
+        if self._phase == "instantiated":
+            self._phase = "initialization"
+
+    def exit_initialization_mode(self) -> None:
+        """Validate the parameters, build the core configuration and the initial outputs.
+
+        An invalid parameter or an infeasible design is logged (status ``fmi2Error``, naming the
+        parameter and the rule); pythonfmu 0.7.0 cannot return ``fmi2Error`` from this callback
+        without an exception (which it turns into ``fmi2Fatal``), so the instance is put into a
+        failed state in which every ``doStep`` returns ``fmi2Discard`` with the same message.
+        """
+        try:
+            if self._error is not None:
+                self._log_error(self._error)
+                return
+            self._phase = "step"
+            if not self._configure():
+                return
+            measurement = self._read_measurement()
+            if measurement is None:
+                self._error = "exitInitializationMode: inputs are not finite"
+                return
+            state = _initial_state(self._config, measurement)
+            output = _controller.initial_output(self._config, state, measurement)
+            self._state = state
+            self._publish(output, state)
+            self._log_event(
+                f"initialized: n = {self._n}, compensator = {self._config.compensator.name}, "
+                f"mode = {_enum_name(self._config.mode)}, level = {self._config.level.name}, "
+                f"dead-zone threshold ‖Δ‖² ≤ {self._config.identifier.dead_zone_threshold:.6g}"
+            )
+        except Exception as exc:
+            self._error = f"exitInitializationMode failed: {type(exc).__name__}: {exc}"
+            self._log_error(self._error)
+
+    def _configure(self) -> bool:
+        """(Re)build the core configuration from the parameters; log and flag on failure."""
+        key = self._parameter_key()
+        if key == self._config_key and self._config is not None:
+            return True
+        try:
+            config, messages = _configuration(self._base, self._parameter_values())
+        except ParameterError as exc:
+            self._error = f"invalid {exc}"
+        except _errors.InfeasibleDesignError as exc:
+            self._error = f"infeasible design: {exc}"
+        except _errors.ConfigurationError as exc:
+            self._error = f"invalid configuration: {exc}"
+        else:
+            for message in messages:
+                self._log_warning(f"configuration: {message}")
+            self._config = config
+            self._config_key = key
+            return True
+        self._log_error(self._error)
+        return False
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        """Compute u(t) from the inputs at ``current_time`` and advance to ``t + h``."""
+        try:
+            if self._error is not None:
+                self._log_error(f"doStep rejected: {self._error}")
+                return False
+            if self._phase != "step":
+                self._log_error(f"doStep rejected: called in phase {self._phase!r}")
+                return False
+            if not (step_size > 0.0 and math.isfinite(step_size)):
+                self._log_error(f"doStep rejected: communication step size {step_size} <= 0")
+                return False
+            measurement = self._read_measurement()
+            if measurement is None:
+                return False
+            with np.errstate(all="ignore"):  # overflow shows up as a non-finite output
+                state, output = _controller.controller_step(
+                    self._config, self._state, measurement, step_size
+                )
+            if not self._publish(output, state):
+                return False
+            self._state = state
+            self._time = current_time + step_size
+            return True
+        except Exception as exc:
+            self._log_error(f"doStep failed at t = {current_time}: {type(exc).__name__}: {exc}")
+            return False
+
+    def _publish(self, output: Any, state: Any) -> bool:
+        """Write the core output to the FMU outputs; refuse (logged) non-finite values."""
+        values = _output_values(output)
+        for name, vals in values.items():
+            if name == "w2phi_condition" or name == "dead_zone_active":
+                continue
+            if not all(math.isfinite(v) for v in vals):
+                self._log_error(f"output {name} would not be finite ({vals}); step rejected")
+                return False
+        for name, vals in values.items():
+            self._write(name, vals)
+        dead_zone = bool(values["dead_zone_active"][0])
+        if dead_zone != self._dead_zone:
+            self._dead_zone = dead_zone
+            self._log_event(f"dead zone (17) {'entered' if dead_zone else 'left'}")
+        return True
+
+    def terminate(self) -> None:
+        self._phase = "terminated"
+
+    # -- FMU state ------------------------------------------------------------------------
+
+    def _get_fmu_state(self) -> dict[str, Any]:
+        """Snapshot: all variable values, the phase and the whole core ``ControllerState``."""
+        try:
+            return {
+                "format": STATE_FORMAT,
+                "version": STATE_VERSION,
+                "n": self._n,
+                "n_constraints": self._m,
+                "phase": self._phase,
+                "error": self._error,
+                "time": self._time,
+                "dead_zone": self._dead_zone,
+                "values": list(self._values),
+                "controller_state": None if self._state is None else self._state.to_dict(),
+            }
+        except Exception as exc:
+            self._log_error(f"getFMUstate failed: {type(exc).__name__}: {exc}")
+            return {"format": STATE_FORMAT, "invalid": f"getFMUstate failed: {exc}"}
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        """Restore a snapshot atomically; an invalid one is logged and changes nothing."""
+        try:
+            problem = _check_state(state, self._n, self._m, self._kind)
+            if problem is not None:
+                self._log_error(f"setFMUstate: invalid FMU state ({problem}); state unchanged")
+                return
+            controller_state = None
+            if state["controller_state"] is not None:
+                controller_state = _controller.ControllerState.from_dict(
+                    state["controller_state"], self._n
+                )
+            previous = (list(self._values), self._config, self._config_key, self._error)
+            self._values = [
+                float(v) if k == "real" else v
+                for v, k in zip(state["values"], self._kind, strict=True)
+            ]
+            self._error = state["error"]
+            if state["phase"] == "step" and self._error is None and not self._configure():
+                self._values, self._config, self._config_key, self._error = previous
+                self._log_error("setFMUstate: its parameters are invalid; state unchanged")
+                return
+            self._phase = state["phase"]
+            self._time = float(state["time"])
+            self._dead_zone = bool(state["dead_zone"])
+            self._state = controller_state
+            self._log_event(f"FMU state restored (t = {self._time})")
+        except Exception as exc:
+            self._log_error(
+                f"setFMUstate: invalid FMU state ({type(exc).__name__}: {exc}); state unchanged"
+            )
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        """JSON bytes of a snapshot (floats written exactly; never pickle)."""
+        try:
+            return json.dumps(state, allow_nan=True, separators=(",", ":")).encode("utf-8")
+        except Exception as exc:
+            return json.dumps({"format": STATE_FORMAT, "invalid": str(exc)}).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
+        """Decode serialised bytes; hostile input yields a marker that setFMUstate rejects."""
+        try:
+            state = json.loads(bytes(data).decode("utf-8"))
+        except Exception as exc:
+            return {"format": STATE_FORMAT, "invalid": f"not a serialised state: {exc}"}
+        if not isinstance(state, dict):
+            return {"format": STATE_FORMAT, "invalid": "not a serialised state: not an object"}
+        return state
+
+
+# ------------------------------------------------------------------------------------------
+# Helpers (module level so that the class stays a facade)
+# ------------------------------------------------------------------------------------------
+
+_INPUTS = ("x", "dx", "x_ref", "dx_ref", "u_excitation", "q", "q_ref")
+
+
+def _forget_duplicate_path(resources: str | None) -> None:
+    """Keep one ``sys.path`` entry for this FMU's resources.
+
+    pythonfmu inserts the resources folder into ``sys.path`` on every instantiation (and on
+    every reset); without this, 1,000 instantiations leave 1,000 entries behind.
+    """
+    if not resources:
+        return
+    while sys.path.count(resources) > 1:
+        del sys.path[len(sys.path) - 1 - sys.path[::-1].index(resources)]
+
+
+def _group_value_shape(shape: tuple[int, ...], flat: list) -> Any:
+    if not shape:
+        return flat[0]
+    return np.array(flat, dtype=float).reshape(shape)
+
+
+def _group_value(group: _Group, flat: list) -> Any:
+    return _group_value_shape(group.shape, flat)
+
+
+def _enum_name(value: Any) -> str:
+    return getattr(value, "name", str(value))
+
+
+def _measurement_from(inputs: dict[str, np.ndarray]) -> Any:
+    return _controller.Measurement(**inputs)
+
+
+def _initial_state(config: Any, measurement: Any) -> Any:
+    """The core's initial ``ControllerState``: x̂(0) = x(0), W1 = W1⁰, W2 = W2⁰."""
+    return _controller.ControllerState.initial(config, measurement.x)
+
+
+def _output_values(output: Any) -> dict[str, list]:
+    """Flat FMU output values of a core ``ControllerOutput``."""
+
+    def vec(a: Any) -> list[float]:
+        return np.asarray(a, dtype=float).ravel().tolist()
+
+    return {
+        "u": vec(output.u),
+        "x_hat": vec(output.x_hat),
+        "u1": vec(output.u1),
+        "u2": vec(output.u2),
+        "identification_error": [float(output.identification_error)],
+        "tracking_error": [float(output.tracking_error)],
+        "dead_zone_active": [bool(output.dead_zone_active)],
+        "w2_distance": [float(output.w2_distance)],
+        "w2phi_condition": [float(output.w2phi_condition)],
+        "w1": vec(output.w1),
+        "w2": vec(output.w2),
+    }
+
+
+def _check_state(state: Any, n: int, m: int, kinds: list[str]) -> str | None:
+    """Why ``state`` is not a snapshot of this FMU, or None when its structure is valid."""
+    if not isinstance(state, dict):
+        return "not an object"
+    if state.get("format") != STATE_FORMAT:
+        return "not a NeuroController FMU state"
+    if "invalid" in state:
+        return str(state["invalid"])
+    if state.get("version") != STATE_VERSION:
+        return f"unsupported version {state.get('version')!r}"
+    if state.get("n") != n or state.get("n_constraints") != m:
+        return f"built for n = {state.get('n')}, n_constraints = {state.get('n_constraints')}"
+    if state.get("phase") not in ("instantiated", "initialization", "step", "terminated"):
+        return f"unknown phase {state.get('phase')!r}"
+    if state.get("error") is not None and not isinstance(state.get("error"), str):
+        return "error must be a string or null"
+    if not isinstance(state.get("time"), int | float) or isinstance(state.get("time"), bool):
+        return "time must be a number"
+    if not isinstance(state.get("dead_zone"), bool):
+        return "dead_zone must be a bool"
+    values = state.get("values")
+    if not isinstance(values, list) or len(values) != len(kinds):
+        return f"values must be a list of {len(kinds)} entries"
+    types = {"real": (int, float), "integer": (int,), "boolean": (bool,)}
+    for i, (value, kind) in enumerate(zip(values, kinds, strict=True)):
+        if not isinstance(value, types[kind]) or (kind != "boolean" and isinstance(value, bool)):
+            return f"value {i} must be {kind}"
+    cs = state.get("controller_state")
+    if cs is not None and not isinstance(cs, dict):
+        return "controller_state must be an object or null"
+    if state["phase"] == "step" and state.get("error") is None and cs is None:
+        return "controller_state missing"
+    return None
