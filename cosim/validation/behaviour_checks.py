@@ -121,11 +121,11 @@ def state_get_set(ctx: CheckContext) -> Outcome:
     k = max(1, n // 2)
     instance, _ = _started(fut)
     instance.run(k)
-    t_snap = instance.time
+    t_snap, clock = instance.time, instance.clock
     at_snapshot = Trajectory(instance.names, [t_snap], [instance.observe()])
     state = instance.get_state()
     original = instance.run(n)
-    instance.set_state(state, t_snap)
+    instance.set_state(state, clock)
     restored_now = Trajectory(instance.names, [t_snap], [instance.observe()])
     _compare_restored("canGetAndSetFMUstate", at_snapshot, restored_now)
     restored = instance.run(n)
@@ -145,7 +145,7 @@ def state_serialize(ctx: CheckContext) -> Outcome:
     k = max(1, n // 2)
     first, _ = _started(fut)
     first.run(k)
-    t_snap = first.time
+    t_snap, clock = first.time, first.clock
     state = first.get_state()
     blob = first.slave.serializeFMUstate(state)
     first.slave.freeFMUstate(state)
@@ -153,7 +153,7 @@ def state_serialize(ctx: CheckContext) -> Outcome:
     first.close()
     second, _ = _started(fut)
     restored_state = second.slave.deSerializeFMUstate(blob)
-    second.set_state(restored_state, t_snap)
+    second.set_state(restored_state, clock)
     restored = second.run(n)
     second.slave.freeFMUstate(restored_state)
     second.close()

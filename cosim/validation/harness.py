@@ -280,6 +280,9 @@ def _start_float(v: ModelVariable) -> float:
     return value if math.isfinite(value) else 0.0
 
 
+Clock = tuple[float, float, int]
+
+
 class Instance:
     """One FMU instance through its life cycle: start, step, observe, terminate and free."""
 
@@ -293,22 +296,33 @@ class Instance:
             kind = "Real" if v.type in ("Real", "Float64") else v.type
             self._by_type.setdefault(kind, []).append((j, v.valueReference))
         self.live = False
-        self.time = fut.start_time
+        self._clock: Clock = (fut.start_time, 0.0, 0)
+
+    @property
+    def time(self) -> float:
+        """Current communication point, ``origin + k·h`` (no accumulated rounding)."""
+        origin, h, k = self._clock
+        return origin + k * h
+
+    @property
+    def clock(self) -> Clock:
+        """``(origin, h, k)``: the time as the runs compute it; restore it with the state."""
+        return self._clock
 
     def start(self, start_time: float | None = None) -> None:
         """Instantiate, set up the experiment, set the inputs and initialize."""
         fut = self.fut
-        self.time = fut.start_time if start_time is None else start_time
+        self._clock = (fut.start_time if start_time is None else start_time, 0.0, 0)
         self.slave.instantiate(callbacks=fut.log.callbacks)
         self.live = True
-        self.slave.setupExperiment(startTime=self.time)
-        self.slave.enterInitializationMode()
-        self.set_inputs(self.time)
-        self.slave.exitInitializationMode()
+        self._initialize()
 
     def restart(self) -> None:
         """After ``fmi2Reset``: set up the experiment and initialize again."""
-        self.time = self.fut.start_time
+        self._clock = (self.fut.start_time, 0.0, 0)
+        self._initialize()
+
+    def _initialize(self) -> None:
         self.slave.setupExperiment(startTime=self.time)
         self.slave.enterInitializationMode()
         self.set_inputs(self.time)
@@ -337,23 +351,25 @@ class Instance:
                 row[j] = float(value)
         return row
 
-    def step(self, h: float) -> None:
-        """Set the inputs at the current time and advance by one communication step ``h``."""
-        self.set_inputs(self.time)
-        self.slave.doStep(self.time, h)
-        self.time = self.time + h
-
     def run(
         self, steps: int, h: float | None = None, record: Trajectory | None = None
     ) -> Trajectory:
-        """Take ``steps`` steps of size ``h`` (default step), recording outputs after each."""
+        """Take ``steps`` steps of size ``h`` (default step), recording outputs after each.
+
+        The communication points are ``origin + k·h`` with ``origin`` the time at which the
+        step size last changed, so interleaved and continuous runs call ``fmi2DoStep`` with
+        bit-identical times.
+        """
         h = self.fut.step_size if h is None else h
         trajectory = record if record is not None else Trajectory(self.names)
-        t0 = self.time
-        for k in range(1, steps + 1):
-            self.set_inputs(self.time)
-            self.slave.doStep(self.time, h)
-            self.time = t0 + k * h  # no accumulation of rounding errors
+        if h != self._clock[1]:
+            self._clock = (self.time, h, 0)
+        origin = self._clock[0]
+        for _ in range(steps):
+            t = self.time
+            self.set_inputs(t)
+            self.slave.doStep(t, h)
+            self._clock = (origin, h, self._clock[2] + 1)
             trajectory.times.append(self.time)
             trajectory.rows.append(self.observe())
         return trajectory
@@ -362,10 +378,10 @@ class Instance:
         """``fmi2GetFMUstate``."""
         return self.slave.getFMUstate()
 
-    def set_state(self, state: object, time: float) -> None:
-        """``fmi2SetFMUstate`` and rewind the communication time to ``time``."""
+    def set_state(self, state: object, clock: Clock) -> None:
+        """``fmi2SetFMUstate`` and rewind the communication time to ``clock``."""
         self.slave.setFMUstate(state)
-        self.time = time
+        self._clock = clock
 
     def close(self, terminate: bool = True) -> None:
         """Terminate (optionally) and free the instance; safe to call twice."""

@@ -58,6 +58,17 @@ class FmuReport:
         """True when no check failed."""
         return all(result.passed for result in self.results)
 
+    def verdicts(self) -> dict[str, str]:
+        """Check name -> verdict."""
+        return {result.name: result.verdict for result in self.results}
+
+    def result(self, name: str) -> CheckResult:
+        """The result of check ``name`` (KeyError if it was not run)."""
+        for result in self.results:
+            if result.name == name:
+                return result
+        raise KeyError(name)
+
     def to_dict(self) -> dict:
         """JSON-ready form."""
         return {

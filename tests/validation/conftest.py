@@ -1,0 +1,40 @@
+"""Fixtures of the validator's tests: the test FMUs, built once, and their validation reports.
+
+Each FMU is validated once per session (all checks, two worker processes at a time); the tests
+then look at the shared reports, which keeps the suite well inside its time budget.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from validate_test_fmus import DEFECTS, build
+
+from cosim.validation import FmuReport, Options, validate_fmu
+
+REFERENCE_DIR = Path(__file__).resolve().parents[1] / "reference"
+JOBS = 2
+
+
+@pytest.fixture(scope="session")
+def test_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str | None, Path]:
+    """The sound spring FMU (key ``None``) and its four broken variants, by defect."""
+    folder = tmp_path_factory.mktemp("validate-fmus")
+    return {defect: build(defect, folder) for defect in DEFECTS}
+
+
+@pytest.fixture(scope="session")
+def test_fmu_reports(test_fmus: dict[str | None, Path]) -> dict[str | None, FmuReport]:
+    """Every check on every test FMU (no reference results)."""
+    return {defect: validate_fmu(fmu, jobs=JOBS) for defect, fmu in test_fmus.items()}
+
+
+@pytest.fixture(scope="session")
+def our_fmu_reports(plant_fmu: Path, controller_fmu: Path) -> dict[str, FmuReport]:
+    """The full gate on our two FMUs, regression against ``tests/reference``."""
+    options = Options(reference=str(REFERENCE_DIR))
+    return {
+        fmu.stem: validate_fmu(fmu, options=options, jobs=JOBS)
+        for fmu in (plant_fmu, controller_fmu)
+    }

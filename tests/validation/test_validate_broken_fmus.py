@@ -1,0 +1,90 @@
+"""The gate passes a sound FMU and fails each deliberately broken one on the right check."""
+
+from __future__ import annotations
+
+import pytest
+
+from cosim.validation import FmuReport
+
+STATIC = {
+    "fmpy-validation",
+    "co-simulation-binary",
+    "start-values",
+    "units",
+    "default-experiment",
+    "capability-flags",
+}
+# checks that step the FMU past t = 0.05 s, where the "segfault" variant kills its process
+STEPPING_PAST_CRASH = {
+    "lifecycle-twice",
+    "two-instances",
+    "reset",
+    "state-get-set",
+    "state-serialize",
+    "smoke-run",
+    "variable-step",
+}
+
+
+def failing(report: FmuReport) -> set[str]:
+    """Names of the checks that failed or could not run."""
+    return {name for name, verdict in report.verdicts().items() if verdict not in ("pass", "skip")}
+
+
+def test_sound_fmu_passes_every_check(test_fmu_reports):
+    report = test_fmu_reports[None]
+    verdicts = report.verdicts()
+    assert report.passed, [(r.name, r.detail) for r in report.results if not r.passed]
+    assert verdicts.pop("regression") == "skip"  # no reference folder given
+    assert set(verdicts.values()) == {"pass"}
+    assert "bit-identical" in report.result("state-get-set").detail
+
+
+@pytest.mark.parametrize(
+    ("defect", "expected_failures", "phrase"),
+    [
+        ("state_liar", {"state-get-set", "state-serialize"}, "=true is a lie"),
+        ("nan_output", {"smoke-run", "variable-step"}, "non-finite"),
+        ("missing_unit", {"units"}, "damping"),
+    ],
+)
+def test_broken_fmu_fails_exactly_the_right_checks(
+    test_fmu_reports, defect, expected_failures, phrase
+):
+    report = test_fmu_reports[defect]
+    assert not report.passed
+    assert failing(report) == expected_failures
+    for name in expected_failures:
+        assert report.result(name).verdict == "fail"
+        assert phrase in report.result(name).detail
+
+
+def test_state_liar_is_caught_right_after_the_restore(test_fmu_reports):
+    detail = test_fmu_reports["state_liar"].result("state-get-set").detail
+    assert detail.startswith("canGetAndSetFMUstate=true is a lie")
+    assert "differs at t=" in detail
+
+
+def test_nan_output_names_the_signal_and_the_first_bad_time(test_fmu_reports):
+    # the energy output turns NaN once t > 0.1 s: the first sample after it is t = 0.11 s
+    detail = test_fmu_reports["nan_output"].result("smoke-run").detail
+    assert detail.startswith("energy is nan at t=0.11")
+
+
+def test_crashing_fmu_is_reported_per_check_and_the_validator_survives(test_fmu_reports):
+    report = test_fmu_reports["segfault"]
+    assert failing(report) == STEPPING_PAST_CRASH
+    for name in STEPPING_PAST_CRASH:
+        detail = report.result(name).detail
+        assert detail == "host process died with signal 11 (SIGSEGV) during fmi2DoStep"
+    verdicts = report.verdicts()
+    assert all(verdicts[name] == "pass" for name in STATIC)
+    # one step only, at t = 0, before the crash condition: the check itself passes
+    assert verdicts["non-finite-inputs"] == "pass"
+
+
+def test_every_check_ran_in_its_own_worker(test_fmu_reports):
+    # a crash in one check did not stop the next: every check has a result and a duration
+    report = test_fmu_reports["segfault"]
+    assert len(report.results) == 15
+    assert all(r.duration > 0 for r in report.results)
