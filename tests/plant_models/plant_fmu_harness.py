@@ -27,8 +27,14 @@ STATUS_ERROR = 3
 class Plant:
     """One instance of the plant FMU; ``messages`` collects ``(status, text)`` log entries."""
 
-    def __init__(self, unzip_dir: Path, guid: str, name: str = "plant") -> None:
-        self.messages: list[tuple[int, str]] = []
+    def __init__(
+        self,
+        unzip_dir: Path,
+        guid: str,
+        name: str = "plant",
+        messages: list[tuple[int, str]] | None = None,
+    ) -> None:
+        self.messages: list[tuple[int, str]] = [] if messages is None else messages
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
