@@ -150,8 +150,14 @@ def _rk4(x: State4, tau1: float, tau2: float, t: float, h: float, ph: Phase) -> 
     )
 
 
+#: Largest number of sub-steps in one communication step (as TLR_MAX_SUBSTEPS in the C FMU).
+MAX_SUBSTEPS = 1e8
+
+
 def substep_count(span: float, h: float) -> int:
     """Number of RK4 sub-steps covering ``span`` with step ``h``; the last one is shortened."""
+    if span / h > MAX_SUBSTEPS:
+        raise ValueError(f"h_internal: {h!r} needs more than {MAX_SUBSTEPS:.0e} sub-steps")
     return max(1, math.ceil(span / h - 1e-9))
 
 
