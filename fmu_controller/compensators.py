@@ -297,9 +297,9 @@ def local_optimal_constrained(
     """
     import daqp
 
-    h = np.ascontiguousarray(2.0 * r4)
+    h = np.array(2.0 * r4, order="C")
     f = np.ascontiguousarray(2.0 * (weight @ delta_star))
-    a = np.ascontiguousarray(a0, dtype=float)
+    a = np.array(a0, dtype=float, order="C")  # daqp needs writable buffers
     bupper = np.ascontiguousarray(b0 - a0 @ u1, dtype=float)
     blower = np.full_like(bupper, -1e30)
     sense = np.zeros(bupper.shape[0], dtype=np.int32)
