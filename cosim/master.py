@@ -41,14 +41,15 @@ is marked diverged at that time: a diverged run is a result, not an exception.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
+import operator
 import shutil
 import time as _time
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -269,10 +270,8 @@ class _Slave:
         """Terminate and free the instance, remove the unpacked FMU."""
         try:
             if self.instantiated:
-                try:
+                with contextlib.suppress(Exception):  # a failed FMU may refuse terminate
                     self.fmu.terminate()
-                except Exception:  # noqa: S110 - a failed FMU may refuse terminate
-                    pass
                 self.fmu.freeInstance()
             else:
                 self.fmu.freeLibrary()
@@ -306,6 +305,7 @@ class _Route:
 
     in_names: list[str]
     in_index: np.ndarray
+    gather: Callable[[], None]
     in_vr: Any
     in_buf: Any
     in_view: np.ndarray
@@ -433,16 +433,17 @@ class Master:
             for kind, vs, slot in other_blocks[sname]:
                 ctype = ctypes.c_int
                 buf = (ctype * len(vs))()
-                vr = (fmi2ValueReference * len(vs))(*[slave.variables[v].valueReference for v in vs])
+                refs = [slave.variables[v].valueReference for v in vs]
+                vr = (fmi2ValueReference * len(vs))(*refs)
                 other.append(
                     (kind, vr, buf, np.ctypeslib.as_array(buf), slice(slot, slot + len(vs)))
                 )
+            in_index = [index[driven[e]] for e in ins]
             self.routes[sname] = _Route(
                 in_names=ins,
-                in_index=np.array([index[driven[e]] for e in ins], dtype=np.intp),
-                in_vr=(fmi2ValueReference * max(len(ins), 1))(
-                    *[v.valueReference for v in in_vars]
-                ),
+                in_index=np.array(in_index, dtype=np.intp),
+                gather=_gatherer(self.signals, in_index, in_buf),
+                in_vr=(fmi2ValueReference * max(len(ins), 1))(*[v.valueReference for v in in_vars]),
                 in_buf=in_buf,
                 in_view=np.ctypeslib.as_array(in_buf)[: len(ins)],
                 out_offset=offset,
@@ -492,7 +493,7 @@ class Master:
         n = len(route.in_names)
         if not n:
             return 0
-        np.take(self.signal_view, route.in_index, out=route.in_view)
+        route.gather()
         return slave.set_real(slave.fmu.component, route.in_vr, n, route.in_buf)
 
     def _set_sources(self, t: float) -> None:
@@ -623,8 +624,7 @@ class Master:
         """'' when every signal is finite and within its bound, else a one-line reason."""
         sig = self.signal_view
         np.multiply(sig, self.inverse_bounds, out=check)
-        np.abs(check, out=check)
-        if check.max(initial=0.0) <= 1.0:
+        if check.dot(check) <= 1.0:
             return ""
         for name, value, bound in zip(self.signal_names, sig, self.bounds, strict=True):
             if not math.isfinite(value):
@@ -655,8 +655,7 @@ class Master:
         inv = self.inverse_bounds
         sources = self.source_slots
         signals = self.signals
-        take = np.take
-        multiply, absolute = np.multiply, np.abs
+        multiply = np.multiply
         plan = []
         for sname in self.system.order:  # type: ignore[union-attr]
             slave, route = self.slaves[sname], self.routes[sname]
@@ -668,8 +667,7 @@ class Master:
                     slave.do_step,
                     slave.get_real,
                     len(route.in_names),
-                    route.in_index,
-                    route.in_view,
+                    route.gather,
                     route.in_vr,
                     route.in_buf,
                     len(route.out_names),
@@ -688,9 +686,23 @@ class Master:
                 t = t0 + k * h
                 for values, a, b in sources:
                     signals[a:b] = values(t)
-                for sname, comp, set_real, do_step, get_real, n_in, idx, view, ivr, ibuf, n_out, ovr, optr, other in plan:  # noqa: E501
+                for (
+                    sname,
+                    comp,
+                    set_real,
+                    do_step,
+                    get_real,
+                    n_in,
+                    gather,
+                    ivr,
+                    ibuf,
+                    n_out,
+                    ovr,
+                    optr,
+                    other,
+                ) in plan:
                     if n_in:
-                        take(sig, idx, out=view)
+                        gather()
                         if set_real(comp, ivr, n_in, ibuf) > 1:
                             return k, self._fmu_failure(sname, "setReal", 3), t, row
                     status = do_step(comp, t, h, 1)
@@ -700,9 +712,10 @@ class Master:
                         return k, self._fmu_failure(sname, "getReal", 3), t, row
                     if other:
                         self._read_outputs(sname)
+                # fast test: Σ(s_i/b_i)² ≤ 1 implies every |s_i| ≤ b_i, and a non-finite value
+                # makes it NaN (unbounded signals have 1/b = 0 and inf·0 = NaN)
                 multiply(sig, inv, out=check)
-                absolute(check, out=check)
-                if not check.max(initial=0.0) <= 1.0:
+                if not check.dot(check) <= 1.0 and self._check(check):
                     return k + 1, self._check(check), t0 + (k + 1) * h, row
                 if (k + 1) % every == 0:
                     records[row, 0] = t0 + (k + 1) * h
@@ -781,6 +794,25 @@ class Master:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _gatherer(signals: Any, index: list[int], buffer: Any) -> Callable[[], None]:
+    """A function copying ``signals[index]`` into ``buffer`` (faster than numpy for a few)."""
+    if not index:
+        return lambda: None
+    if len(index) == 1:
+        (i,) = index
+
+        def gather_one() -> None:
+            buffer[0] = signals[i]
+
+        return gather_one
+    getter = operator.itemgetter(*index)
+
+    def gather() -> None:
+        buffer[:] = getter(signals)
+
+    return gather
 
 
 def _stderr_is_tty() -> bool:

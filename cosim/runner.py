@@ -115,7 +115,8 @@ def run_scenario(
 
 def _matrix(result: np.ndarray, signal: str, n: int) -> list[list[float]]:
     """The last recorded value of ``signal[i,j]`` as an n×n nested list."""
-    return [[float(result[f"{signal}[{i},{j}]"][-1]) for j in range(1, n + 1)] for i in range(1, n + 1)]
+    rows = range(1, n + 1)
+    return [[float(result[f"{signal}[{i},{j}]"][-1]) for j in rows] for i in rows]
 
 
 def _window_error(result: np.ndarray, signal: str) -> float:
@@ -169,8 +170,10 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
                 description=f"{scenario.name} window {loop + 1}",
             )
             wall += outcome.wall_time
-            error = math.inf if outcome.diverged else _window_error(
-                outcome.result, f"{ctrl}.identification_error"
+            error = (
+                math.inf
+                if outcome.diverged
+                else _window_error(outcome.result, f"{ctrl}.identification_error")
             )
             entry = {"loop": loop + 1, "W1_0": w1.tolist(), "W2_0": w2.tolist(), "rms_error": error}
             history.append(entry)
@@ -181,7 +184,8 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
                 break
             w1 = np.array(_matrix(outcome.result, f"{ctrl}.w1", n))
             w2 = np.array(_matrix(outcome.result, f"{ctrl}.w2", n))
-    assert best is not None and best_outcome is not None
+    assert best is not None
+    assert best_outcome is not None
     best_outcome.wall_time = wall
     extra = {
         "weight_search": {
@@ -240,8 +244,12 @@ def effective_gains(
             Connection("ref.value", f"{controller}.x_ref"),
             Connection("zero.value", f"{controller}.dx_ref"),
         ]
-        system = System([Component(controller, comp.fmu, params)], connections, sources,
-                        outputs=[f"{controller}.u"])
+        system = System(
+            [Component(controller, comp.fmu, params)],
+            connections,
+            sources,
+            outputs=[f"{controller}.u"],
+        )
         with Master(system) as master:
             out = master.run(h, h, progress=False).result
         return np.array([out[f"{controller}.u[{i}]"][-1] for i in range(1, n + 1)])
@@ -262,9 +270,7 @@ def _matched_pd(scenario: Scenario, out_dir: Path | None, progress: bool | None)
     mp = scenario.matched_pd
     dist = scenario.system.component(mp["controller"]).fmu.parent
     reference = load_scenario(mp["reference"], dist=dist)
-    kp, kd = effective_gains(
-        reference, mp["probe"], mp["delta"], controller=mp["controller"]
-    )
+    kp, kd = effective_gains(reference, mp["probe"], mp["delta"], controller=mp["controller"])
     system = scenario.system.with_parameters(
         {mp["controller"]: {"kp": kp.tolist(), "kd": kd.tolist()}}
     )

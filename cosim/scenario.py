@@ -217,7 +217,7 @@ def parse_override(item: str) -> tuple[list[str], Any]:
     if not dot or not rest:
         if head in ("name", "description", "kind"):
             return [head], parse_value(text.strip())
-        raise ScenarioError(f"--set {item}", "expected TABLE.KEY=VALUE or COMPONENT.PARAMETER=VALUE")
+        raise ScenarioError(f"--set {item}", "expected TABLE.KEY=VALUE or COMPONENT.NAME=VALUE")
     return [head, rest], parse_value(text.strip())
 
 
@@ -414,7 +414,9 @@ def build_scenario(
         )
         init = weight_search.get("init", "random")
         if init not in ("random", "parameters"):
-            raise ScenarioError("weight_search.init", f"must be 'random' or 'parameters', got {init!r}")
+            raise ScenarioError(
+                "weight_search.init", f"must be 'random' or 'parameters', got {init!r}"
+            )
         weight_search["init"] = init
         weight_search["controller"] = weight_search.get("controller", "controller")
         if weight_search["controller"] not in components_data:

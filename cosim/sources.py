@@ -109,9 +109,13 @@ def _vector(name: str, value: Any, n: int) -> tuple[float, ...]:
         raise ScenarioError(name, f"must be a number or a list of {n} numbers, got {value!r}")
     if isinstance(value, int | float):
         return (float(value),) * n
-    if isinstance(value, Sequence) and not isinstance(value, str) and len(value) == n:
-        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
-            return tuple(float(v) for v in value)
+    if (
+        isinstance(value, Sequence)
+        and not isinstance(value, str)
+        and len(value) == n
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    ):
+        return tuple(float(v) for v in value)
     raise ScenarioError(name, f"must be a number or a list of {n} numbers, got {value!r}")
 
 
@@ -154,10 +158,10 @@ class Reference(Source):
             raise ScenarioError("transition", "must be in [0, period/2)")
 
     @property
-    def names(self) -> tuple[str, ...]:  # noqa: D102
+    def names(self) -> tuple[str, ...]:
         return ("theta[1]", "theta[2]", "dtheta[1]", "dtheta[2]", "ddtheta[1]", "ddtheta[2]")
 
-    def values(self, t: float) -> tuple[float, ...]:  # noqa: D102
+    def values(self, t: float) -> tuple[float, ...]:
         v, dv, ddv = square_wave(t, self.amplitude, self.period, self.transition, self.offset)
         return (self.theta1, v, 0.0, dv, 0.0, ddv)
 
@@ -185,10 +189,10 @@ class Sine(Source):
             object.__setattr__(self, name, _vector(name, getattr(self, name), n))
 
     @property
-    def names(self) -> tuple[str, ...]:  # noqa: D102
+    def names(self) -> tuple[str, ...]:
         return tuple(f"value[{i + 1}]" for i in range(len(self.amplitude)))
 
-    def values(self, t: float) -> tuple[float, ...]:  # noqa: D102
+    def values(self, t: float) -> tuple[float, ...]:
         sin = math.sin
         return tuple(
             a * sin(w * t + p) + c
@@ -209,10 +213,10 @@ class Constant(Source):
         object.__setattr__(self, "value", _vector("value", value, n))
 
     @property
-    def names(self) -> tuple[str, ...]:  # noqa: D102
+    def names(self) -> tuple[str, ...]:
         return tuple(f"value[{i + 1}]" for i in range(len(self.value)))
 
-    def values(self, t: float) -> tuple[float, ...]:  # noqa: D102
+    def values(self, t: float) -> tuple[float, ...]:
         return self.value
 
 
@@ -236,9 +240,7 @@ def make_source(settings: Mapping[str, Any], where: str = "source") -> Source:
     """
     kind = settings.get("type")
     if kind not in SOURCE_TYPES:
-        raise ScenarioError(
-            f"{where}.type", f"must be one of {sorted(SOURCE_TYPES)}, got {kind!r}"
-        )
+        raise ScenarioError(f"{where}.type", f"must be one of {sorted(SOURCE_TYPES)}, got {kind!r}")
     cls = SOURCE_TYPES[kind]
     known = set(cls.__dataclass_fields__)  # type: ignore[attr-defined]
     kwargs = {}

@@ -114,10 +114,13 @@ def export_ssp(
     for end in connections:
         element, variable = split_signal(end)
         inputs[element].append(variable)
-    system_inputs = [s for s in dict.fromkeys(connections.values()) if split_signal(s)[0] in system.sources]
+    system_inputs = [
+        s for s in dict.fromkeys(connections.values()) if split_signal(s)[0] in system.sources
+    ]
 
     def connector(cname: str, kind: str, ctype: str = "Real") -> str:
-        return f'<ssd:Connector name={quoteattr(cname)} kind="{kind}"><ssc:{ctype}/></ssd:Connector>'
+        attrs = f'name={quoteattr(cname)} kind="{kind}"'
+        return f"<ssd:Connector {attrs}><ssc:{ctype}/></ssd:Connector>"
 
     xml = [
         '<?xml version="1.0" encoding="UTF-8"?>',
@@ -142,9 +145,7 @@ def export_ssp(
         xml.append("        <ssd:Connectors>")
         xml += [f"          {connector(v, 'input')}" for v in inputs[component.name]]
         ctypes = types[component.name]
-        xml += [
-            f"          {connector(v, 'output', ctypes[v])}" for v in outputs[component.name]
-        ]
+        xml += [f"          {connector(v, 'output', ctypes[v])}" for v in outputs[component.name]]
         xml.append("        </ssd:Connectors>")
         xml.append("      </ssd:Component>")
     xml += ["    </ssd:Elements>", "    <ssd:Connections>"]
@@ -188,7 +189,7 @@ def export_ssp(
     return path
 
 
-def read_parameter_set(path: Path):  # noqa: ANN201 - fmpy's ParameterSet
+def read_parameter_set(path: Path):
     """The archive's parameter set, to pass as ``simulate_ssp(..., parameter_set=...)``."""
     from fmpy.ssp.ssd import read_ssv
 

@@ -1,0 +1,296 @@
+"""The ``neurofmu`` command line: build, list, run, plot, report, validate, sweep, demo.
+
+Errors are one line (``neurofmu: error: pd.toml: simulation.stop_time: must be > 0``) with a
+non-zero exit code; results written before an error are kept. A diverged run is a result:
+``run`` reports it and exits 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import ScenarioError, SimulationError
+
+DEMO_SCENARIOS = (
+    "identification",
+    "weight_search",
+    "pd_b",
+    "neuro_b",
+    "neuro_b_frozen",
+    "pd_matched",
+    "pd_c",
+    "neuro_c",
+    "pd_d",
+    "neuro_d",
+    "velocity",
+)
+
+
+def _fail(message: str, code: int = 2) -> int:
+    print(f"neurofmu: error: {message}", file=sys.stderr)
+    return code
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
+    import build_fmu
+
+    argv = ["--dist", str(args.dist)] + [a for n in args.only or () for a in ("--only", n)]
+    if args.n is not None:
+        argv += ["--n", str(args.n)]
+    return build_fmu.main(argv)
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from .scenario import find_scenario, list_scenarios, read_scenario_data
+
+    del find_scenario
+    for path in list_scenarios():
+        data = read_scenario_data(path)
+        stop = data.get("simulation", {}).get("stop_time", "?")
+        print(f"{path.stem:<16} T = {stop:>6} s  {data.get('description', '')}")
+    return 0
+
+
+def _print_metrics(name: str, metrics: dict) -> None:
+    keys = [
+        "rms_theta1_before",
+        "rms_theta2_before",
+        "rms_theta1_after",
+        "rms_theta2_after",
+        "max_abs_torque",
+        "max_w2_distance",
+        "dead_zone_fraction",
+        "us_per_step",
+    ]
+    from .report import _fmt
+
+    print(f"{name}: " + ", ".join(f"{k} = {_fmt(metrics.get(k))}" for k in keys))
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .runner import run_scenario
+    from .scenario import load_scenario
+
+    scenario = load_scenario(
+        args.scenario, args.set or (), stop_time=args.stop_time, dist=args.dist
+    )
+    try:
+        record = run_scenario(scenario, args.out, progress=not args.no_progress)
+    except ScenarioError as error:
+        where = scenario.path.name if scenario.path else scenario.name
+        raise ScenarioError(f"{where}: {error.field}", error.reason) from None
+    _print_metrics(scenario.name, record.metrics)
+    if record.outcome.diverged:
+        print(
+            f"{scenario.name}: diverged at t = {record.outcome.diverged_at} s: "
+            f"{record.outcome.reason}"
+        )
+    print(f"wrote {record.csv} and {record.json}")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .plots import plot_overview, plot_tracking
+    from .results import read_result
+
+    path = Path(args.result)
+    if not path.is_file():
+        return _fail(f"{path}: no such result file")
+    result = read_result(path)
+    out = Path(args.out) if args.out else path.parent / "figures"
+    written = plot_overview(result, out / f"{path.stem}_overview", title=path.stem)
+    runs = [(path.stem, result)]
+    if args.baseline:
+        runs.append((Path(args.baseline).stem, read_result(Path(args.baseline))))
+    for joint in (1, 2):
+        written += plot_tracking(runs, joint, out / f"{path.stem}_theta{joint}", title=path.stem)
+    for p in written:
+        print(f"wrote {p}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    results = Path(args.results)
+    if not results.is_dir():
+        return _fail(f"{results}: no such results folder")
+    index = write_report(results, Path(args.out) / args.name, title=args.title)
+    print(f"wrote {index}")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    try:
+        from cosim.validation import main as validation_main
+    except ImportError:
+        validation_main = None
+    if validation_main is not None:
+        return int(validation_main(list(args.rest)))
+    from fmpy.validation import validate_fmu
+
+    status = 0
+    for fmu in args.rest:
+        if not Path(fmu).is_file():
+            status = _fail(f"{fmu}: no such file", 1)
+            continue
+        problems = validate_fmu(fmu)
+        print(f"{fmu}: " + ("no problems" if not problems else "; ".join(problems)))
+        status = status or (1 if problems else 0)
+    return status
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    try:
+        from cosim.sweep import main as sweep_main
+    except ImportError:
+        return _fail("sweep is not available yet (a later issue)", 1)
+    return int(sweep_main(list(args.rest)))
+
+
+def _run_one(job: tuple[str, str, str]) -> tuple[str, dict, float]:
+    from .runner import run_scenario
+    from .scenario import load_scenario
+
+    name, dist, out = job
+    started = time.perf_counter()
+    record = run_scenario(load_scenario(name, dist=Path(dist)), Path(out), progress=False)
+    return name, record.metrics, time.perf_counter() - started
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .report import write_report
+
+    started = time.perf_counter()
+    dist = Path(args.dist)
+    if not (dist / "NeuroController.fmu").is_file() or not (dist / "TwoLinkRobot.fmu").is_file():
+        import build_fmu
+
+        if build_fmu.main(["--dist", str(dist)]):
+            return _fail("building the FMUs failed", 1)
+    out = Path(args.out)
+    names = list(args.only or DEMO_SCENARIOS)
+    jobs = [(name, str(dist), str(out)) for name in names]
+    # longest first so that two workers finish together
+    from .scenario import load_scenario
+
+    cost = {n: _estimated_steps(load_scenario(n, dist=dist)) for n in names}
+    jobs.sort(key=lambda j: -cost[j[0]])
+    failures = 0
+    print(f"demo: {len(jobs)} scenarios on {args.jobs} worker(s) -> {out}", flush=True)
+    if args.jobs > 1:
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            futures = {pool.submit(_run_one, job): job[0] for job in jobs}
+            for future in _as_completed(futures):
+                failures += _report_one(futures[future], future)
+    else:
+        for job in jobs:
+            failures += _report_one(job[0], None, job)
+    index = write_report(out, Path(args.reports) / "paper", title="Reproduction of Section 4")
+    print(f"wrote {index}; demo took {time.perf_counter() - started:.0f} s", flush=True)
+    return 1 if failures else 0
+
+
+def _as_completed(futures: dict):
+    from concurrent.futures import as_completed
+
+    return as_completed(futures)
+
+
+def _report_one(name: str, future: object, job: tuple[str, str, str] | None = None) -> int:
+    try:
+        name, metrics, wall = future.result() if future is not None else _run_one(job)  # type: ignore[union-attr]
+    except (ScenarioError, SimulationError, OSError) as error:
+        print(f"demo: {name}: error: {error}", flush=True)
+        return 1
+    state = f"diverged at {metrics['diverged_at']} s" if metrics.get("diverged") else "completed"
+    print(f"demo: {name}: {state} in {wall:.1f} s", flush=True)
+    return 0
+
+
+def _estimated_steps(scenario: object) -> float:
+    sim = scenario.simulation  # type: ignore[attr-defined]
+    steps = (sim.stop_time - sim.start_time) / sim.step_size
+    if scenario.kind == "weight_search":  # type: ignore[attr-defined]
+        ws = scenario.weight_search  # type: ignore[attr-defined]
+        steps = ws["loops"] * ws["window"] / sim.step_size
+    return steps
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``neurofmu``."""
+    parser = argparse.ArgumentParser(
+        prog="neurofmu", description="Co-simulate the neurocontroller and robot FMUs (fmpy)."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("build", help="build the FMUs into dist/ (build_fmu.py)")
+    p.add_argument("--dist", type=Path, default=Path("dist"))
+    p.add_argument("--n", type=int, default=None, help="controller state dimension")
+    p.add_argument("--only", action="append", choices=("controller", "plant"))
+    p.set_defaults(func=_cmd_build)
+
+    p = sub.add_parser("list", help="list the scenarios")
+    p.set_defaults(func=_cmd_list)
+
+    p = sub.add_parser("run", help="run a scenario, write results/<name>.csv and .json")
+    p.add_argument("scenario", help="scenario name (see list) or path of a TOML file")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override, e.g. plant.D=2")
+    p.add_argument("--stop-time", type=float, default=None, help="override the stop time (s)")
+    p.add_argument("--dist", type=Path, default=Path("dist"), help="folder of the FMUs")
+    p.add_argument("--out", type=Path, default=Path("results"), help="results folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("plot", help="figures of a result CSV")
+    p.add_argument("result", help="results/<name>.csv")
+    p.add_argument("--baseline", help="a second result to overlay (e.g. the PD run)")
+    p.add_argument("--out", help="output folder (default: beside the result, figures/)")
+    p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("report", help="write reports/<name>/index.md from a results folder")
+    p.add_argument("--results", default="results")
+    p.add_argument("--out", default="reports")
+    p.add_argument("--name", default="paper")
+    p.add_argument("--title", default="Reproduction of Section 4")
+    p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("validate", help="validate FMUs", add_help=False)
+    p.add_argument("rest", nargs=argparse.REMAINDER)
+    p.set_defaults(func=_cmd_validate)
+
+    p = sub.add_parser("sweep", help="parameter sweeps (campaign files)", add_help=False)
+    p.add_argument("rest", nargs=argparse.REMAINDER)
+    p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("demo", help="build if needed, run the paper's experiment, write the report")
+    p.add_argument("--dist", type=Path, default=Path("dist"))
+    p.add_argument("--out", type=Path, default=Path("results/demo"))
+    p.add_argument("--reports", type=Path, default=Path("reports"))
+    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--only", action="append", help="run only this scenario (repeatable)")
+    p.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``neurofmu`` console script; returns the exit code."""
+    args = build_parser().parse_args(list(argv) if argv is not None else None)
+    try:
+        return int(args.func(args))
+    except ScenarioError as error:
+        return _fail(str(error))
+    except SimulationError as error:
+        return _fail(str(error), 1)
+    except KeyboardInterrupt:
+        return _fail("interrupted; results written so far are kept", 130)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
