@@ -313,7 +313,7 @@ class Instance:
         """Instantiate, set up the experiment, set the inputs and initialize."""
         fut = self.fut
         self._clock = (fut.start_time if start_time is None else start_time, 0.0, 0)
-        self.slave.instantiate(callbacks=fut.log.callbacks)
+        self.slave.instantiate(callbacks=fut.log.callbacks, loggingOn=True)
         self.live = True
         self._initialize()
 

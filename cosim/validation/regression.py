@@ -309,7 +309,7 @@ def regression(ctx: CheckContext) -> Outcome:
             {"signals": table},
         )
     worst = max(table, key=lambda row: row["worst_ratio"]) if table else None
-    worst_text = (
-        f"; worst {describe(worst)}, {worst['worst_ratio']:.2g} of its band" if worst else ""
-    )
+    if worst is None or worst["max_abs_deviation"] == 0.0:
+        return Outcome("pass", f"{summary} identical to the reference", {"signals": table})
+    worst_text = f"; worst {describe(worst)}, {worst['worst_ratio']:.2g} of its band"
     return Outcome("pass", f"{summary} within tolerance{worst_text}", {"signals": table})

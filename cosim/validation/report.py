@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -14,6 +15,14 @@ from .runner import FmuReport
 __all__ = ["format_table", "write_json", "write_junit"]
 
 _MARK = {"pass": "PASS", "fail": "FAIL", "skip": "skip", "error": "ERROR"}
+
+
+_NOT_XML = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+
+
+def _xml_text(text: str) -> str:
+    """``text`` without the characters XML 1.0 cannot hold (an FMU's log may contain any)."""
+    return _NOT_XML.sub("\ufffd", text)
 
 
 def _clip(text: str, width: int) -> str:
@@ -130,9 +139,9 @@ def write_junit(reports: Sequence[FmuReport], path: Path) -> None:
             )
             tag = {"fail": "failure", "error": "error", "skip": "skipped"}.get(r.verdict)
             if tag:
-                element = ET.SubElement(case, tag, message=_clip(r.detail, 500))
+                element = ET.SubElement(case, tag, message=_xml_text(_clip(r.detail, 500)))
                 extra = r.data.get("stderr") or r.data.get("traceback") or ""
-                element.text = r.detail + (f"\n\n{extra}" if extra else "")
+                element.text = _xml_text(r.detail + (f"\n\n{extra}" if extra else ""))
     for key, value in totals.items():
         suites.set(key, _attr(value))
     path.parent.mkdir(parents=True, exist_ok=True)

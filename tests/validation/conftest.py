@@ -25,9 +25,21 @@ def test_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str | None, Path
 
 
 @pytest.fixture(scope="session")
+def hanging_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A variant whose ``do_step`` never returns once t ≥ 0.05 s."""
+    return build("hang", tmp_path_factory.mktemp("validate-hang"))
+
+
+@pytest.fixture(scope="session")
 def test_fmu_reports(test_fmus: dict[str | None, Path]) -> dict[str | None, FmuReport]:
     """Every check on every test FMU (no reference results)."""
     return {defect: validate_fmu(fmu, jobs=JOBS) for defect, fmu in test_fmus.items()}
+
+
+@pytest.fixture(scope="session")
+def reference_dir() -> Path:
+    """``tests/reference``: the reference results of our two FMUs."""
+    return REFERENCE_DIR
 
 
 @pytest.fixture(scope="session")

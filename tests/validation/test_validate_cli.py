@@ -9,8 +9,9 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from cosim.validation import main
+from cosim.validation import CheckResult, FmuReport, main, validate_fmu
 from cosim.validation.checks import load_all
+from cosim.validation.report import write_junit
 
 
 def test_failed_check_gives_exit_code_1_and_reports_in_junit_and_json(test_fmus, tmp_path, capsys):
@@ -65,6 +66,20 @@ def test_a_crash_is_a_junit_failure_with_the_call_named(test_fmus, tmp_path):
     assert code == 1
     failure = ET.parse(junit).getroot().find("testsuite/testcase/failure")
     assert failure.get("message") == "host process died with signal 11 (SIGSEGV) during fmi2DoStep"
+
+
+def test_a_hanging_fmu_is_killed_and_reported_with_the_call_named(hanging_fmu):
+    report = validate_fmu(hanging_fmu, ["smoke-run", "units"], timeout=3.0, jobs=2)
+    assert report.result("smoke-run").detail == "timed out after 3 s during fmi2DoStep"
+    assert report.result("units").verdict == "pass"
+
+
+def test_junit_survives_control_characters_in_an_fmu_message(tmp_path):
+    detail = "fmi2DoStep returned fmi2Error: bad\x00\x1b[31m byte"
+    result = CheckResult("smoke-run", "behaviour", "summary", "fail", detail, 0.5)
+    write_junit([FmuReport("x.fmu", "X", [result])], tmp_path / "j.xml")
+    failure = ET.parse(tmp_path / "j.xml").getroot().find("testsuite/testcase/failure")
+    assert failure.get("message") == "fmi2DoStep returned fmi2Error: bad\ufffd\ufffd[31m byte"
 
 
 @pytest.mark.parametrize(

@@ -18,6 +18,8 @@ Defects:
     the damping parameter has no unit (and no description saying it is dimensionless).
 ``"segfault"``
     the process kills itself with SIGSEGV in ``do_step`` at t ≥ 0.05 s.
+``"hang"``
+    ``do_step`` sleeps for an hour at t ≥ 0.05 s (not in :data:`DEFECTS`: only for a timeout).
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ _TEMPLATE = '''
 import math
 import os
 import signal
+import time
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.default_experiment import DefaultExperiment
@@ -94,6 +97,8 @@ class {class_name}(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if DEFECT == "segfault" and current_time >= 0.05:
             os.kill(os.getpid(), signal.SIGSEGV)
+        if DEFECT == "hang" and current_time >= 0.05:
+            time.sleep(3600.0)
         if not math.isfinite(self.force):
             self.log(f"force={{self.force}} is not finite", Fmi2Status.error)
             return False
