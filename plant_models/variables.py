@@ -134,7 +134,7 @@ def _build_table() -> tuple[Variable, ...]:
         "kinetic + potential energy (zero potential: links horizontal)",
         start=None,
         field="y_energy",
-        depends=("theta0", "dtheta0", *_DYNAMICS),
+        depends=("theta0", "dtheta0", "m", "l", "r", "g", "t_change", "m_after", "l_after"),
     )
     for i in (1, 2):
         real(
