@@ -57,6 +57,17 @@ PARAMETER_SETS = {
     "before": RobotParameters(),
     # after the change (t_change = 0 <= t): m = 3.5, l = 0.5, no friction, D sin(πt/3), D = 1
     "after": RobotParameters(t_change=0.0),
+    # the paper's links are identical: an asymmetric robot catches swapped link indices
+    "asymmetric": RobotParameters(
+        m=(0.7, 2.3),
+        l=(0.25, 0.9),
+        r=(0.05, 0.02),
+        v=(0.1, 0.6),
+        k=(0.3, 1.1),
+        eps=0.2,
+        g=9.5,
+        t_change=1e9,
+    ),
 }
 
 
