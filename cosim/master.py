@@ -588,9 +588,10 @@ class Master:
         stepper = self._gauss_seidel if algorithm == "gauss-seidel" else self._jacobi
         show = progress if progress is not None else _stderr_is_tty()
         clock = _time.perf_counter()
-        steps, failure, t_fail, rows = stepper(
-            t0, h, n_steps, every, records, show, description, ssp_compatible
-        )
+        with np.errstate(invalid="ignore", over="ignore"):  # inf·0 = NaN is the signal
+            steps, failure, t_fail, rows = stepper(
+                t0, h, n_steps, every, records, show, description, ssp_compatible
+            )
         wall = _time.perf_counter() - clock
         if failure:
             records[rows, 0] = t_fail

@@ -3,6 +3,8 @@
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial
 
+PARAMETER = Fmi2Causality.parameter
+
 
 class CosimTestGain(Fmi2Slave):
     """At doStep(t, h) the output becomes k·(r(t) − y(t)) and stays so over [t, t + h]."""
@@ -16,7 +18,7 @@ class CosimTestGain(Fmi2Slave):
         self.r = 0.0
         self.y = 0.0
         self.u = 0.0
-        self.register_variable(Real("k", causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable))
+        self.register_variable(Real("k", causality=PARAMETER, variability=Fmi2Variability.tunable))
         self.register_variable(Real("r", causality=Fmi2Causality.input))
         self.register_variable(Real("y", causality=Fmi2Causality.input))
         self.register_variable(Real("u", causality=Fmi2Causality.output, initial=Fmi2Initial.exact))

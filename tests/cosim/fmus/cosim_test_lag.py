@@ -5,6 +5,8 @@ import math
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial
 
+PARAMETER = Fmi2Causality.parameter
+
 
 class CosimTestLag(Fmi2Slave):
     """y(t + h) = e^{ah} y(t) + (e^{ah} − 1)/a · b u (exact for u constant over the step)."""
@@ -19,9 +21,9 @@ class CosimTestLag(Fmi2Slave):
         self.y0 = 0.0
         self.u = 0.0
         self.y = 0.0
-        self.register_variable(Real("a", causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable))
-        self.register_variable(Real("b", causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable))
-        self.register_variable(Real("y0", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.register_variable(Real("a", causality=PARAMETER, variability=Fmi2Variability.tunable))
+        self.register_variable(Real("b", causality=PARAMETER, variability=Fmi2Variability.tunable))
+        self.register_variable(Real("y0", causality=PARAMETER, variability=Fmi2Variability.fixed))
         self.register_variable(Real("u", causality=Fmi2Causality.input))
         self.register_variable(Real("y", causality=Fmi2Causality.output, initial=Fmi2Initial.exact))
 

@@ -1,0 +1,134 @@
+"""Result and metadata files: exact CSV round trip, complete metadata, SSP cross-check."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from cosim.cli import main
+from cosim.master import run_system
+from cosim.results import read_result, write_result
+
+
+def test_csv_round_trip_is_exact(tmp_path):
+    dtype = [("time", float), ("a.w1[1,2]", float), ("b.x", float)]
+    rng = np.random.default_rng(1)
+    data = np.zeros(50, dtype=dtype)
+    for name in data.dtype.names:
+        data[name] = rng.standard_normal(50) * 10.0 ** rng.integers(-20, 20, 50)
+    back = read_result(write_result(tmp_path / "r.csv", data))
+    assert back.dtype.names == data.dtype.names
+    np.testing.assert_array_equal(back.view(float), data.view(float))
+
+
+def _write_scenario(tmp_path: Path, fmus: dict[str, Path], extra: str = "") -> Path:
+    path = tmp_path / "loop.toml"
+    path.write_text(
+        f"""
+description = "gain and lag"
+[simulation]
+stop_time = 2.0
+step_size = 0.01
+output_interval = 0.1
+order = ["ctrl", "plant"]
+seed = 7
+[components.ctrl]
+fmu = "{fmus["gain"]}"
+parameters = {{ k = 2.0 }}
+[components.plant]
+fmu = "{fmus["lag"]}"
+parameters = {{ a = -1.0, b = 1.5, y0 = 0.5 }}
+[sources.ref]
+type = "constant"
+value = [1.0]
+[connections]
+"ctrl.y" = "plant.y"
+"ctrl.r" = "ref.value[1]"
+"plant.u" = "ctrl.u"
+[metrics]
+theta = "plant.y"
+theta_ref = "ref.value"
+torque = "ctrl.u"
+{extra}
+"""
+    )
+    return path
+
+
+def test_run_writes_complete_results_and_metadata(tmp_path, test_fmus, capsys):
+    scenario = _write_scenario(tmp_path, test_fmus)
+    out = tmp_path / "results"
+    assert main(["run", str(scenario), "--out", str(out), "--no-progress"]) == 0
+    result = read_result(out / "loop.csv")
+    meta = json.loads((out / "loop.json").read_text())
+    assert result.dtype.names == ("time", "ref.value[1]", "ctrl.u", "plant.y")
+    assert len(result) == 21
+    assert result["time"][-1] == 2.0
+    for key in (
+        "scenario",
+        "seed",
+        "simulation",
+        "components",
+        "sources",
+        "connections",
+        "metrics",
+        "versions",
+        "diverged",
+        "wall_time_s",
+        "us_per_step",
+    ):
+        assert key in meta
+    assert meta["seed"] == 7
+    assert meta["diverged"] is False
+    from fmpy import read_model_description
+
+    for name, fmu in (("ctrl", "gain"), ("plant", "lag")):
+        assert meta["components"][name]["guid"] == read_model_description(str(test_fmus[fmu])).guid
+    assert meta["components"]["plant"]["parameters"] == {"a": -1.0, "b": 1.5, "y0": 0.5}
+    assert meta["versions"]["fmpy"]
+    assert meta["connections"]["plant.u"] == "ctrl.u"
+    assert meta["columns"] == list(result.dtype.names)
+    # steady state of u = 2(1 − y) with y' = −y + 1.5u is y = 0.75, not reached in 2 s
+    assert 0.5 < meta["metrics"]["final_error_theta1"] + 1.0 < 0.75
+
+
+def test_diverged_run_is_written_and_exits_zero(tmp_path, test_fmus, capsys):
+    extra = '[divergence]\nbounds = { "plant.y" = 0.6 }\n'
+    scenario = _write_scenario(tmp_path, test_fmus, extra)
+    out = tmp_path / "results"
+    assert main(["run", str(scenario), "--out", str(out), "--no-progress"]) == 0
+    meta = json.loads((out / "loop.json").read_text())
+    assert meta["diverged"] is True
+    assert 0.0 < meta["diverged_at"] < 2.0
+    assert "plant.y" in meta["reason"]
+    assert "diverged at" in capsys.readouterr().out
+    result = read_result(out / "loop.csv")
+    assert result["time"][-1] == meta["diverged_at"]
+
+
+def test_ssp_export_is_run_identically_by_fmpy(tmp_path, lag_loop):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    from cosim.sources import Sine
+    from cosim.ssp import export_ssp, read_parameter_set, ssp_inputs
+    from cosim.system import System
+
+    base = lag_loop()
+    system = System(base.components, base.connections, {"ref": Sine((1.0,), 0.7)})
+    ssp = export_ssp(system, tmp_path / "loop.ssp", stop_time=5.0, step_size=0.01)
+    ref = simulate_ssp(
+        str(ssp),
+        stop_time=5.0,
+        step_size=0.01,
+        parameter_set=read_parameter_set(ssp),
+        input=ssp_inputs(system),
+    )
+    ours = run_system(system, 5.0, 0.01, algorithm="jacobi", ssp_compatible=True).result
+    # fmpy's row at t holds the values after the step [t, t + h]: ours at t + h
+    n = min(len(ref), len(ours) - 1)
+    assert n >= 499
+    for name in ("ctrl.u", "plant.y"):
+        np.testing.assert_allclose(ref[name][:n], ours[name][1 : n + 1], rtol=0, atol=1e-12)
+    assert np.abs(ref["plant.y"]).max() > 0.1  # the comparison is not trivial
