@@ -11,19 +11,24 @@ with s the dead zone (17). The W2 law is the gradient form that cancels 2ΔᵀP 
 Lyapunov derivative; (15) prints the factors as K2P φ γ Δᵀ (the transpose), see
 ``docs/identifier.md``.
 
-Discrete time (:func:`advance`): x and u are held over [t, t + dt] (zero-order hold, the
-sampled data of a co-simulation step); the state (x̂, W1, W2) is integrated with
-``config.substeps`` classical RK4 sub-steps. The dead zone is evaluated from Δ at the start of
-each sub-step and held over it, so weights do not move at all while ‖Δ‖² ≤ η/λmin(Q0). After
-every sub-step W2 is projected onto the ball ‖W2 − W2⁰‖_F ≤ r (the Euclidean projection, the
-discrete-time counterpart of (16)), so the ball holds after every step.
+Discrete time (:func:`advance`, sampled data): over a step [t, t + dt] the input u and the
+activation argument x are held (zero-order hold); the state (x̂, W1, W2) is integrated with
+``config.substeps`` classical RK4 sub-steps. Inside the step the plant state that the error
+Δ(τ) = x̂(τ) − x(τ) of the learning law needs is not measured; it is extrapolated as
+x(t + τ) ≈ x(t) + τ·ẋ(t) when the measured derivative ``dx`` is given (first-order hold; the
+error of the learning signal is then O(dt²)), else held at x(t) (O(dt)). The dead zone (17) is
+evaluated from that Δ at the start of each sub-step and held over it, so weights do not move at
+all while ‖Δ‖² ≤ η/λmin(Q0). After every sub-step W2 is projected onto the ball
+‖W2 − W2⁰‖_F ≤ r (the Euclidean projection, the discrete-time counterpart of (16)), so the ball
+holds after every step.
 
 For n = 2 in series-parallel form :func:`advance` uses a plain-float kernel. Because x, u are held,
 σ(x) and v = φ(x)γ(u) are constant over a step and the weight rates are rank one; RK4 of the
 full system then equals RK4 of the reduced system (x̂, y = W1σ + W2v),
 ẏ = −s (‖σ‖² K1P + ‖v‖² K2P) Δ, followed by the rank-one weight updates
 W1 ← W1 − K1P E σᵀ, W2 ← W2 − K2P E vᵀ with E = h/6 (Δ₁ + 2Δ₂ + 2Δ₃ + Δ₄) the RK4 average of
-the stage errors. The tests check it against the general NumPy path.
+the stage errors (Δ measured against the extrapolated plant state). The tests check it against
+the general NumPy path.
 """
 
 from __future__ import annotations
@@ -130,8 +135,20 @@ class StepInfo(NamedTuple):
     identification_error: float
 
 
-def _activation_argument(config: IdentifierConfig, x_hat: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return x if config.series_parallel else x_hat
+def _regressors(
+    config: IdentifierConfig, x_hat: np.ndarray, x: np.ndarray, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """σ(z) and φ(z)γ(u) with z = x (series-parallel, (84)) or z = x̂ (parallel, (2))."""
+    z = x if config.series_parallel else x_hat
+    p = config.activation
+    return sigma(z, p), phi(z, p) * saturation(u, config.input_bound)
+
+
+def _gradient(
+    config: IdentifierConfig, delta: np.ndarray, sig: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(15) with s = 1: −K1P Δ σᵀ and −K2P Δ (φγ)ᵀ."""
+    return -np.outer(config.k1p @ delta, sig), -np.outer(config.k2p @ delta, v)
 
 
 def neural_model_rhs(
@@ -146,13 +163,8 @@ def neural_model_rhs(
     u : np.ndarray
         Plant input before the saturation γ (3).
     """
-    z = _activation_argument(config, state.x_hat, x)
-    p = config.activation
-    return (
-        config.a_matrix @ state.x_hat
-        + state.w1 @ sigma(z, p)
-        + state.w2 @ (phi(z, p) * saturation(u, config.input_bound))
-    )
+    sig, v = _regressors(config, state.x_hat, x, u)
+    return config.a_matrix @ state.x_hat + state.w1 @ sig + state.w2 @ v
 
 
 def learning_law(
@@ -165,12 +177,8 @@ def learning_law(
     (np.ndarray, np.ndarray)
         dW1/dt = −K1P Δ σ(z)ᵀ and dW2/dt = −K2P Δ (φ(z) γ(u))ᵀ, Δ = x̂ − x.
     """
-    z = _activation_argument(config, state.x_hat, x)
-    p = config.activation
-    delta = state.x_hat - x
-    dw1 = -np.outer(config.k1p @ delta, sigma(z, p))
-    dw2 = -np.outer(config.k2p @ delta, phi(z, p) * saturation(u, config.input_bound))
-    return dw1, dw2
+    sig, v = _regressors(config, state.x_hat, x, u)
+    return _gradient(config, state.x_hat - x, sig, v)
 
 
 def dead_zone_active(config: IdentifierConfig, delta: np.ndarray) -> bool:
@@ -198,41 +206,46 @@ def identification_error(state: IdentifierState, x: np.ndarray) -> float:
 
 
 def _checked_inputs(
-    config: IdentifierConfig, x: np.ndarray, u: np.ndarray, dt: float
-) -> tuple[np.ndarray, np.ndarray]:
+    config: IdentifierConfig, x: np.ndarray, u: np.ndarray, dt: float, dx: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n = config.n
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
-    n = config.n
-    if x.shape != (n,) or u.shape != (n,):
-        raise ValueError(f"x and u must have shape ({n},), got {x.shape} and {u.shape}")
+    dx = np.zeros(n) if dx is None else np.asarray(dx, dtype=float)
+    if x.shape != (n,) or u.shape != (n,) or dx.shape != (n,):
+        raise ValueError(f"x, u and dx must have shape ({n},)")
     if not (math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"dt must be finite and > 0, got {dt}")
-    if not math.isfinite(float(x @ x + u @ u)):
-        raise ValueError("x and u must be finite")
-    return x, u
+    if not math.isfinite(float(x @ x + u @ u + dx @ dx)):
+        raise ValueError("x, u and dx must be finite")
+    return x, u, dx
 
 
 def _rk4_substep(
     config: IdentifierConfig,
     state: IdentifierState,
-    x: np.ndarray,
-    u: np.ndarray,
+    plant: tuple[np.ndarray, np.ndarray, np.ndarray],
+    tau: float,
     h: float,
     learn: bool,
 ) -> IdentifierState:
-    """One classical RK4 step of (2)+(15) with x, u and the dead zone s held, then (16)."""
+    """One RK4 step of (2)+(15) from t + τ, x, u held, Δ against x + τ·ẋ, s held; then (16)."""
+    x, u, dx = plant
 
-    def rates(st: IdentifierState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        dw1, dw2 = learning_law(config, st, x, u) if learn else (0.0 * st.w1, 0.0 * st.w2)
-        return neural_model_rhs(config, st, x, u), dw1, dw2
+    def rates(st: IdentifierState, at: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        sig, v = _regressors(config, st.x_hat, x, u)
+        rhs = config.a_matrix @ st.x_hat + st.w1 @ sig + st.w2 @ v
+        if not learn:
+            return rhs, 0.0 * st.w1, 0.0 * st.w2
+        return (rhs, *_gradient(config, st.x_hat - (x + at * dx), sig, v))
 
     def shifted(k: tuple[np.ndarray, ...], c: float) -> IdentifierState:
         return IdentifierState(state.x_hat + c * k[0], state.w1 + c * k[1], state.w2 + c * k[2])
 
-    k1 = rates(state)
-    k2 = rates(shifted(k1, 0.5 * h))
-    k3 = rates(shifted(k2, 0.5 * h))
-    k4 = rates(shifted(k3, h))
+    k1 = rates(state, tau)
+    k2 = rates(shifted(k1, 0.5 * h), tau + 0.5 * h)
+    k3 = rates(shifted(k2, 0.5 * h), tau + 0.5 * h)
+    k4 = rates(shifted(k3, h), tau + h)
     x_hat, w1, w2 = (
         base + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d)
         for base, a, b, c, d in zip((state.x_hat, state.w1, state.w2), k1, k2, k3, k4, strict=True)
@@ -247,6 +260,7 @@ def advance(
     u: np.ndarray,
     dt: float,
     *,
+    dx: np.ndarray | None = None,
     fast_path: bool = True,
 ) -> tuple[IdentifierState, StepInfo]:
     """Integrate the identifier (2)/(84) and the learning law (15)–(17) over [t, t + dt].
@@ -265,6 +279,11 @@ def advance(
         Plant input over [t, t + dt] (before the saturation γ), shape (n,).
     dt : float
         Step length, > 0.
+    dx : np.ndarray, optional
+        Measured plant derivative ẋ(t). When given, the learning law compares x̂(t + τ) with
+        x(t) + τ·ẋ(t) inside the step (first-order hold), else with x(t). Recommended whenever
+        ẋ is measured: it removes the O(dt) bias of the held state (Remark 6 then holds to
+        O(dt²)).
     fast_path : bool
         Use the plain-float kernel for n = 2 in series-parallel form (same result to rounding).
 
@@ -276,17 +295,18 @@ def advance(
     Raises
     ------
     ValueError
-        For wrong shapes, non-finite x or u, or dt not finite and > 0.
+        For wrong shapes, non-finite x, u or dx, or dt not finite and > 0.
     """
-    x, u = _checked_inputs(config, x, u, dt)
+    x, u, dx = _checked_inputs(config, x, u, dt, dx)
     if fast_path and config.n == 2 and config.series_parallel:
-        return _advance_two_channel(config, state, x, u, dt)
+        return _advance_two_channel(config, state, x, u, dx, dt)
     delta = state.x_hat - x
     info = StepInfo(dead_zone_active(config, delta), float(np.linalg.norm(delta)))
     h = dt / config.substeps
-    for _ in range(config.substeps):
-        learn = config.learning and not dead_zone_active(config, state.x_hat - x)
-        state = _rk4_substep(config, state, x, u, h, learn)
+    for i in range(config.substeps):
+        tau = i * h
+        learn = config.learning and not dead_zone_active(config, state.x_hat - (x + tau * dx))
+        state = _rk4_substep(config, state, (x, u, dx), tau, h, learn)
     return state, info
 
 
@@ -319,7 +339,12 @@ def _two_channel_constants(config: IdentifierConfig) -> tuple:
 
 
 def _advance_two_channel(
-    config: IdentifierConfig, state: IdentifierState, x: np.ndarray, u: np.ndarray, dt: float
+    config: IdentifierConfig,
+    state: IdentifierState,
+    x: np.ndarray,
+    u: np.ndarray,
+    dx: np.ndarray,
+    dt: float,
 ) -> tuple[IdentifierState, StepInfo]:
     """:func:`advance` for n = 2, series-parallel, on plain floats (see the module docstring)."""
     (
@@ -332,6 +357,7 @@ def _advance_two_channel(
     ) = _two_channel_constants(config)  # fmt: skip
     x1, x2 = x.tolist()
     u1, u2 = u.tolist()
+    r1, r2 = dx.tolist()  # Δ(τ) = x̂(τ) − (x + τ ẋ)
     xh1, xh2 = state.x_hat.tolist()
     (p11, p12), (p21, p22) = state.w1.tolist()
     (q11, q12), (q21, q22) = state.w2.tolist()
@@ -350,8 +376,9 @@ def _advance_two_channel(
     info = StepInfo(e1 * e1 + e2 * e2 <= threshold, math.sqrt(e1 * e1 + e2 * e2))
     h = dt / substeps
     half, sixth = 0.5 * h, h / 6.0
-    for _ in range(substeps):
-        e1, e2 = xh1 - x1, xh2 - x2
+    for i in range(substeps):
+        tau = i * h
+        e1, e2 = xh1 - x1 - tau * r1, xh2 - x2 - tau * r2
         learn = learning and e1 * e1 + e2 * e2 > threshold
         n11, n12, n21, n22 = (m11, m12, m21, m22) if learn else (0.0, 0.0, 0.0, 0.0)
         y1 = p11 * s1 + p12 * s2 + q11 * v1 + q12 * v2
@@ -361,20 +388,21 @@ def _advance_two_channel(
         d1, d2 = -(n11 * e1 + n12 * e2), -(n21 * e1 + n22 * e2)
         E1, E2 = e1, e2
         sum1, sum2 = f1, f2
-        # stages 2 and 3 at t + h/2
+        # stages 2 and 3 at t + τ + h/2
+        ref1, ref2 = x1 + (tau + half) * r1, x2 + (tau + half) * r2
         X1, X2, Y1, Y2 = xh1 + half * f1, xh2 + half * f2, y1 + half * d1, y2 + half * d2
-        e1, e2 = X1 - x1, X2 - x2
+        e1, e2 = X1 - ref1, X2 - ref2
         f1, f2 = a11 * X1 + a12 * X2 + Y1, a21 * X1 + a22 * X2 + Y2
         d1, d2 = -(n11 * e1 + n12 * e2), -(n21 * e1 + n22 * e2)
         E1, E2, sum1, sum2 = E1 + 2.0 * e1, E2 + 2.0 * e2, sum1 + 2.0 * f1, sum2 + 2.0 * f2
         X1, X2, Y1, Y2 = xh1 + half * f1, xh2 + half * f2, y1 + half * d1, y2 + half * d2
-        e1, e2 = X1 - x1, X2 - x2
+        e1, e2 = X1 - ref1, X2 - ref2
         f1, f2 = a11 * X1 + a12 * X2 + Y1, a21 * X1 + a22 * X2 + Y2
         d1, d2 = -(n11 * e1 + n12 * e2), -(n21 * e1 + n22 * e2)
         E1, E2, sum1, sum2 = E1 + 2.0 * e1, E2 + 2.0 * e2, sum1 + 2.0 * f1, sum2 + 2.0 * f2
-        # stage 4 at t + h
+        # stage 4 at t + τ + h
         X1, X2, Y1, Y2 = xh1 + h * f1, xh2 + h * f2, y1 + h * d1, y2 + h * d2
-        e1, e2 = X1 - x1, X2 - x2
+        e1, e2 = X1 - x1 - (tau + h) * r1, X2 - x2 - (tau + h) * r2
         E1, E2 = sixth * (E1 + e1), sixth * (E2 + e2)
         xh1 += sixth * (sum1 + a11 * X1 + a12 * X2 + Y1)
         xh2 += sixth * (sum2 + a21 * X1 + a22 * X2 + Y2)

@@ -152,21 +152,23 @@ def test_advance_does_not_modify_its_input() -> None:
 
 
 @pytest.mark.parametrize(
-    ("x", "u", "dt"),
+    ("x", "u", "dt", "dx"),
     [
-        ([0.0, math.nan], [0.0, 0.0], 0.01),
-        ([0.0, 0.0], [math.inf, 0.0], 0.01),
-        ([0.0, 0.0], [0.0, 0.0], 0.0),
-        ([0.0, 0.0], [0.0, 0.0], math.nan),
-        ([0.0, 0.0, 0.0], [0.0, 0.0], 0.01),
+        ([0.0, 0.0], [0.0, 0.0], 0.01, [math.nan, 0.0]),
+        ([0.0, 0.0], [0.0, 0.0], 0.01, [0.0]),
+        ([0.0, math.nan], [0.0, 0.0], 0.01, None),
+        ([0.0, 0.0], [math.inf, 0.0], 0.01, None),
+        ([0.0, 0.0], [0.0, 0.0], 0.0, None),
+        ([0.0, 0.0], [0.0, 0.0], math.nan, None),
+        ([0.0, 0.0, 0.0], [0.0, 0.0], 0.01, None),
     ],
 )
-def test_advance_rejects_bad_inputs(x, u, dt) -> None:
+def test_advance_rejects_bad_inputs(x, u, dt, dx) -> None:
     config = make_config()
     state = IdentifierState.initial(config, [0.0, 0.0])
     for fast_path in (True, False):
         with pytest.raises(ValueError, match="must"):
-            advance(config, state, np.array(x), np.array(u), dt, fast_path=fast_path)
+            advance(config, state, np.array(x), np.array(u), dt, dx=dx, fast_path=fast_path)
 
 
 def random_case(rng: np.random.Generator):
@@ -187,15 +189,16 @@ def random_case(rng: np.random.Generator):
         rng.normal(size=2), rng.normal(size=(2, 2)), config.w2_0 + 0.5 * rng.normal(size=(2, 2))
     )
     x, u, dt = 2.0 * rng.normal(size=2), 5.0 * rng.normal(size=2), float(rng.uniform(1e-3, 0.1))
-    return config, state, x, u, dt
+    dx = None if rng.random() < 0.3 else 3.0 * rng.normal(size=2)
+    return config, state, x, u, dt, dx
 
 
 def test_two_channel_fast_path_equals_general_path() -> None:
     rng = np.random.default_rng(2012)
     for _ in range(300):
-        config, state, x, u, dt = random_case(rng)
-        fast, fast_info = advance(config, state, x, u, dt)
-        general, general_info = advance(config, state, x, u, dt, fast_path=False)
+        config, state, x, u, dt, dx = random_case(rng)
+        fast, fast_info = advance(config, state, x, u, dt, dx=dx)
+        general, general_info = advance(config, state, x, u, dt, dx=dx, fast_path=False)
         for name in ("x_hat", "w1", "w2"):
             a, b = getattr(fast, name), getattr(general, name)
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-14 * max(1.0, np.max(np.abs(b))))
