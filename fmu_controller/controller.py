@@ -27,6 +27,7 @@ import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -44,6 +45,7 @@ from fmu_controller.control_law import (
     feedback_linearization,
     outer_loop_reference,
     pd_control,
+    robust_inverse_2x2,
 )
 from fmu_controller.controller_config import (
     VELOCITY_DEFAULTS,
@@ -308,7 +310,11 @@ def _compensation(
 
 
 def compute_control(
-    config: ControllerConfig, state: ControllerState, measurement: Measurement
+    config: ControllerConfig,
+    state: ControllerState,
+    measurement: Measurement,
+    *,
+    fast_path: bool = True,
 ) -> ControlResult:
     """The input for the sample at time t (pure: ``state`` is not modified).
 
@@ -325,11 +331,16 @@ def compute_control(
         State at time t.
     measurement : Measurement
         Signals at time t.
+    fast_path : bool
+        For n = 2, use the plain-float kernel :func:`_compute_control_two_channel` (the same
+        mathematics; a test holds it equal to this NumPy path to rounding).
 
     Returns
     -------
     ControlResult
     """
+    if fast_path and config.n == 2:
+        return _compute_control_two_channel(config, state, measurement)
     m = measurement
     idc = config.identifier
     ist = state.identifier
@@ -371,6 +382,141 @@ def compute_control(
     )
 
 
+# --------------------------------------------------------------------------------------------
+# n = 2 fast path (plain floats; NumPy costs about 1 µs per operation on 2-vectors)
+# --------------------------------------------------------------------------------------------
+
+
+def _logistic(z: float) -> float:
+    if z >= 0.0:
+        return 1.0 / (1.0 + math.exp(-z))
+    e = math.exp(z)
+    return e / (1.0 + e)
+
+
+@lru_cache(maxsize=32)
+def _two_channel_constants(config: ControllerConfig) -> tuple:
+    """The configuration as plain floats (cached per configuration object)."""
+    idc = config.identifier
+    p = idc.activation
+    return (
+        tuple(idc.a_matrix.ravel().tolist()),
+        (*p.a.tolist(), *p.b.tolist(), *p.c.tolist()),
+        tuple(config.kp.ravel().tolist()),
+        tuple(config.kd.ravel().tolist()),
+        tuple(config.lambda_outer.ravel().tolist()),
+        tuple(config.sliding_gain_matrix.ravel().tolist()),
+        tuple(config.local_optimal_gain.ravel().tolist()),
+        min(idc.input_bound, config.torque_limit),
+        idc.input_bound,
+    )
+
+
+def _compute_control_two_channel(
+    config: ControllerConfig, state: ControllerState, m: Measurement
+) -> ControlResult:
+    """:func:`compute_control` for n = 2 on plain floats (same equations, same order)."""
+    (
+        (a11, a12, a21, a22),
+        (act_a1, act_a2, act_b1, act_b2, act_c1, act_c2),
+        kp, kd, lam, gs, gk, bound, input_bound,
+    ) = _two_channel_constants(config)  # fmt: skip
+    x1, x2 = m.x.tolist()
+    r1, r2 = m.x_ref.tolist()
+    dr1, dr2 = m.dx_ref.tolist()
+    if config.level is ControlLevel.VELOCITY:
+        q1, q2 = m.q.tolist()
+        qr1, qr2 = m.q_ref.tolist()
+        e1, e2 = q1 - qr1, q2 - qr2
+        de1, de2 = x1 - r1, x2 - r2
+        xs1 = r1 - (lam[0] * e1 + lam[1] * e2)  # v* = θ̇* − Λ(θ − θ*)
+        xs2 = r2 - (lam[2] * e1 + lam[3] * e2)
+        ph1 = dr1 - (lam[0] * de1 + lam[1] * de2)  # ϕ = θ̈* − Λ(θ̇ − θ̇*)
+        ph2 = dr2 - (lam[2] * de1 + lam[3] * de2)
+    else:
+        d1, d2 = m.dx.tolist()
+        e1, e2 = x1 - r1, x2 - r2
+        de1, de2 = d1 - dr1, d2 - dr2
+        xs1, xs2, ph1, ph2 = r1, r2, dr1, dr2
+    ds1, ds2 = x1 - xs1, x2 - xs2  # Δ* (37)
+    ist = state.identifier
+    xh1, xh2 = ist.x_hat.tolist()
+    (w11, w12), (w21, w22) = ist.w1.tolist()
+    (v11, v12), (v21, v22) = ist.w2.tolist()
+    z1, z2 = (x1, x2) if config.identifier.series_parallel else (xh1, xh2)
+    lg1 = act_a1 * _logistic(act_b1 * z1)
+    lg2 = act_a2 * _logistic(act_b2 * z2)
+    s1, s2 = lg1 - act_c1, lg2 - act_c2  # σ (4)
+    f1, f2 = lg1 + act_c1, lg2 + act_c2  # φ (5)
+    i11, i12, i21, i22, cond = robust_inverse_2x2(
+        v11 * f1, v12 * f2, v21 * f1, v22 * f2, config.inverse_threshold, config.inverse_method
+    )
+    exitflag = 0
+    u1a = u1b = u2a = u2b = 0.0
+    comp = config.compensator
+    if config.mode is Mode.IDENTIFY:
+        c1, c2 = m.u_excitation.tolist()
+    elif comp is Compensator.PD:
+        c1 = -(kp[0] * e1 + kp[1] * e2) - (kd[0] * de1 + kd[1] * de2)  # (87)
+        c2 = -(kp[2] * e1 + kp[3] * e2) - (kd[2] * de1 + kd[3] * de2)
+    else:
+        b1 = ph1 - (a11 * xs1 + a12 * xs2) - (w11 * s1 + w12 * s2)  # (40)
+        b2 = ph2 - (a21 * xs1 + a22 * xs2) - (w21 * s1 + w22 * s2)
+        u1a, u1b = i11 * b1 + i12 * b2, i21 * b1 + i22 * b2
+        if comp is Compensator.SLIDING:  # (61), Remark 7
+            eps = config.boundary_layer
+            if eps > 0.0:
+                t1 = min(max(ds1 / eps, -1.0), 1.0)
+                t2 = min(max(ds2 / eps, -1.0), 1.0)
+            else:
+                t1 = (ds1 > 0.0) - (ds1 < 0.0)
+                t2 = (ds2 > 0.0) - (ds2 < 0.0)
+            u2a, u2b = -(gs[0] * t1 + gs[1] * t2), -(gs[2] * t1 + gs[3] * t2)
+        elif comp is Compensator.LOCAL_OPTIMAL:
+            if config.n_constraints == 0:  # (78) with K
+                u2a, u2b = -(gk[0] * ds1 + gk[1] * ds2), -(gk[2] * ds1 + gk[3] * ds2)
+            else:  # (77)
+                qp = local_optimal_constrained(
+                    np.array([ds1, ds2]),
+                    config.local_optimal_weight,
+                    config.r4,
+                    np.array([u1a, u1b]),
+                    config.a0,
+                    config.b0,
+                )
+                u2a, u2b = qp.u2.tolist()
+                exitflag = qp.exitflag
+        elif comp is Compensator.EXACT or comp is Compensator.APPROXIMATE:  # (43), (47)
+            p1, p2 = state.u_prev.tolist()
+            p1 = min(max(p1, -input_bound), input_bound)  # γ(u_prev) (3)
+            p2 = min(max(p2, -input_bound), input_bound)
+            g1, g2 = f1 * p1, f2 * p2
+            dh1 = a11 * xh1 + a12 * xh2 + w11 * s1 + w12 * s2 + v11 * g1 + v12 * g2
+            dh2 = a21 * xh1 + a22 * xh2 + w21 * s1 + w22 * s2 + v21 * g1 + v22 * g2
+            if comp is Compensator.EXACT:
+                dx1, dx2 = m.dx.tolist()
+            else:
+                estimate = _estimated_derivative(config, state, m.x)
+                dx1, dx2 = (dh1, dh2) if estimate is None else estimate.tolist()
+            o1, o2 = x1 - xh1, x2 - xh2
+            u2a = a11 * o1 + a12 * o2 - (dx1 - dh1)
+            u2b = a21 * o1 + a22 * o2 - (dx2 - dh2)
+        c1 = u1a + (i11 * u2a + i12 * u2b)  # (39)
+        c2 = u1b + (i21 * u2a + i22 * u2b)
+    if bound < math.inf:
+        c1 = min(max(c1, -bound), bound)
+        c2 = min(max(c2, -bound), bound)
+    return ControlResult(
+        u=np.array([c1, c2]),
+        u1=np.array([u1a, u1b]),
+        u2=np.array([u2a, u2b]),
+        delta_star=np.array([ds1, ds2]),
+        position_error=np.array([e1, e2]),
+        w2phi_condition=cond,
+        qp_exitflag=exitflag,
+    )
+
+
 def _next_history(
     config: ControllerConfig, state: ControllerState, x: np.ndarray, dt: float
 ) -> tuple[list[float], list[np.ndarray]]:
@@ -387,6 +533,10 @@ def _next_history(
     return times[keep:], samples[keep:]
 
 
+def _norm(v: np.ndarray) -> float:
+    return math.sqrt(sum(value * value for value in v.ravel().tolist()))
+
+
 def _output(
     config: ControllerConfig,
     control: ControlResult,
@@ -399,10 +549,10 @@ def _output(
         u2=control.u2,
         x_hat=ident_state.x_hat,
         identification_error=info.identification_error,
-        tracking_error=float(np.linalg.norm(control.delta_star)),
-        position_error=float(np.linalg.norm(control.position_error)),
+        tracking_error=_norm(control.delta_star),
+        position_error=_norm(control.position_error),
         dead_zone_active=info.dead_zone_active,
-        w2_distance=float(np.linalg.norm(ident_state.w2 - config.identifier.w2_0)),
+        w2_distance=_norm(ident_state.w2 - config.identifier.w2_0),
         w2phi_condition=control.w2phi_condition,
         w1=ident_state.w1,
         w2=ident_state.w2,
@@ -412,7 +562,12 @@ def _output(
 
 
 def controller_step(
-    config: ControllerConfig, state: ControllerState, measurement: Measurement, dt: float
+    config: ControllerConfig,
+    state: ControllerState,
+    measurement: Measurement,
+    dt: float,
+    *,
+    fast_path: bool = True,
 ) -> tuple[ControllerState, ControllerOutput]:
     """One sample: u from the measurement at t (held over ``[t, t + dt]``), then the identifier.
 
@@ -425,6 +580,8 @@ def controller_step(
         Signals at t.
     dt : float
         Sample length (> 0).
+    fast_path : bool
+        Plain-float kernels for n = 2 (control and identifier), equal to the NumPy path.
 
     Returns
     -------
@@ -436,9 +593,9 @@ def controller_step(
     ValueError
         For non-finite measurements or a bad ``dt`` (from the identifier).
     """
-    control = compute_control(config, state, measurement)
+    control = compute_control(config, state, measurement, fast_path=fast_path)
     new_ident, info = ident.advance(
-        config.identifier, state.identifier, measurement.x, control.u, dt
+        config.identifier, state.identifier, measurement.x, control.u, dt, fast_path=fast_path
     )
     history_t, history_x = _next_history(config, state, measurement.x, dt)
     new_state = ControllerState(new_ident, control.u, state.time + dt, history_t, history_x)

@@ -474,3 +474,35 @@ def test_paper_and_velocity_level_configurations_build(comp):
         assert np.allclose(paper.sliding_gain_matrix, 10 * np.eye(2))  # printed (90)
     vel = ControllerConfig.velocity_level(comp)
     assert vel.level is ControlLevel.VELOCITY
+
+
+@pytest.mark.parametrize("comp", list(Compensator))
+@pytest.mark.parametrize("level", list(ControlLevel))
+def test_two_channel_fast_path_equals_the_numpy_path(comp, level):
+    rng = np.random.default_rng(int(comp) * 10 + int(level))
+    variants = [
+        {},
+        {"mode": Mode.IDENTIFY},
+        {"boundary_layer": 0.05, "torque_limit": 3.0},
+        {"difference_interval": 2.5e-3, "inverse_method": "damped", "inverse_threshold": 0.5},
+        {"a0": np.array([[1.0, 0.0], [0.0, -1.0]]), "b0": np.array([0.5, 0.5])},
+    ]
+    for changes in variants:
+        ident_cfg = dataclasses.replace(
+            identifier(),
+            series_parallel=bool(rng.integers(2)),
+            input_bound=float(rng.choice([math.inf, 2.0])),
+        )
+        cfg = controller(comp, ident_cfg, level=level, **changes)
+        state = ControllerState.initial(cfg, rng.normal(size=2))
+        for _ in range(6):
+            m = Measurement(*(rng.normal(size=2) for _ in range(7)))
+            fast = compute_control(cfg, state, m, fast_path=True)
+            slow = compute_control(cfg, state, m, fast_path=False)
+            for name in ("u", "u1", "u2", "delta_star", "position_error"):
+                assert np.allclose(
+                    getattr(fast, name), getattr(slow, name), rtol=1e-10, atol=1e-10
+                ), name
+            assert fast.w2phi_condition == pytest.approx(slow.w2phi_condition, rel=1e-8)
+            assert fast.qp_exitflag == slow.qp_exitflag
+            state, _ = controller_step(cfg, state, m, DT)
