@@ -236,7 +236,12 @@ def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[str,
             target[rest] = value
         elif head in _TABLES:
             node = out.setdefault(head, {})
-            keys = [rest] if head == "connections" else rest.split(".")
+            if head == "connections":  # keys are signal names, with dots
+                keys = [rest]
+            elif head == "divergence" and rest.startswith("bounds."):
+                keys = ["bounds", rest[len("bounds.") :]]
+            else:
+                keys = rest.split(".")
             for key in keys[:-1]:
                 if not isinstance(node.get(key, {}), dict):
                     raise ScenarioError(f"--set {item}", f"{key} is not a table")

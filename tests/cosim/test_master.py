@@ -125,5 +125,5 @@ def test_unknown_variables_are_named(lag_loop, test_fmus):
     )
     with pytest.raises(ScenarioError, match="plant has no variable 'nope'"):
         Master(bad)
-    with pytest.raises(ScenarioError, match="components.plant.parameters.zz"):
+    with pytest.raises(ScenarioError, match=r"components\.plant\.parameters\.zz"):
         run_system(System([Component("plant", test_fmus["lag"], {"zz": 1.0})]), 1.0, H)

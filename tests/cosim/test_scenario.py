@@ -100,7 +100,8 @@ def test_malformed_scenario_gives_a_one_line_error(tmp_path, capsys, text, messa
     err = capsys.readouterr().err
     assert code != 0
     assert err.count("\n") == 1
-    assert err.startswith("neurofmu: error: ") and message in err
+    assert err.startswith("neurofmu: error: ")
+    assert message in err
 
 
 def test_cli_error_in_a_subprocess(tmp_path):

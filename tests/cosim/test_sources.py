@@ -50,7 +50,8 @@ def test_smoothed_switch_is_c2_and_its_derivatives_match_the_value(t0):
     )
     np.testing.assert_allclose(ddv, numeric2, atol=1e-4)
     sign = 1.0 if round(t0 / 50.0) % 2 == 0 else -1.0
-    assert v[0] == -sign and v[-1] == sign  # from the old level to the new one
+    assert v[0] == -sign
+    assert v[-1] == sign
     assert np.all(np.abs(v) <= 1.0 + 1e-12)
 
 

@@ -1,0 +1,131 @@
+"""End-to-end co-simulations of the controller FMU and the robot FMU (short horizons).
+
+Expected values come from the plant's Python twin (:mod:`plant_models.dynamics`) and the static
+balance of a PD without integral action under gravity, never from the co-simulation itself.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import fsolve
+
+from cosim.master import Master, run_system
+from cosim.runner import run_scenario
+from cosim.scenario import load_scenario
+
+KP, KD = 10.0, 5.0
+
+
+def _pd(plant_fmu: Path, controller_fmu: Path, *extra: str, stop: float = 10.0):
+    overrides = [
+        f"components.plant.fmu={plant_fmu}",
+        f"components.controller.fmu={controller_fmu}",
+        "sources.reference.period=1e6",  # θ2* stays at +1
+        *extra,
+    ]
+    return load_scenario("pd_b", overrides, stop_time=stop)
+
+
+def test_pd_loop_equals_the_twin_with_a_zero_delay_sampled_pd(plant_fmu, controller_fmu):
+    from plant_models.dynamics import simulate
+    from plant_models.parameters import RobotParameters
+
+    scenario = _pd(plant_fmu, controller_fmu, stop=5.0)
+    h = scenario.simulation.step_size
+    result = run_scenario(scenario).outcome.result
+    ref = np.array([3.0, 1.0])
+
+    def pd(t, theta, dtheta):  # (87), computed from θ(t_k) and held over [t_k, t_k + h]
+        return -KP * (theta - ref) - KD * dtheta
+
+    twin = simulate(RobotParameters(), pd, 5.0, h)
+    every = round(scenario.simulation.output_interval / h)
+    for i in (1, 2):
+        np.testing.assert_allclose(
+            result[f"plant.theta[{i}]"], twin.theta[::every, i - 1], rtol=0, atol=1e-9
+        )
+
+
+def test_pd_stays_bounded_and_settles_at_the_static_gravity_offset(plant_fmu, controller_fmu):
+    from plant_models.dynamics import gravity_torque
+    from plant_models.parameters import RobotParameters
+
+    p = RobotParameters()
+    ref = np.array([3.0, 1.0])
+    # at rest τ = G(θ) and τ = −Kp(θ − θ*): Kp(θ − θ*) + G(θ) = 0
+    theta_eq = fsolve(lambda th: KP * (th - ref) + gravity_torque(th, p.m, p.l, p.g), ref)
+    assert np.abs(theta_eq - ref).max() > 0.05  # a real offset, not a trivial check
+    result = run_scenario(_pd(plant_fmu, controller_fmu, stop=60.0)).outcome.result
+    theta = np.column_stack([result["plant.theta[1]"], result["plant.theta[2]"]])
+    assert np.abs(theta).max() < 2 * np.pi
+    np.testing.assert_allclose(theta[-1], theta_eq, atol=1e-4)
+    assert np.abs(result["plant.dtheta[1]"][-1]) < 1e-4
+
+
+def test_too_long_a_step_makes_the_sampled_pd_diverge_and_is_detected(plant_fmu, controller_fmu):
+    # sampled derivative action is unstable when h·Kd·λmax(M⁻¹) > 2; λmax(M⁻¹) ≈ 64 at θ2 = 0
+    # for the paper's robot, so h = 10 ms (3.2) is unstable and h = 5 ms (1.6) is not
+    from plant_models.dynamics import mass_matrix
+    from plant_models.parameters import RobotParameters
+
+    p = RobotParameters()
+    lam = np.linalg.eigvalsh(np.linalg.inv(mass_matrix(np.zeros(2), p.m, p.l, p.r))).max()
+    assert 0.01 * KD * lam > 2 > 0.005 * KD * lam
+    bounds = ["divergence.bounds.plant.dtheta=50.0"]
+    fast = run_scenario(_pd(plant_fmu, controller_fmu, *bounds, stop=5.0)).outcome
+    assert not fast.diverged
+    slow = _pd(plant_fmu, controller_fmu, *bounds, "simulation.step_size=0.01", stop=5.0)
+    outcome = run_scenario(slow).outcome
+    assert outcome.diverged
+    assert "plant.dtheta" in outcome.reason
+    assert 0.0 < outcome.diverged_at < 5.0
+    assert outcome.result["time"][-1] == outcome.diverged_at
+
+
+def test_ssp_cross_check_with_the_robot_and_the_controller(plant_fmu, controller_fmu, tmp_path):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    from cosim.ssp import export_ssp, read_parameter_set, ssp_inputs
+
+    scenario = _pd(plant_fmu, controller_fmu, "sources.reference.period=4.0", stop=2.0)
+    system, h = scenario.system, scenario.simulation.step_size
+    ssp = export_ssp(system, tmp_path / "pd.ssp", stop_time=2.0, step_size=h)
+    ref = simulate_ssp(
+        str(ssp),
+        stop_time=2.0,
+        step_size=h,
+        parameter_set=read_parameter_set(ssp),
+        input=ssp_inputs(system),
+    )
+    ours = run_system(system, 2.0, h, algorithm="jacobi", ssp_compatible=True).result
+    n = min(len(ref), len(ours) - 1)
+    assert n >= 399
+    for name in ("plant.theta[1]", "plant.theta[2]", "controller.u[1]", "controller.u[2]"):
+        np.testing.assert_allclose(ref[name][:n], ours[name][1 : n + 1], rtol=0, atol=1e-12)
+    assert np.abs(ref["plant.theta[2]"]).max() > 0.1
+
+
+@pytest.mark.slow
+def test_weight_search_runs_windows_and_writes_the_weights(plant_fmu, controller_fmu, tmp_path):
+    scenario = load_scenario(
+        "weight_search",
+        [
+            f"components.plant.fmu={plant_fmu}",
+            f"components.controller.fmu={controller_fmu}",
+            "weight_search.window=5.0",
+            "weight_search.loops=3",
+        ],
+    )
+    record = run_scenario(scenario, tmp_path)
+    windows = record.extra["weight_search"]["windows"]
+    assert 1 <= len(windows) <= 3
+    errors = [w["rms_error"] for w in windows]
+    accepted = record.extra["weight_search"]["accepted_loop"]
+    # accepted windows decrease the error; the search stops at the first that does not
+    assert all(a > b for a, b in zip(errors[:accepted], errors[1:accepted], strict=False))
+    assert (tmp_path / "weight_search_weights.toml").is_file()
+    with Master(scenario.system):
+        pass
