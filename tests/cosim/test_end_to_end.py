@@ -6,13 +6,14 @@ balance of a PD without integral action under gravity, never from the co-simulat
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.optimize import fsolve
 
-from cosim.master import Master, run_system
+from cosim.master import run_system
 from cosim.runner import run_scenario
 from cosim.scenario import load_scenario
 
@@ -125,7 +126,7 @@ def test_weight_search_runs_windows_and_writes_the_weights(plant_fmu, controller
     errors = [w["rms_error"] for w in windows]
     accepted = record.extra["weight_search"]["accepted_loop"]
     # accepted windows decrease the error; the search stops at the first that does not
-    assert all(a > b for a, b in zip(errors[:accepted], errors[1:accepted], strict=False))
+    assert all(a > b for a, b in itertools.pairwise(errors[:accepted]))
+    if len(errors) > accepted:
+        assert errors[accepted] >= errors[accepted - 1]
     assert (tmp_path / "weight_search_weights.toml").is_file()
-    with Master(scenario.system):
-        pass
