@@ -595,7 +595,13 @@ def controller_step(
     """
     control = compute_control(config, state, measurement, fast_path=fast_path)
     new_ident, info = ident.advance(
-        config.identifier, state.identifier, measurement.x, control.u, dt, fast_path=fast_path
+        config.identifier,
+        state.identifier,
+        measurement.x,
+        control.u,
+        dt,
+        dx=measurement.dx if config.identifier_uses_dx else None,
+        fast_path=fast_path,
     )
     history_t, history_x = _next_history(config, state, measurement.x, dt)
     new_state = ControllerState(new_ident, control.u, state.time + dt, history_t, history_x)

@@ -173,6 +173,9 @@ class ControllerConfig:
         Λ of the velocity-level outer loop (eigenvalues with positive real part).
     inverse_method, inverse_threshold
         Robust inverse of W2φ, see :func:`fmu_controller.control_law.robust_inverse`.
+    identifier_uses_dx : bool
+        Pass the measured ``dx`` to :func:`fmu_controller.identifier.advance` (first-order hold
+        of x in the learning error). Off by default: ``dx`` need not be connected.
 
     Raises
     ------
@@ -203,6 +206,7 @@ class ControllerConfig:
     lambda_outer: np.ndarray | None = None
     inverse_method: InverseMethod = InverseMethod.CUTOFF
     inverse_threshold: float = 1e-3
+    identifier_uses_dx: bool = False
 
     # Derived design quantities (not parameters).
     p3: np.ndarray = field(init=False, repr=False)
@@ -244,6 +248,9 @@ class ControllerConfig:
         if not isinstance(self.sliding_p3_inverse, bool | np.bool_):
             raise ConfigurationError("sliding_p3_inverse", "must be a bool")
         set_(self, "sliding_p3_inverse", bool(self.sliding_p3_inverse))
+        if not isinstance(self.identifier_uses_dx, bool | np.bool_):
+            raise ConfigurationError("identifier_uses_dx", "must be a bool")
+        set_(self, "identifier_uses_dx", bool(self.identifier_uses_dx))
         for name in ("boundary_layer", "disturbance_bound", "difference_interval"):
             set_(self, name, _scalar(name, getattr(self, name), positive=False))
         set_(
