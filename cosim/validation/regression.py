@@ -207,21 +207,37 @@ def _update(ctx: CheckContext, files: ReferenceFiles | None) -> Outcome:
             "AbsTol": DEFAULT_ATOL,
         }
         write_opt(files.opt, options)
-    if files.ref.is_file():
-        signals = read_csv(files.ref)[0]
+    old = read_csv(files.ref) if files.ref.is_file() else None
+    if old is not None:
+        signals = old[0]
     else:
         signals = [v.name for v in ctx.md.modelVariables if v.causality == "output"]
     trajectory = _run(ctx, signals, options)
+    rtol = options.get("RelTol", DEFAULT_RTOL)
+    atol = options.get("AbsTol", DEFAULT_ATOL)
+    changes = ""
+    data: dict = {"reference": str(files.ref)}
+    if old is not None:  # say what the rewrite changes, so it is deliberate
+        tolerances = read_tolerances(files.tolerances, rtol, atol)
+        try:
+            table = compare(trajectory, *old, tolerances, (rtol, atol))
+        except CheckFailure as error:
+            changes = f"; the old reference did not compare: {error}"
+        else:
+            moved = [row["signal"] for row in table if not row["passed"]]
+            data["signals"] = table
+            changes = f"; {len(moved)} of {len(table)} signals had left their tolerance" + (
+                f" ({', '.join(moved[:6])})" if moved else ""
+            )
     write_csv(files.ref, signals, trajectory.times, trajectory.rows)
     if not files.tolerances.is_file():
-        rtol = options.get("RelTol", DEFAULT_RTOL)
-        atol = options.get("AbsTol", DEFAULT_ATOL)
         rows = "".join(f'"{name}",{rtol!r},{atol!r}\n' for name in signals)
         files.tolerances.write_text('"signal","rtol","atol"\n' + rows)
-    return Outcome.ok(
+    return Outcome(
+        "pass",
         f"reference rewritten: {files.ref} ({len(signals)} signals × "
-        f"{len(trajectory.times)} samples)",
-        reference=str(files.ref),
+        f"{len(trajectory.times)} samples){changes}",
+        data,
     )
 
 

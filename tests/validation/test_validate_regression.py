@@ -109,3 +109,7 @@ def test_drift_is_reported_with_the_worst_deviation_per_signal(equilibrium_refer
     assert table["velocity"]["time"] == pytest.approx(0.2)
     assert table["position"]["passed"]
     assert table["position"]["max_abs_deviation"] == 0.0
+    # a deliberate rewrite says what it changes, then the reference passes again
+    rewrite = validate_fmu(fmu, ["regression"], options).result("regression")
+    assert rewrite.detail.endswith("; 1 of 3 signals had left their tolerance (velocity)")
+    assert validate_fmu(fmu, ["regression"], Options(reference=str(equilibrium_reference))).passed
