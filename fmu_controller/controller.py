@@ -55,6 +55,7 @@ from fmu_controller.controller_config import (
     Mode,
 )
 from fmu_controller.identifier import IdentifierState
+from fmu_controller.identifier_config import IdentifierConfig
 
 __all__ = [
     "VELOCITY_DEFAULTS",
@@ -533,8 +534,13 @@ def _next_history(
     return times[keep:], samples[keep:]
 
 
+@lru_cache(maxsize=32)
+def _w2_0_list(config: IdentifierConfig) -> list[float]:
+    return config.w2_0.ravel().tolist()
+
+
 def _norm(v: np.ndarray) -> float:
-    return math.sqrt(sum(value * value for value in v.ravel().tolist()))
+    return math.hypot(*v.ravel().tolist())
 
 
 def _output(
@@ -552,7 +558,14 @@ def _output(
         tracking_error=_norm(control.delta_star),
         position_error=_norm(control.position_error),
         dead_zone_active=info.dead_zone_active,
-        w2_distance=_norm(ident_state.w2 - config.identifier.w2_0),
+        w2_distance=math.hypot(
+            *[
+                a - b
+                for a, b in zip(
+                    ident_state.w2.ravel().tolist(), _w2_0_list(config.identifier), strict=True
+                )
+            ]
+        ),
         w2phi_condition=control.w2phi_condition,
         w1=ident_state.w1,
         w2=ident_state.w2,
