@@ -102,12 +102,13 @@ def reset(ctx: CheckContext) -> Outcome:
     return Outcome.ok(f"{n} steps after fmi2Reset identical to the first {n}")
 
 
-def _compare_restored(label: str, original: Trajectory, restored: Trajectory) -> None:
+def _compare_restored(
+    label: str, original: Trajectory, restored: Trajectory, what: str = "the run continued"
+) -> None:
     difference = first_difference(original, restored)
     if difference:
         raise CheckFailure(
-            f"{label}=true is a lie: the run continued from the restored state differs: "
-            f"{difference}"
+            f"{label}=true is a lie: {what} from the restored state differs: {difference}"
         )
 
 
@@ -127,7 +128,7 @@ def state_get_set(ctx: CheckContext) -> Outcome:
     original = instance.run(n)
     instance.set_state(state, clock)
     restored_now = Trajectory(instance.names, [t_snap], [instance.observe()])
-    _compare_restored("canGetAndSetFMUstate", at_snapshot, restored_now)
+    _compare_restored("canGetAndSetFMUstate", at_snapshot, restored_now, "the output")
     restored = instance.run(n)
     _compare_restored("canGetAndSetFMUstate", original, restored)
     instance.slave.freeFMUstate(state)

@@ -6,6 +6,7 @@ import json
 import math
 import re
 import shutil
+import textwrap
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,6 +34,8 @@ def _clip(text: str, width: int) -> str:
 def format_table(reports: Sequence[FmuReport], width: int | None = None) -> str:
     """A plain-text table per FMU (check, verdict, detail), regression deviations, a summary.
 
+    Details too long for the table are printed in full below it for failed checks.
+
     Parameters
     ----------
     reports : sequence of FmuReport
@@ -58,6 +61,14 @@ def format_table(reports: Sequence[FmuReport], width: int | None = None) -> str:
             if signals:
                 lines.append("")
                 lines.append(_deviation_table(signals))
+        clipped = [r for r in results if not r.passed and _clip(r.detail, detail_w) != r.detail]
+        for r in clipped:  # the whole text of every failure the table had to cut
+            lines.append("")
+            lines += textwrap.wrap(
+                f"{r.name}: {r.detail}", width - 2, initial_indent="  ", subsequent_indent="    "
+            )
+        if clipped:
+            lines.append("")
         counts = {v: sum(r.verdict == v for r in results) for v in _MARK}
         verdict = "PASSED" if report.passed else "FAILED"
         lines.append(
