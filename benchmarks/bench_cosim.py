@@ -1,0 +1,127 @@
+"""Co-simulation cost per communication step: our master against fmpy's SSP master and a loop.
+
+The scenario is the velocity-level configuration (``cosim/scenarios/velocity.toml``: the
+neurocontroller with the exact compensator (43) and the robot, 1-ms communication step) -- the
+paper's position-level neurocontrol diverges within a second (see ``docs/cosim.md``), so it
+cannot be timed over a long horizon. Measured in one run:
+
+- **ours**: :class:`cosim.master.Master` (Gauss–Seidel, one batched get/set per FMU and step,
+  divergence check and recording included);
+- **(a)** ``fmpy.ssp.simulation.simulate_ssp`` on the SSP archive exported from the same
+  system (Jacobi, one call per variable);
+- **(b)** a monolithic in-process loop calling the core
+  (:func:`fmu_controller.controller.controller_step`) and the plant's Python twin
+  (:func:`plant_models.dynamics.advance`) directly -- what a researcher would write.
+
+Usage: ``python -m benchmarks cosim`` (20 s of simulated time, 20,000 steps per master);
+``python benchmarks/bench_cosim.py --stop-time 1000`` for the issue's 1000-s horizon (several
+minutes on a 2-core machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_STOP_TIME = 20.0
+
+
+def _ours(scenario, stop_time: float) -> float:
+    from cosim.master import Master
+
+    sim = scenario.simulation
+    with Master(scenario.system) as master:
+        outcome = master.run(stop_time, sim.step_size, sim.output_interval, progress=False)
+    if outcome.diverged:
+        print(f"  (ours: diverged at {outcome.diverged_at}: {outcome.reason})")
+    return outcome.us_per_step
+
+
+def _fmpy_ssp(scenario, stop_time: float, folder: Path) -> float:
+    from fmpy.ssp.simulation import simulate_ssp
+
+    from cosim.ssp import export_ssp, read_parameter_set, ssp_inputs
+
+    h = scenario.simulation.step_size
+    ssp = export_ssp(scenario.system, folder / "bench.ssp", stop_time=stop_time, step_size=h)
+    params, inputs = read_parameter_set(ssp), ssp_inputs(scenario.system)
+    started = time.perf_counter()
+    result = simulate_ssp(
+        str(ssp), stop_time=stop_time, step_size=h, parameter_set=params, input=inputs
+    )
+    wall = time.perf_counter() - started
+    return 1e6 * wall / len(result)
+
+
+def _monolithic(stop_time: float, h: float) -> float:
+    from cosim.sources import Reference
+    from fmu_controller.controller import ControllerState, Measurement, controller_step
+    from fmu_controller.controller_config import Compensator, ControllerConfig
+    from plant_models import dynamics
+    from plant_models.parameters import RobotParameters
+
+    config = ControllerConfig.velocity_level(Compensator.EXACT)
+    params = RobotParameters()
+    reference = Reference(transition=2.0)
+    x = np.array([*params.theta0, *params.dtheta0], dtype=float)
+    tau = np.zeros(2)
+    theta, dtheta = x[:2].copy(), x[2:].copy()
+    ddtheta = dynamics.forward_dynamics(theta, dtheta, tau, 0.0, params)
+    state = ControllerState.initial(config, dtheta)
+    steps = round(stop_time / h)
+    started = time.perf_counter()
+    for k in range(steps):
+        t = k * h
+        r = reference.values(t)
+        measurement = Measurement(
+            x=dtheta,
+            dx=ddtheta,
+            q=theta,
+            q_ref=np.array(r[0:2]),
+            x_ref=np.array(r[2:4]),
+            dx_ref=np.array(r[4:6]),
+        )
+        state, out = controller_step(config, state, measurement, h)
+        tau = out.u
+        x = dynamics.advance(x, tau, t, h, params)
+        theta, dtheta = x[:2], x[2:]
+        ddtheta = dynamics.forward_dynamics(theta, dtheta, tau, t + h, params)
+    return 1e6 * (time.perf_counter() - started) / steps
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print µs per communication step of the three masters and their ratios."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stop-time", type=float, default=DEFAULT_STOP_TIME)
+    args = parser.parse_args(argv if argv is not None else [])
+    import build_fmu
+    from cosim.scenario import load_scenario
+
+    folder = Path(tempfile.mkdtemp(prefix="bench-cosim-"))
+    try:
+        build_fmu.build(folder / "dist")
+        scenario = load_scenario("velocity", dist=folder / "dist", stop_time=args.stop_time)
+        h = scenario.simulation.step_size
+        steps = round(args.stop_time / h)
+        print(f"velocity-level scenario, h = {h * 1e3:g} ms, {args.stop_time:g} s = {steps} steps")
+        ours = _ours(scenario, args.stop_time)
+        ssp = _fmpy_ssp(scenario, args.stop_time, folder)
+        loop = _monolithic(args.stop_time, h)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    print(f"  ours (cosim.master, Gauss-Seidel)   {ours:8.1f} µs/step")
+    print(f"  (a) fmpy simulate_ssp (Jacobi)      {ssp:8.1f} µs/step", end="")
+    print(f"   ours is {ssp / ours:.2f}x faster")
+    print(f"  (b) monolithic core + Python twin   {loop:8.1f} µs/step", end="")
+    print(f"   ours / loop = {ours / loop:.2f}")
+    print("  targets: ours <= 20 µs/step, >= 2x faster than (a), <= 1.5x (b)")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
