@@ -45,7 +45,14 @@ RETURNED = "~"  # prefix marking a call that has returned
 
 
 class CheckFailure(Exception):
-    """A check found a defect; the message is the detail shown in the report."""
+    """A check found a defect; the message is the detail shown in the report.
+
+    Keyword arguments are kept as ``data`` (JSON-safe figures for the JSON report).
+    """
+
+    def __init__(self, message: str, **data: object) -> None:
+        super().__init__(message)
+        self.data = data
 
 
 class CallTracker:

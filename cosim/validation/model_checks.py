@@ -71,7 +71,8 @@ def fmpy_validation(ctx: CheckContext) -> Outcome:
     ctx.tracker.mark("fmpy.validation.validate_fmu")
     problems = validate_fmu(str(ctx.fmu))
     if problems:
-        raise CheckFailure(f"{len(problems)} problem(s): " + "; ".join(p.strip() for p in problems))
+        problems = [p.strip() for p in problems]
+        raise CheckFailure(f"{len(problems)} problem(s): " + "; ".join(problems), problems=problems)
     return Outcome.ok("no problems (schema, names, causality/variability, units, structure)")
 
 
@@ -109,7 +110,9 @@ def start_values(ctx: CheckContext) -> Outcome:
     needing = [v for v in ctx.md.modelVariables if v.causality in ("input", "parameter")]
     missing = [v.name for v in needing if v.start is None]
     if missing:
-        raise CheckFailure(f"{len(missing)} without a start value: {_listing(missing)}")
+        raise CheckFailure(
+            f"{len(missing)} without a start value: {_listing(missing)}", missing=missing
+        )
     return Outcome.ok(f"all {len(needing)} inputs and parameters have a start value")
 
 
@@ -130,7 +133,8 @@ def units(ctx: CheckContext) -> Outcome:
     if missing:
         raise CheckFailure(
             f"{len(missing)} of {len(reals)} Reals have neither a unit nor a description "
-            f"saying 'dimensionless': {_listing(missing)}"
+            f"saying 'dimensionless': {_listing(missing)}",
+            missing=missing,
         )
     return Outcome.ok(
         f"all {len(reals)} Reals have a unit ({dimensionless} documented dimensionless)"

@@ -43,7 +43,7 @@ def _outcome_dict(job: dict) -> dict:
     try:
         outcome = check.function(ctx)
     except CheckFailure as error:
-        outcome = Outcome("fail", str(error))
+        outcome = Outcome("fail", str(error), error.data)
     except FMICallException as error:
         outcome = Outcome("fail", describe_call_error(error, ctx.log))
     except Exception as error:
