@@ -6,7 +6,7 @@ log message.
 
 from __future__ import annotations
 
-__all__ = ["ConfigurationError", "InfeasibleDesignError"]
+__all__ = ["ConfigurationError", "InfeasibleDesignError", "NumericalDivergenceError"]
 
 
 class ConfigurationError(ValueError):
@@ -52,3 +52,8 @@ class InfeasibleDesignError(ValueError):
 
     def __reduce__(self):
         return (type(self), (self.equation, self.condition))
+
+
+class NumericalDivergenceError(ValueError):
+    """An integration step produced a non-finite state (e.g. learning rates far too large for the
+    step length). The state passed in is left unchanged, so the caller can report and recover."""

@@ -42,6 +42,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fmu_controller.activations import phi, saturation, sigma
+from fmu_controller.errors import NumericalDivergenceError
 from fmu_controller.identifier_config import IdentifierConfig
 
 __all__ = [
@@ -55,8 +56,9 @@ __all__ = [
     "project_w2",
 ]
 
-# After a projection the distance is r·(1 − 4ε): rounding can never leave it above r.
-_INSIDE_BALL = 1.0 - 4.0 * np.finfo(float).eps
+# Distances are kept ≤ r(1 − 4ε), so that any rounding of a recomputed ‖W2 − W2⁰‖_F stays ≤ r.
+_INSIDE_BALL = 1.0 - 4.0 * float(np.finfo(float).eps)
+_PROJECTION_ATTEMPTS = 3
 
 
 def _float_array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -191,13 +193,19 @@ def project_w2(config: IdentifierConfig, w2: np.ndarray) -> np.ndarray:
     """Euclidean projection of W2 onto the ball ‖W2 − W2⁰‖_F ≤ r (discrete-time (16)).
 
     Inside the ball W2 is returned unchanged; outside, W2 − W2⁰ is scaled radially back onto
-    the sphere (just inside it). Since r < ‖W2⁰‖_F the result is never zero.
+    the sphere (just inside it, so that rounding in W2⁰ + (W2 − W2⁰) cannot leave the ball).
+    Since r < ‖W2⁰‖_F the result is never zero.
     """
+    limit = config.r * _INSIDE_BALL
     offset = w2 - config.w2_0
     distance = float(np.linalg.norm(offset))
-    if distance <= config.r:
-        return w2
-    return config.w2_0 + offset * (config.r / distance * _INSIDE_BALL)
+    for _ in range(_PROJECTION_ATTEMPTS):
+        if distance <= limit:
+            return w2
+        w2 = config.w2_0 + offset * (limit / distance * _INSIDE_BALL)
+        offset = w2 - config.w2_0
+        distance = float(np.linalg.norm(offset))
+    return w2 if distance <= limit else config.w2_0.copy()
 
 
 def identification_error(state: IdentifierState, x: np.ndarray) -> float:
@@ -296,18 +304,31 @@ def advance(
     ------
     ValueError
         For wrong shapes, non-finite x, u or dx, or dt not finite and > 0.
+    NumericalDivergenceError
+        When the step produces a non-finite state (learning rates far too large for dt; use
+        more ``substeps``); ``state`` is unchanged.
     """
     x, u, dx = _checked_inputs(config, x, u, dt, dx)
     if fast_path and config.n == 2 and config.series_parallel:
         return _advance_two_channel(config, state, x, u, dx, dt)
-    delta = state.x_hat - x
-    info = StepInfo(dead_zone_active(config, delta), float(np.linalg.norm(delta)))
     h = dt / config.substeps
-    for i in range(config.substeps):
-        tau = i * h
-        learn = config.learning and not dead_zone_active(config, state.x_hat - (x + tau * dx))
-        state = _rk4_substep(config, state, (x, u, dx), tau, h, learn)
+    with np.errstate(all="ignore"):  # a divergence is detected and reported below
+        delta = state.x_hat - x
+        info = StepInfo(dead_zone_active(config, delta), float(np.linalg.norm(delta)))
+        for i in range(config.substeps):
+            tau = i * h
+            learn = config.learning and not dead_zone_active(config, state.x_hat - (x + tau * dx))
+            state = _rk4_substep(config, state, (x, u, dx), tau, h, learn)
+    if not all(np.all(np.isfinite(a)) for a in (state.x_hat, state.w1, state.w2)):
+        raise _diverged()
     return state, info
+
+
+def _diverged() -> NumericalDivergenceError:
+    return NumericalDivergenceError(
+        "identifier step produced a non-finite state: learning rates too large for the step "
+        "(increase substeps or reduce K1P, K2P)"
+    )
 
 
 def _logistic(z: float) -> float:
@@ -411,18 +432,40 @@ def _advance_two_channel(
             p11, p12, p21, p22 = p11 - z1 * s1, p12 - z1 * s2, p21 - z2 * s1, p22 - z2 * s2
             z1, z2 = l11 * E1 + l12 * E2, l21 * E1 + l22 * E2
             q11, q12, q21, q22 = q11 - z1 * v1, q12 - z1 * v2, q21 - z2 * v1, q22 - z2 * v2
-        # projection onto ‖W2 − W2⁰‖_F ≤ r (16)
-        o11, o12, o21, o22 = q11 - c11, q12 - c12, q21 - c21, q22 - c22
-        distance = math.sqrt(o11 * o11 + o12 * o12 + o21 * o21 + o22 * o22)
-        if distance > r:
-            scale = r / distance * _INSIDE_BALL
-            q11, q12, q21, q22 = (
-                c11 + o11 * scale,
-                c12 + o12 * scale,
-                c21 + o21 * scale,
-                c22 + o22 * scale,
-            )
+        q11, q12, q21, q22 = _project_two_channel(q11, q12, q21, q22, c11, c12, c21, c22, r)
+    if not math.isfinite(xh1 + xh2 + p11 + p12 + p21 + p22 + q11 + q12 + q21 + q22):
+        raise _diverged()
     new_state = IdentifierState(
         np.array([xh1, xh2]), np.array([[p11, p12], [p21, p22]]), np.array([[q11, q12], [q21, q22]])
     )
     return new_state, info
+
+
+def _project_two_channel(
+    q11: float,
+    q12: float,
+    q21: float,
+    q22: float,
+    c11: float,
+    c12: float,
+    c21: float,
+    c22: float,
+    r: float,
+) -> tuple[float, float, float, float]:
+    """:func:`project_w2` on the entries of a 2×2 W2 (q) and W2⁰ (c)."""
+    limit = r * _INSIDE_BALL
+    o11, o12, o21, o22 = q11 - c11, q12 - c12, q21 - c21, q22 - c22
+    distance = math.sqrt(o11 * o11 + o12 * o12 + o21 * o21 + o22 * o22)
+    for _ in range(_PROJECTION_ATTEMPTS):
+        if distance <= limit:
+            return q11, q12, q21, q22
+        scale = limit / distance * _INSIDE_BALL
+        q11, q12, q21, q22 = (
+            c11 + o11 * scale,
+            c12 + o12 * scale,
+            c21 + o21 * scale,
+            c22 + o22 * scale,
+        )
+        o11, o12, o21, o22 = q11 - c11, q12 - c12, q21 - c21, q22 - c22
+        distance = math.sqrt(o11 * o11 + o12 * o12 + o21 * o21 + o22 * o22)
+    return (q11, q12, q21, q22) if distance <= limit else (c11, c12, c21, c22)

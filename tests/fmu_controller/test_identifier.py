@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -9,8 +10,11 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from fmu_controller.activations import ActivationParameters
+from fmu_controller.activations import ActivationParameters, phi, sigma
+from fmu_controller.errors import NumericalDivergenceError
 from fmu_controller.identifier import (
     IdentifierState,
     advance,
@@ -19,6 +23,7 @@ from fmu_controller.identifier import (
     neural_model_rhs,
 )
 from fmu_controller.identifier_config import IdentifierConfig
+from fmu_controller.matrix_equations import solve_identifier_riccati
 
 
 def make_config(**changes: object) -> IdentifierConfig:
@@ -206,3 +211,161 @@ def test_two_channel_fast_path_equals_general_path() -> None:
         assert fast_info.identification_error == pytest.approx(
             general_info.identification_error, rel=1e-14
         )
+
+
+# --- theory: Remark 6, dead zone (17), projection (16), performance bound (19) -----------------
+
+
+class SampledNetworkPlant:
+    """The plant "is the network itself": ẋ = A x + W1* σ(x_k) + W2* φ(x_k) u_k + d_k.
+
+    Activations, input and disturbance are held over each sample (the same zero-order hold the
+    identifier assumes), so the exact solution over a step is x_{k+1} = e^{A dt} x_k +
+    A⁻¹(e^{A dt} − I) c_k, computed independently of the identifier with scipy's expm.
+    """
+
+    def __init__(self, config: IdentifierConfig, w1: np.ndarray, w2: np.ndarray, dt: float):
+        self.a, self.p, self.w1, self.w2 = config.a_matrix, config.activation, w1, w2
+        self.transition = scipy.linalg.expm(self.a * dt)
+        self.input_gain = np.linalg.solve(self.a, self.transition - np.eye(len(w1)))
+
+    def derivative(self, x: np.ndarray, u: np.ndarray, d: np.ndarray) -> np.ndarray:
+        forcing = self.w1 @ sigma(x, self.p) + self.w2 @ (phi(x, self.p) * u) + d
+        return self.a @ x + forcing
+
+    def step(self, x: np.ndarray, u: np.ndarray, d: np.ndarray) -> np.ndarray:
+        forcing = self.derivative(x, u, d) - self.a @ x
+        return self.transition @ x + self.input_gain @ forcing
+
+
+def exciting_input(t: float) -> np.ndarray:
+    """Persistently exciting input: both channels, incommensurate frequencies."""
+    return np.array([7.0 * math.sin(t), 3.0 * math.cos(1.7 * t)])
+
+
+def test_remark_6_exact_matching_identification_error_vanishes() -> None:
+    # η = 0 (no dead zone), the plant is the network with W1*, W2* (W2* inside the ball):
+    # by (32) Δ → 0, and with persistent excitation the weights converge to W1*, W2*.
+    dt, t_end = 0.01, 300.0
+    config = make_config(
+        eta=0.0, w1_0=np.zeros((2, 2)), w2_0=np.diag([3.0, 2.0]), r=1.95, substeps=1
+    )
+    w1_star = np.array([[0.5, 1.0], [-1.0, 0.8]])
+    w2_star = np.array([[2.5, 0.3], [-0.2, 1.8]])
+    assert np.linalg.norm(w2_star - config.w2_0) < config.r
+    plant = SampledNetworkPlant(config, w1_star, w2_star, dt)
+    x, no_disturbance = np.array([0.5, -0.5]), np.zeros(2)
+    state = IdentifierState.initial(config, np.zeros(2))
+    steps = round(t_end / dt)
+    errors = np.empty(steps)
+    for k in range(steps):
+        u = exciting_input(k * dt)
+        dx = plant.derivative(x, u, no_disturbance)
+        state, info = advance(config, state, x, u, dt, dx=dx)
+        errors[k] = info.identification_error
+        x = plant.step(x, u, no_disturbance)
+    first, last = errors[: steps // 6], errors[-steps // 30 :]
+    assert np.sqrt(np.mean(last**2)) < 1e-3
+    assert np.sqrt(np.mean(last**2)) < 1e-2 * np.sqrt(np.mean(first**2))
+    assert np.linalg.norm(state.w1 - w1_star) < 1e-2
+    assert np.linalg.norm(state.w2 - w2_star) < 1e-2
+
+
+@pytest.mark.parametrize("fast_path", [True, False])
+def test_weights_do_not_move_inside_the_dead_zone(fast_path: bool) -> None:
+    # (17): s = 0 while ‖Δ‖² ≤ η/λmin(Q0); Δ wanders in and out of the zone here
+    config = make_config(eta=0.3, q0=np.diag([2.0, 0.5]))  # threshold 0.6
+    rng = np.random.default_rng(17)
+    state = IdentifierState.initial(config, np.zeros(2))
+    inside = outside = 0
+    for k in range(400):
+        x = 0.6 * np.array([math.sin(0.05 * k), math.cos(0.03 * k)]) + 0.05 * rng.normal(size=2)
+        u = 3.0 * rng.normal(size=2)
+        delta = state.x_hat - x
+        new, info = advance(config, state, x, u, 0.02, fast_path=fast_path)
+        assert info.dead_zone_active == (delta @ delta <= 0.6)
+        if info.dead_zone_active:
+            inside += 1
+            np.testing.assert_array_equal(new.w1, state.w1)
+            np.testing.assert_array_equal(new.w2, state.w2)
+        else:
+            outside += 1
+            assert not np.array_equal(new.w1, state.w1)
+        state = new
+    assert inside > 50
+    assert outside > 50
+
+
+finite_float = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False)
+vector = st.tuples(finite_float, finite_float).map(np.array)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    steps=st.lists(st.tuples(vector, vector, vector), min_size=1, max_size=25),
+    learning_rate=st.floats(min_value=1e-3, max_value=1e8),
+    dt=st.floats(min_value=1e-4, max_value=2.0),
+    r=st.floats(min_value=1e-3, max_value=1.99),
+    substeps=st.integers(min_value=1, max_value=3),
+    fast_path=st.booleans(),
+)
+def test_projection_keeps_w2_in_the_ball_after_every_step(
+    steps, learning_rate, dt, r, substeps, fast_path
+) -> None:
+    # (16): ‖W2 − W2⁰‖_F ≤ r after every discrete step, hence ‖W2‖_F ≥ ‖W2⁰‖_F − r > 0
+    config = make_config(
+        k1p=learning_rate * np.eye(2),
+        k2p=learning_rate * np.array([[2.0, 0.5], [0.5, 1.0]]),
+        eta=0.0,
+        r=r,
+        substeps=substeps,
+    )
+    state = IdentifierState.initial(config, np.zeros(2))
+    for x, u, dx in steps:
+        # a divergence is reported and the previous (valid) state is kept
+        with contextlib.suppress(NumericalDivergenceError):
+            state, _ = advance(config, state, x, u, dt, dx=dx, fast_path=fast_path)
+        assert np.linalg.norm(state.w2 - config.w2_0) <= config.r
+        assert np.linalg.norm(state.w2) >= np.linalg.norm(config.w2_0) - config.r > 0.0
+
+
+def test_performance_bound_19_on_a_long_run() -> None:
+    # Series-parallel form: σ̃ = σ(x) − σ(x̂) vanishes, so in (12) R = Λf and Q = Q0. With
+    # K1P = k1·P, K2P = k2·P (K1, K2 scalar, so the Euclidean projection (16) does not
+    # increase V) the proof of Theorem 2 gives, for every T > 0,
+    #   (1/T) ∫₀ᵀ ‖Δ‖²_Q0 dt ≤ κ η + Δ₀ᵀ P Δ₀ / T.
+    dt, t_end = 0.01, 400.0
+    a = np.diag([-1.5, -2.0])
+    q0 = np.diag([1.0, 2.0])  # κ = 2
+    lambda_f = 0.5 * np.eye(2)
+    p = solve_identifier_riccati(a, lambda_f, q0)
+    w1_0, w2_0 = np.array([[0.5, 1.0], [-1.0, 0.8]]), np.diag([3.0, 2.0])
+    # unmodelled dynamics f̃ = (W1* − W1⁰) σ + d with ‖f̃‖ ≤ ‖W1* − W1⁰‖₂ ‖σ‖_max + ‖d‖_max
+    w1_star = w1_0 + np.array([[0.2, -0.1], [0.0, 0.15]])
+    sigma_max = math.sqrt(2.0) * 1.5  # |σ_i| ≤ max(c, a − c) = 1.5
+    d_amplitude = 0.3
+    f_max = np.linalg.norm(w1_star - w1_0, 2) * sigma_max + d_amplitude * math.sqrt(2.0)
+    eta = f_max**2 / np.linalg.eigvalsh(lambda_f)[0]  # (11): f̃ᵀ Λf⁻¹ f̃ ≤ η
+    config = make_config(
+        a_matrix=a, k1p=3.0 * p, k2p=3.0 * p, eta=eta, q0=q0, w1_0=w1_0, w2_0=w2_0, r=1.9
+    )
+    plant = SampledNetworkPlant(config, w1_star, w2_0, dt)
+    x = np.array([1.0, -1.0])
+    state = IdentifierState.initial(config, np.array([-1.0, 1.5]))
+    delta_0 = state.x_hat - x
+    kappa = 2.0
+    steps = round(t_end / dt)
+    integral = 0.0
+    worst_ratio = 0.0
+    for k in range(steps):
+        t = k * dt
+        u = exciting_input(t)
+        d = d_amplitude * np.array([math.sin(3.0 * t), math.cos(2.3 * t)])
+        delta = state.x_hat - x
+        integral += (delta @ q0 @ delta) * dt
+        state, _ = advance(config, state, x, u, dt, dx=plant.derivative(x, u, d))
+        x = plant.step(x, u, d)
+        horizon = (k + 1) * dt
+        bound = kappa * eta + (delta_0 @ p @ delta_0) / horizon
+        worst_ratio = max(worst_ratio, (integral / horizon) / bound)
+    assert worst_ratio <= 1.0
