@@ -189,7 +189,10 @@ def capability_flags(ctx: CheckContext) -> Outcome:
     if int(cs.maxOutputDerivativeOrder or 0) < 0:
         raise CheckFailure("maxOutputDerivativeOrder is negative")
     claimed = [name for name, value in flags.items() if value]
+    if not flags["canBeInstantiatedOnlyOncePerProcess"]:
+        claimed.insert(0, "several instances per process")
     verified = {
+        "several instances per process": "two-instances",
         "canGetAndSetFMUstate": "state-get-set",
         "canSerializeFMUstate": "state-serialize",
         "canHandleVariableCommunicationStepSize": "variable-step",
