@@ -183,8 +183,8 @@ def _try_non_finite(fut: FmuUnderTest, index: int, value: float) -> tuple[str, s
         except FMICallException as error:
             if status_of(error) == 4:  # fmi2Fatal: the instance (and maybe others) is unusable
                 raise CheckFailure(
-                    f"{fut.drive.names[index]}={value} made {describe_call_error(error, fut.log)}"
-                    " (fatal: expected fmi2Error and a usable process)"
+                    f"{fut.drive.names[index]}={value}: {describe_call_error(error, fut.log)} "
+                    "(fatal: expected fmi2Error and a usable process)"
                 ) from error
             where = call
             detail = describe_call_error(error, fut.log)

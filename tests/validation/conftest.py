@@ -25,9 +25,10 @@ def test_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str | None, Path
 
 
 @pytest.fixture(scope="session")
-def hanging_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A variant whose ``do_step`` never returns once t ≥ 0.05 s."""
-    return build("hang", tmp_path_factory.mktemp("validate-hang"))
+def extra_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The variants checked only by the checks they concern: hang, default_state, ..."""
+    folder = tmp_path_factory.mktemp("validate-extra")
+    return {defect: build(defect, folder) for defect in ("hang", "default_state", "raises_on_nan")}
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.validation import FmuReport
+from cosim.validation import FmuReport, validate_fmu
 
 STATIC = {
     "fmpy-validation",
@@ -88,3 +88,19 @@ def test_every_check_ran_in_its_own_worker(test_fmu_reports):
     report = test_fmu_reports["segfault"]
     assert len(report.results) == 15
     assert all(r.duration > 0 for r in report.results)
+
+
+def test_pythonfmu_default_state_handling_is_caught_as_a_lie(extra_fmus):
+    # FINDINGS: pythonfmu's default state saves only registered variables; x and ẋ live in
+    # attributes behind getters, so the restored outputs are those of the later time
+    report = validate_fmu(extra_fmus["default_state"], ["state-get-set", "state-serialize"], jobs=2)
+    for name in ("state-get-set", "state-serialize"):
+        assert report.result(name).verdict == "fail"
+        assert "=true is a lie" in report.result(name).detail
+
+
+def test_an_exception_on_a_nan_input_is_fatal_and_fails_the_check(extra_fmus):
+    report = validate_fmu(extra_fmus["raises_on_nan"], ["non-finite-inputs"])
+    detail = report.result("non-finite-inputs").detail
+    assert detail.startswith("force=nan: fmi2DoStep returned fmi2Fatal")
+    assert detail.endswith("(fatal: expected fmi2Error and a usable process)")

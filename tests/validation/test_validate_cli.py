@@ -68,8 +68,8 @@ def test_a_crash_is_a_junit_failure_with_the_call_named(test_fmus, tmp_path):
     assert failure.get("message") == "host process died with signal 11 (SIGSEGV) during fmi2DoStep"
 
 
-def test_a_hanging_fmu_is_killed_and_reported_with_the_call_named(hanging_fmu):
-    report = validate_fmu(hanging_fmu, ["smoke-run", "units"], timeout=3.0, jobs=2)
+def test_a_hanging_fmu_is_killed_and_reported_with_the_call_named(extra_fmus):
+    report = validate_fmu(extra_fmus["hang"], ["smoke-run", "units"], timeout=3.0, jobs=2)
     assert report.result("smoke-run").detail == "timed out after 3 s during fmi2DoStep"
     assert report.result("units").verdict == "pass"
 

@@ -18,8 +18,16 @@ Defects:
     the damping parameter has no unit (and no description saying it is dimensionless).
 ``"segfault"``
     the process kills itself with SIGSEGV in ``do_step`` at t ≥ 0.05 s.
+
+Not in :data:`DEFECTS` (each is only run through the checks it concerns):
+
 ``"hang"``
-    ``do_step`` sleeps for an hour at t ≥ 0.05 s (not in :data:`DEFECTS`: only for a timeout).
+    ``do_step`` sleeps for an hour at t ≥ 0.05 s.
+``"default_state"``
+    keeps pythonfmu's default state handling, which saves only the registered variables: the
+    outputs x and ẋ are read through getters from internal attributes that it never restores.
+``"raises_on_nan"``
+    ``do_step`` raises on a non-finite force, which pythonfmu turns into ``fmi2Fatal``.
 """
 
 from __future__ import annotations
@@ -99,6 +107,8 @@ class {class_name}(Fmi2Slave):
             os.kill(os.getpid(), signal.SIGSEGV)
         if DEFECT == "hang" and current_time >= 0.05:
             time.sleep(3600.0)
+        if DEFECT == "raises_on_nan" and not math.isfinite(self.force):
+            raise ValueError(f"force={{self.force}} is not finite")
         if not math.isfinite(self.force):
             self.log(f"force={{self.force}} is not finite", Fmi2Status.error)
             return False
@@ -117,12 +127,16 @@ class {class_name}(Fmi2Slave):
         return True
 
     def _get_fmu_state(self):
+        if DEFECT == "default_state":
+            return super()._get_fmu_state()
         if DEFECT == "state_liar":
             return {{}}
         return {{"x": self._x, "v": self._v, "t": self._t, "force": self.force,
                  "stiffness": self.stiffness, "damping": self.damping}}
 
     def _set_fmu_state(self, state):
+        if DEFECT == "default_state":
+            return super()._set_fmu_state(state)
         if DEFECT == "state_liar":
             return
         self._x, self._v, self._t = state["x"], state["v"], state["t"]
