@@ -466,7 +466,7 @@ class NeuroController(Fmi2Slave):
     log_categories: ClassVar[dict[str, str]] = {
         LOG_ERROR: "Errors: invalid inputs, parameters, designs or FMU states.",
         LOG_WARNING: "Warnings: questionable but accepted configurations.",
-        LOG_EVENTS: "Events: initialization summary, dead-zone switches, state restores.",
+        LOG_EVENTS: "Events (one-off, never per step): initialization summary, state restores.",
         "logAll": "All messages.",
     }
 
@@ -484,7 +484,6 @@ class NeuroController(Fmi2Slave):
         self._config_key: tuple | None = None
         self._state: Any = None
         self._time = 0.0
-        self._dead_zone = False
         self._n = 0
         self._m = 0
         self._groups: list[_Group] = []
@@ -568,8 +567,10 @@ class NeuroController(Fmi2Slave):
         self._settable.append(group.causality if group.causality in ("input", "parameter") else "")
         common: dict[str, Any] = {
             "description": group.description,
-            "getter": lambda vr=vr: self._values[vr],
-            "setter": lambda v, vr=vr: self._values.__setitem__(vr, v),
+            # closures over the value list, not over self: no reference cycle, so the instance
+            # is freed as soon as pythonfmu drops it (fmi2FreeInstance), without waiting for gc
+            "getter": lambda vr=vr, values=self._values: values[vr],
+            "setter": lambda v, vr=vr, values=self._values: values.__setitem__(vr, v),
         }
         if group.causality == "input":
             common.update(causality=Fmi2Causality.input, variability=Fmi2Variability.continuous)
@@ -832,10 +833,6 @@ class NeuroController(Fmi2Slave):
                 return False
         for name, vals in values.items():
             self._write(name, vals)
-        dead_zone = bool(values["dead_zone_active"][0])
-        if dead_zone != self._dead_zone:
-            self._dead_zone = dead_zone
-            self._log_event(f"dead zone (17) {'entered' if dead_zone else 'left'}")
         return True
 
     def terminate(self) -> None:
@@ -854,7 +851,6 @@ class NeuroController(Fmi2Slave):
                 "phase": self._phase,
                 "error": self._error,
                 "time": self._time,
-                "dead_zone": self._dead_zone,
                 "values": list(self._values),
                 "controller_state": None if self._state is None else self._state.to_dict(),
             }
@@ -875,18 +871,17 @@ class NeuroController(Fmi2Slave):
                     state["controller_state"], self._n
                 )
             previous = (list(self._values), self._config, self._config_key, self._error)
-            self._values = [
+            self._values[:] = [
                 float(v) if k == "real" else v
                 for v, k in zip(state["values"], self._kind, strict=True)
             ]
             self._error = state["error"]
             if state["phase"] == "step" and self._error is None and not self._configure():
-                self._values, self._config, self._config_key, self._error = previous
+                self._values[:], self._config, self._config_key, self._error = previous
                 self._log_error("setFMUstate: its parameters are invalid; state unchanged")
                 return
             self._phase = state["phase"]
             self._time = float(state["time"])
-            self._dead_zone = bool(state["dead_zone"])
             self._state = controller_state
             self._log_event(f"FMU state restored (t = {self._time})")
         except Exception as exc:
@@ -919,6 +914,20 @@ class NeuroController(Fmi2Slave):
 # ------------------------------------------------------------------------------------------
 
 _INPUTS = ("x", "dx", "x_ref", "dx_ref", "u_excitation", "q", "q_ref")
+
+
+_RETAINED_NAMESPACES: list[dict] = []
+
+
+def retain_entry_module(namespace: dict) -> None:
+    """Keep one reference to the entry module's globals per execution of that module.
+
+    pythonfmu 0.7.0's ``findClass`` executes the entry module's source again on every
+    ``fmi2Instantiate`` and then calls ``Py_DECREF`` on the module dictionary it only borrowed;
+    without this compensating reference the dictionary is freed after the first instantiation
+    and the host crashes. Costs one list slot (8 bytes) per instantiation.
+    """
+    _RETAINED_NAMESPACES.append(namespace)
 
 
 def _forget_duplicate_path(resources: str | None) -> None:
@@ -995,8 +1004,6 @@ def _check_state(state: Any, n: int, m: int, kinds: list[str]) -> str | None:
         return "error must be a string or null"
     if not isinstance(state.get("time"), int | float) or isinstance(state.get("time"), bool):
         return "time must be a number"
-    if not isinstance(state.get("dead_zone"), bool):
-        return "dead_zone must be a bool"
     values = state.get("values")
     if not isinstance(values, list) or len(values) != len(kinds):
         return f"values must be a list of {len(kinds)} entries"
