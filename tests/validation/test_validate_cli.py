@@ -108,3 +108,11 @@ def test_python_dash_m_lists_every_check():
     names = [line.split()[0] for line in listing.splitlines()]
     assert names == list(load_all())
     assert len(names) == 15
+
+
+def test_neurofmu_validate_subcommand_runs_the_gate(test_fmus, capsys):
+    from cosim.cli import main as neurofmu
+
+    assert neurofmu(["validate", str(test_fmus[None]), "--check", "units"]) == 0
+    assert neurofmu(["validate", str(test_fmus["missing_unit"]), "--check", "units"]) == 1
+    assert "failed: VtSpringMissingUnit" in capsys.readouterr().out
