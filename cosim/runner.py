@@ -215,53 +215,72 @@ def _start_matrix(variables: Mapping[str, Any], name: str, n: int) -> list[list[
 
 
 def effective_gains(
-    scenario: Scenario, probe: list[float], delta: float, controller: str = "controller"
+    scenario: Scenario,
+    probe: list[float],
+    delta: float,
+    controller: str = "controller",
+    plant: str = "plant",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Effective linear gains of a position-level controller FMU, learning off.
+    """Effective linear gains ``Kp = −∂u/∂θ``, ``Kd = −∂u/∂θ̇`` of a controller FMU, learning off.
 
-    The controller runs alone with constant inputs x = θ, dx = θ̇ = 0, x_ref = θ* = ``probe``,
-    dx_ref = 0 for one step; ``Kp = −∂u/∂x`` and ``Kd = −∂u/∂dx`` by central differences of
-    step ``delta``. At the probe the identifier has x̂ = x (zero identification error), the
-    weights are W1⁰, W2⁰ and learning is off, so these are the gains of the neurocontroller's
-    control law (39)-(40) linearised at the reference: the gains a PD must have to react to a
-    small tracking error the same way.
+    The controller of ``scenario`` runs alone for one step, wired as in the scenario, but with
+    every input that came from the plant replaced by a constant: θ = ``probe`` (+ δ), θ̇ = 0
+    (+ δ), θ̈ = 0; the other sources (the reference) are evaluated at t0. Central differences of
+    step ``delta`` give the gains. The identifier starts with x̂ = x and W = W⁰ and learning is
+    off, so these are the gains of the control law (39)-(40) (with its outer loop at velocity
+    level) linearised at the probe: the gains a PD needs to react to a small tracking error in
+    the same way.
     """
-    comp = scenario.system.component(controller)
+    system = scenario.system
+    comp = system.component(controller)
     n = len(probe)
     params = {**comp.parameters, "learning": False}
     h = scenario.simulation.step_size
+    links = [c for c in system.connections if c.end.startswith(f"{controller}.")]
+    plant_vars = sorted(
+        {c.start.split(".", 1)[1].split("[")[0] for c in links if c.start.startswith(plant + ".")}
+    )
 
-    def u_at(x: list[float], dx: list[float]) -> np.ndarray:
-        sources = {
-            "x": Constant(tuple(x)),
-            "dx": Constant(tuple(dx)),
-            "ref": Constant(tuple(probe)),
-            "zero": Constant((0.0,) * n),
-        }
-        connections = [
-            Connection("x.value", f"{controller}.x"),
-            Connection("dx.value", f"{controller}.dx"),
-            Connection("ref.value", f"{controller}.x_ref"),
-            Connection("zero.value", f"{controller}.dx_ref"),
-        ]
-        system = System(
+    def u_at(values: dict[str, np.ndarray]) -> np.ndarray:
+        sources = {k: v for k, v in system.sources.items()}
+        for var in plant_vars:
+            sources[f"probe_{var}"] = Constant(tuple(values.get(var, np.zeros(n))))
+        connections = []
+        for c in links:
+            element, variable = c.start.split(".", 1)
+            if element == plant:
+                base, _, index = variable.partition("[")
+                start = f"probe_{base}.value" + (f"[{index}" if index else "")
+                connections.append(Connection(start, c.end))
+            elif element in sources:
+                connections.append(c)
+        probe_system = System(
             [Component(controller, comp.fmu, params)],
             connections,
             sources,
             outputs=[f"{controller}.u"],
         )
-        with Master(system) as master:
-            out = master.run(h, h, progress=False).result
+        with Master(probe_system) as master:
+            out = master.run(
+                scenario.simulation.start_time + h,
+                h,
+                progress=False,
+                start_time=scenario.simulation.start_time,
+            ).result
         return np.array([out[f"{controller}.u[{i}]"][-1] for i in range(1, n + 1)])
 
+    theta0 = np.asarray(probe, dtype=float)
     kp = np.zeros((n, n))
     kd = np.zeros((n, n))
-    zero = [0.0] * n
     for j in range(n):
         e = np.zeros(n)
         e[j] = delta
-        kp[:, j] = -(u_at(list(probe + e), zero) - u_at(list(probe - e), zero)) / (2 * delta)
-        kd[:, j] = -(u_at(list(probe), list(e)) - u_at(list(probe), list(-e))) / (2 * delta)
+        plus = u_at({"theta": theta0 + e})
+        minus = u_at({"theta": theta0 - e})
+        kp[:, j] = -(plus - minus) / (2 * delta)
+        plus = u_at({"theta": theta0, "dtheta": e})
+        minus = u_at({"theta": theta0, "dtheta": -e})
+        kd[:, j] = -(plus - minus) / (2 * delta)
     return kp, kd
 
 

@@ -130,3 +130,12 @@ def test_weight_search_runs_windows_and_writes_the_weights(plant_fmu, controller
     if len(errors) > accepted:
         assert errors[accepted] >= errors[accepted - 1]
     assert (tmp_path / "weight_search_weights.toml").is_file()
+
+
+def test_effective_gains_of_the_pd_baseline_are_its_gains(plant_fmu, controller_fmu):
+    from cosim.runner import effective_gains
+
+    # (87): τ = −Kp(θ − θ*) − Kd(θ̇ − θ̇*), so −∂τ/∂θ = Kp and −∂τ/∂θ̇ = Kd exactly
+    kp, kd = effective_gains(_pd(plant_fmu, controller_fmu), [3.0, 1.0], 1e-4)
+    np.testing.assert_allclose(kp, KP * np.eye(2), atol=1e-8)
+    np.testing.assert_allclose(kd, KD * np.eye(2), atol=1e-8)
