@@ -1,0 +1,168 @@
+"""``NeuroController.fmu`` in two other FMI importers: libcosim (libcosimpy) and ecos (ecospy).
+
+Each importer drives the FMU with the same prescribed inputs as fmpy and must produce the same
+outputs to 1e-12. "Same inputs" includes the communication steps: libcosim keeps time in integer
+nanoseconds and passes ``h_k = t_{k+1} − t_k`` of the converted times (which differs from 0.01 in
+the last bit), ecos passes the fixed step; the fmpy reference is run with the step sequence of
+the importer it is compared with. The sliding-mode configuration amplifies a last-bit difference
+in h to O(1) within 300 steps, so agreement to 1e-12 is a strict check.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from controller_fmu_harness import Unpacked, controller
+
+H = 0.01
+STEPS = 300
+STEP_NS = round(H * 1e9)
+
+CONFIGURATIONS = {
+    "identify": {"mode": 0},
+    "sliding": {"compensator": 3, "torque_limit": 20.0, "k_sliding": 5.0},
+    "approximate": {"compensator": 2, "torque_limit": 20.0, "eta": 0.05},
+}
+
+
+def inputs(t: float) -> dict[str, float]:
+    return {
+        "x[1]": 0.5 + math.sin(t),
+        "x[2]": 0.2 * math.cos(2.0 * t),
+        "dx[1]": math.cos(t),
+        "dx[2]": -0.4 * math.sin(2.0 * t),
+        "x_ref[1]": 1.0,
+        "x_ref[2]": 0.5,
+        "u_excitation[1]": 7.0 * math.sin(t),
+        "u_excitation[2]": 0.0,
+    }
+
+
+def output_names(u: Unpacked) -> tuple[list[str], list[str]]:
+    outputs = u.names("output")
+    return (
+        [n for n in outputs if u.types[n] == "Real"],
+        [n for n in outputs if u.types[n] == "Boolean"],
+    )
+
+
+def fmpy_reference(u: Unpacked, params: dict, steps: list[tuple[float, float]]) -> np.ndarray:
+    reals, bools = output_names(u)
+    rows = []
+    with controller(u, logging=False) as c:
+        c.initialize(params, inputs(0.0))
+        for k, (t, h) in enumerate(steps):
+            c.set(inputs(k * H))
+            c.slave.doStep(t, h)
+            rows.append(c.get(reals) + [float(b) for b in c.get(bools)])
+    return np.array(rows)
+
+
+def libcosim_steps() -> list[tuple[float, float]]:
+    return [(k * STEP_NS / 1e9, (k + 1) * STEP_NS / 1e9 - k * STEP_NS / 1e9) for k in range(STEPS)]
+
+
+def run_libcosim(fmu: Path, u: Unpacked, params: dict) -> np.ndarray:
+    from libcosimpy.CosimEnums import CosimVariableType  # noqa: F401 (import check)
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)  # default is DEBUG (FINDINGS.md)
+    execution = CosimExecution.from_step_size(step_size=STEP_NS)
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="ctrl"))
+    override = CosimManipulator.create_override()
+    execution.add_manipulator(override)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    for name, value in params.items():
+        if u.types[name] == "Integer":
+            execution.integer_initial_value(index, u.vr[name], value)
+        else:
+            execution.real_initial_value(index, u.vr[name], float(value))
+    for name, value in inputs(0.0).items():
+        execution.real_initial_value(index, u.vr[name], value)
+    reals, bools = output_names(u)
+    in_names = list(inputs(0.0))
+    in_refs = [u.vr[n] for n in in_names]
+    rows = []
+    for k in range(STEPS):
+        values = inputs(k * H)
+        override.slave_real_values(index, in_refs, [values[n] for n in in_names])
+        assert execution.step()
+        real_values = observer.last_real_values(index, [u.vr[n] for n in reals])
+        bool_values = observer.last_boolean_values(index, [u.vr[n] for n in bools])
+        rows.append(list(real_values) + [float(b) for b in bool_values])
+    del execution
+    return np.array(rows)
+
+
+def run_ecos(fmu: Path, u: Unpacked, params: dict) -> np.ndarray:
+    from ecospy import EcosSimulation, EcosSimulationStructure
+    from ecospy.lib import EcosLib
+
+    EcosLib.set_log_level("err")
+    reals, bools = output_names(u)
+    start = {
+        f"ctrl::{name}": int(value) if u.types[name] == "Integer" else float(value)
+        for name, value in {**params, **inputs(0.0)}.items()
+    }
+    rows = []
+    with EcosSimulationStructure() as structure:
+        structure.add_model("ctrl", str(fmu))
+        structure.add_parameter_set("start", start)
+        with EcosSimulation(structure=structure, step_size=H) as sim:
+            sim.init(parameter_set="start")
+            for k in range(STEPS):
+                for name, value in inputs(k * H).items():
+                    sim.set_real(f"ctrl::{name}", value)
+                sim.step()
+                rows.append(
+                    [sim.get_real(f"ctrl::{n}") for n in reals]
+                    + [float(sim.get_bool(f"ctrl::{n}")) for n in bools]
+                )
+            sim.terminate()
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("config", list(CONFIGURATIONS))
+def test_libcosim_gives_the_same_outputs_as_fmpy(controller_fmu: Path, unpacked, config):
+    params = CONFIGURATIONS[config]
+    reference = fmpy_reference(unpacked, params, libcosim_steps())
+    result = run_libcosim(controller_fmu, unpacked, params)
+    assert result.shape == reference.shape
+    np.testing.assert_allclose(result, reference, rtol=0.0, atol=1e-12)
+
+
+@pytest.fixture
+def ecos_tmpdir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """ecos unpacks FMUs into ``$TMPDIR/ecos_*`` and leaves them behind: confine and clean."""
+    before = set(Path("/tmp").glob("ecos_*"))
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    yield tmp_path
+    import shutil
+
+    for leftover in [*tmp_path.glob("ecos_*"), *(set(Path("/tmp").glob("ecos_*")) - before)]:
+        shutil.rmtree(leftover, ignore_errors=True)
+
+
+@pytest.mark.parametrize("config", list(CONFIGURATIONS))
+def test_ecos_gives_the_same_outputs_as_fmpy(controller_fmu: Path, unpacked, ecos_tmpdir, config):
+    params = CONFIGURATIONS[config]
+    reference = fmpy_reference(unpacked, params, [(k * H, H) for k in range(STEPS)])
+    result = run_ecos(controller_fmu, unpacked, params)
+    assert result.shape == reference.shape
+    np.testing.assert_allclose(result, reference, rtol=0.0, atol=1e-12)
+
+
+def test_the_step_sequence_matters_for_the_sliding_mode(unpacked):
+    """Why the reference follows each importer's steps: last-bit changes of h grow to O(1)."""
+    params = CONFIGURATIONS["sliding"]
+    fixed = fmpy_reference(unpacked, params, [(k * H, H) for k in range(STEPS)])
+    integer_ns = fmpy_reference(unpacked, params, libcosim_steps())
+    assert np.max(np.abs(fixed - integer_ns)) > 1e-6
