@@ -308,9 +308,9 @@ def advance(
         When the step produces a non-finite state (learning rates far too large for dt; use
         more ``substeps``); ``state`` is unchanged.
     """
-    x, u, dx = _checked_inputs(config, x, u, dt, dx)
-    if fast_path and config.n == 2 and config.series_parallel:
+    if fast_path and config.series_parallel and config.n == 2:
         return _advance_two_channel(config, state, x, u, dx, dt)
+    x, u, dx = _checked_inputs(config, x, u, dt, dx)
     h = dt / config.substeps
     with np.errstate(all="ignore"):  # a divergence is detected and reported below
         delta = state.x_hat - x
@@ -359,12 +359,19 @@ def _two_channel_constants(config: IdentifierConfig) -> tuple:
     )
 
 
+def _two_floats(value: np.ndarray) -> list[float]:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (2,):
+        raise ValueError(f"x, u and dx must have shape (2,), got {array.shape}")
+    return array.tolist()
+
+
 def _advance_two_channel(
     config: IdentifierConfig,
     state: IdentifierState,
     x: np.ndarray,
     u: np.ndarray,
-    dx: np.ndarray,
+    dx: np.ndarray | None,
     dt: float,
 ) -> tuple[IdentifierState, StepInfo]:
     """:func:`advance` for n = 2, series-parallel, on plain floats (see the module docstring)."""
@@ -376,9 +383,11 @@ def _advance_two_channel(
         c11, c12, c21, c22,
         r, threshold, bound, substeps, learning,
     ) = _two_channel_constants(config)  # fmt: skip
-    x1, x2 = x.tolist()
-    u1, u2 = u.tolist()
-    r1, r2 = dx.tolist()  # Δ(τ) = x̂(τ) − (x + τ ẋ)
+    x1, x2 = _two_floats(x)
+    u1, u2 = _two_floats(u)
+    r1, r2 = (0.0, 0.0) if dx is None else _two_floats(dx)  # Δ(τ) = x̂(τ) − (x + τ ẋ)
+    if not (math.isfinite(x1 + x2 + u1 + u2 + r1 + r2) and math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"x, u and dx must be finite and dt finite and > 0, got dt = {dt}")
     xh1, xh2 = state.x_hat.tolist()
     (p11, p12), (p21, p22) = state.w1.tolist()
     (q11, q12), (q21, q22) = state.w2.tolist()
@@ -395,6 +404,7 @@ def _advance_two_channel(
 
     e1, e2 = xh1 - x1, xh2 - x2
     info = StepInfo(e1 * e1 + e2 * e2 <= threshold, math.sqrt(e1 * e1 + e2 * e2))
+    inside2 = (r * _INSIDE_BALL) ** 2 * _INSIDE_BALL  # squared distance surely inside the ball
     h = dt / substeps
     half, sixth = 0.5 * h, h / 6.0
     for i in range(substeps):
@@ -432,12 +442,16 @@ def _advance_two_channel(
             p11, p12, p21, p22 = p11 - z1 * s1, p12 - z1 * s2, p21 - z2 * s1, p22 - z2 * s2
             z1, z2 = l11 * E1 + l12 * E2, l21 * E1 + l22 * E2
             q11, q12, q21, q22 = q11 - z1 * v1, q12 - z1 * v2, q21 - z2 * v1, q22 - z2 * v2
-        q11, q12, q21, q22 = _project_two_channel(q11, q12, q21, q22, c11, c12, c21, c22, r)
+        o11, o12, o21, o22 = q11 - c11, q12 - c12, q21 - c21, q22 - c22
+        if o11 * o11 + o12 * o12 + o21 * o21 + o22 * o22 > inside2:  # outside: project (16)
+            q11, q12, q21, q22 = _project_two_channel(q11, q12, q21, q22, c11, c12, c21, c22, r)
     if not math.isfinite(xh1 + xh2 + p11 + p12 + p21 + p22 + q11 + q12 + q21 + q22):
         raise _diverged()
-    new_state = IdentifierState(
-        np.array([xh1, xh2]), np.array([[p11, p12], [p21, p22]]), np.array([[q11, q12], [q21, q22]])
-    )
+    x_hat, w1, w2 = np.empty(2), np.empty((2, 2)), np.empty((2, 2))
+    x_hat[0], x_hat[1] = xh1, xh2
+    w1[0, 0], w1[0, 1], w1[1, 0], w1[1, 1] = p11, p12, p21, p22
+    w2[0, 0], w2[0, 1], w2[1, 0], w2[1, 1] = q11, q12, q21, q22
+    new_state = IdentifierState(x_hat, w1, w2)
     return new_state, info
 
 
