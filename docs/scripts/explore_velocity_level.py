@@ -199,9 +199,62 @@ def velocity_explore(t_end: float, dt: float, t_change: float, t_settle: float) 
         print(line, flush=True)
 
 
+def inertia_prior() -> np.ndarray:
+    """W2⁰ = M(θ2 = 1 rad)⁻¹ / φ(0): the nominal robot's inverse inertia (φ(0) = a/2 + c = 1.5)."""
+    p = RobotParameters()
+    return np.linalg.inv(dynamics.mass_matrix([0.0, 1.0], p.m, p.l, p.r)) / 1.5
+
+
+def velocity_refine(t_end: float, dt: float, t_change: float, t_settle: float) -> None:
+    """Second, focused exploration (after the coarse one; see docs/controller.md)."""
+    base = ControllerConfig.velocity_level
+    idc = ControllerConfig.velocity_level(Compensator.NONE).identifier
+    w25 = dataclasses.replace(idc, w2_0=25.0 * np.eye(2), r=5.0)
+    prior = dataclasses.replace(idc, w2_0=inertia_prior(), r=1.0)
+    candidates: list[tuple[str, ControllerConfig]] = []
+    for comp in (Compensator.EXACT, Compensator.APPROXIMATE):
+        for a in (np.diag([-1.5, -1.0]), -5.0 * np.eye(2), -20.0 * np.eye(2)):
+            ident = dataclasses.replace(w25, a_matrix=a)
+            candidates.append(
+                (f"{comp.name} W2⁰=25I A={np.diag(a).tolist()}", base(comp, identifier=ident))
+            )
+        ident = dataclasses.replace(prior, a_matrix=-5.0 * np.eye(2))
+        candidates.append((f"{comp.name} W2⁰=prior A=-5I", base(comp, identifier=ident)))
+    for k, eps in ((1.0, 0.05), (2.0, 0.2), (2.0, 0.5), (5.0, 0.5)):
+        candidates.append(
+            (
+                f"SLIDING W2⁰=I k={k:g} eps={eps:g}",
+                base(Compensator.SLIDING, k_sliding=k, boundary_layer=eps),
+            )
+        )
+    candidates.append(
+        (
+            "SLIDING W2⁰=prior k=5 eps=0.05",
+            base(Compensator.SLIDING, identifier=prior, k_sliding=5.0, boundary_layer=0.05),
+        )
+    )
+    for k in (10.0, 30.0):
+        candidates.append(
+            (f"LOCAL_OPTIMAL W2⁰=I k={k:g}", base(Compensator.LOCAL_OPTIMAL, k_local_optimal=k))
+        )
+    candidates.append(
+        ("LOCAL_OPTIMAL W2⁰=prior LQ", base(Compensator.LOCAL_OPTIMAL, identifier=prior))
+    )
+    candidates.append(
+        (
+            "LOCAL_OPTIMAL W2⁰=prior k=20",
+            base(Compensator.LOCAL_OPTIMAL, identifier=prior, k_local_optimal=20.0),
+        )
+    )
+    params = RobotParameters(t_change=t_change)
+    for label, cfg in candidates:
+        line = run(f"refine {label} dt={dt * 1e3:g}ms", cfg, dt, t_end, params, t_settle).line()
+        print(line, flush=True)
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["position", "velocity", "explore"])
+    parser.add_argument("what", choices=["position", "velocity", "explore", "refine"])
     parser.add_argument("--t-end", type=float, default=None)
     parser.add_argument("--dt", type=float, default=None, help="control period (s)")
     parser.add_argument("--t-change", type=float, default=480.0, help="robot change (explore)")
@@ -212,8 +265,10 @@ def main(argv: list[str]) -> int:
         position_level(args.t_end or 5.0, args.dt or 0.01)
     elif args.what == "velocity":
         velocity_defaults(args.t_end or 600.0, args.dt or 1e-3)
-    else:
+    elif args.what == "explore":
         velocity_explore(args.t_end or 600.0, args.dt or 1e-3, args.t_change, args.t_settle)
+    else:
+        velocity_refine(args.t_end or 600.0, args.dt or 1e-3, args.t_change, args.t_settle)
     return 0
 
 
