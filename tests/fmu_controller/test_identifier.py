@@ -243,32 +243,55 @@ def exciting_input(t: float) -> np.ndarray:
     return np.array([7.0 * math.sin(t), 3.0 * math.cos(1.7 * t)])
 
 
-def test_remark_6_exact_matching_identification_error_vanishes() -> None:
-    # η = 0 (no dead zone), the plant is the network with W1*, W2* (W2* inside the ball):
-    # by (32) Δ → 0, and with persistent excitation the weights converge to W1*, W2*.
-    dt, t_end = 0.01, 300.0
-    config = make_config(
-        eta=0.0, w1_0=np.zeros((2, 2)), w2_0=np.diag([3.0, 2.0]), r=1.95, substeps=1
-    )
-    w1_star = np.array([[0.5, 1.0], [-1.0, 0.8]])
-    w2_star = np.array([[2.5, 0.3], [-0.2, 1.8]])
-    assert np.linalg.norm(w2_star - config.w2_0) < config.r
-    plant = SampledNetworkPlant(config, w1_star, w2_star, dt)
+W1_STAR = np.array([[0.5, 1.0], [-1.0, 0.8]])
+W2_STAR = np.array([[2.5, 0.3], [-0.2, 1.8]])
+
+
+def exact_matching_run(
+    dt: float, t_end: float, *, measured_derivative: bool = True
+) -> tuple[np.ndarray, IdentifierState]:
+    """Identify the sampled network plant with W1*, W2* (η = 0, W2* inside the ball)."""
+    config = make_config(eta=0.0, w1_0=np.zeros((2, 2)), w2_0=np.diag([3.0, 2.0]), r=1.95)
+    assert np.linalg.norm(W2_STAR - config.w2_0) < config.r
+    plant = SampledNetworkPlant(config, W1_STAR, W2_STAR, dt)
     x, no_disturbance = np.array([0.5, -0.5]), np.zeros(2)
     state = IdentifierState.initial(config, np.zeros(2))
     steps = round(t_end / dt)
     errors = np.empty(steps)
     for k in range(steps):
         u = exciting_input(k * dt)
-        dx = plant.derivative(x, u, no_disturbance)
+        dx = plant.derivative(x, u, no_disturbance) if measured_derivative else None
         state, info = advance(config, state, x, u, dt, dx=dx)
         errors[k] = info.identification_error
         x = plant.step(x, u, no_disturbance)
-    first, last = errors[: steps // 6], errors[-steps // 30 :]
-    assert np.sqrt(np.mean(last**2)) < 1e-3
-    assert np.sqrt(np.mean(last**2)) < 1e-2 * np.sqrt(np.mean(first**2))
-    assert np.linalg.norm(state.w1 - w1_star) < 1e-2
-    assert np.linalg.norm(state.w2 - w2_star) < 1e-2
+    return errors, state
+
+
+def rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2)))
+
+
+def test_remark_6_exact_matching_identification_error_vanishes() -> None:
+    # η = 0 (no dead zone), the plant is the network itself: by (32) Δ → 0, and with
+    # persistent excitation the weights converge to W1*, W2*.
+    dt = 0.01
+    errors, state = exact_matching_run(dt, 300.0)
+    first, last = errors[: round(50 / dt)], errors[-round(10 / dt) :]
+    assert rms(last) < 1e-3
+    assert rms(last) < 1e-2 * rms(first)
+    assert np.linalg.norm(state.w1 - W1_STAR) < 1e-2
+    assert np.linalg.norm(state.w2 - W2_STAR) < 1e-2
+
+
+@pytest.mark.parametrize(("measured_derivative", "order"), [(True, 2), (False, 1)])
+def test_remaining_error_is_the_hold_error_of_order_dt(measured_derivative, order) -> None:
+    # what remains of Δ in the exact-matching case is the sampling error of the learning signal:
+    # O(dt²) with the first-order hold x + τ·ẋ, O(dt) with the held x — halving dt divides it
+    # by 2^order
+    coarse, _ = exact_matching_run(0.01, 300.0, measured_derivative=measured_derivative)
+    fine, _ = exact_matching_run(0.005, 300.0, measured_derivative=measured_derivative)
+    ratio = rms(coarse[-1000:]) / rms(fine[-2000:])
+    assert ratio == pytest.approx(2.0**order, rel=0.15)
 
 
 @pytest.mark.parametrize("fast_path", [True, False])
