@@ -528,6 +528,11 @@ class NeuroController(Fmi2Slave):
                 values = [0.0] * group.size
             for name, value in zip(group.element_names(), values, strict=True):
                 self._register(group, name, value)
+        self._input_span = (self._slices["x"][0], self._slices["q_ref"][1])
+        self._output_span = (self._slices["u"][0], self._slices["w2"][1])
+        # position of w2phi_condition (may be inf) in the flat outputs; dead_zone_active is
+        # a bool just before it and is finite by construction
+        self._condition_index = self._slices["w2phi_condition"][0] - self._output_span[0]
 
     @classmethod
     def _defaults(cls, n: int, n_constraints: int | None) -> tuple[Any, dict[str, list], dict]:
@@ -713,18 +718,17 @@ class NeuroController(Fmi2Slave):
 
     def _read_measurement(self) -> Any:
         """The core ``Measurement`` of the current inputs, or None (logged) if not finite."""
-        start = self._slices["x"][0]
-        stop = self._slices["q_ref"][1]
-        raw = np.array(self._values[start:stop], dtype=float)
-        if not np.isfinite(raw).all():
-            bad = [start + int(i) for i in np.flatnonzero(~np.isfinite(raw))]
+        start, stop = self._input_span
+        values = self._values[start:stop]
+        if not all(map(math.isfinite, values)):
+            bad = [start + i for i, v in enumerate(values) if not math.isfinite(v)]
             shown = ", ".join(f"{self.vars[vr].name} = {self._values[vr]}" for vr in bad)
             self._log_error(
                 f"input {self.vars[bad[0]].name} is not finite ({shown}); step rejected"
             )
             return None
-        rows = raw.reshape(len(_INPUTS), self._n)
-        return _measurement_from(dict(zip(_INPUTS, rows, strict=True)))
+        rows = np.array(values).reshape(len(_INPUTS), self._n)
+        return _controller.Measurement(*rows)  # field order of _INPUTS
 
     # -- FMI callbacks --------------------------------------------------------------------
 
@@ -823,16 +827,28 @@ class NeuroController(Fmi2Slave):
             return False
 
     def _publish(self, output: Any, state: Any) -> bool:
-        """Write the core output to the FMU outputs; refuse (logged) non-finite values."""
-        values = _output_values(output)
-        for name, vals in values.items():
-            if name == "w2phi_condition" or name == "dead_zone_active":
-                continue
-            if not all(math.isfinite(v) for v in vals):
-                self._log_error(f"output {name} would not be finite ({vals}); step rejected")
-                return False
-        for name, vals in values.items():
-            self._write(name, vals)
+        """Write the core output to the FMU outputs; refuse (logged) non-finite values.
+
+        ``w2phi_condition`` may be ``inf`` (a singular W2φ, handled by the robust inverse);
+        every other output must be finite.
+        """
+        flat = _flat_outputs(output)
+        condition = self._condition_index
+        if not (
+            all(map(math.isfinite, flat[:condition]))
+            and not math.isnan(flat[condition])
+            and all(map(math.isfinite, flat[condition + 1 :]))
+        ):
+            bad = [
+                g.name
+                for g in self._groups
+                if g.causality == "output"
+                and _has_nonfinite(g, flat, self._slices, self._output_span[0])
+            ]
+            self._log_error(f"outputs {', '.join(bad)} would not be finite; step rejected")
+            return False
+        start, stop = self._output_span
+        self._values[start:stop] = flat
         return True
 
     def terminate(self) -> None:
@@ -984,6 +1000,30 @@ def _output_values(output: Any) -> dict[str, list]:
         "w1": vec(output.w1),
         "w2": vec(output.w2),
     }
+
+
+def _flat_outputs(output: Any) -> list:
+    """The outputs of a core ``ControllerOutput`` in value-reference order (``u`` … ``w2``)."""
+    return [
+        *output.u.tolist(),
+        *output.x_hat.tolist(),
+        *output.u1.tolist(),
+        *output.u2.tolist(),
+        float(output.identification_error),
+        float(output.tracking_error),
+        bool(output.dead_zone_active),
+        float(output.w2_distance),
+        float(output.w2phi_condition),
+        *output.w1.ravel().tolist(),
+        *output.w2.ravel().tolist(),
+    ]
+
+
+def _has_nonfinite(group: _Group, flat: list, slices: dict, offset: int) -> bool:
+    start, stop, _ = slices[group.name]
+    if group.name == "w2phi_condition":
+        return math.isnan(flat[start - offset])
+    return not all(map(math.isfinite, flat[start - offset : stop - offset]))
 
 
 def _check_state(state: Any, n: int, m: int, kinds: list[str]) -> str | None:
