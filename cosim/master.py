@@ -175,8 +175,7 @@ class _Slave:
             )
         self.variables = {v.name: v for v in md.modelVariables}
         self.unzipdir = extract(str(path))
-        self._messages = messages
-        self._callbacks = self._make_callbacks()
+        self._callbacks = _callbacks(messages)
         self.fmu = FMU2Slave(
             guid=md.guid,
             unzipDirectory=self.unzipdir,
@@ -189,26 +188,6 @@ class _Slave:
         self.set_real = dll.fmi2SetReal
         self.get_real = dll.fmi2GetReal
         self.do_step = dll.fmi2DoStep
-
-    def _make_callbacks(self) -> fmi2CallbackFunctions:
-        from fmpy import calloc, free
-
-        def log(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
-            text = message.decode("utf-8", "replace") if message else ""
-            label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-            self._messages.append(f"{self.name} [{label}] {text}")
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(callbacks))
-        except Exception:  # pragma: no cover - fmpy without its logging helper
-            pass
-        return callbacks
 
     def variable(self, name: str, where: str) -> Any:
         """The model variable ``name`` or a ScenarioError naming ``where``."""
@@ -260,7 +239,7 @@ class _Slave:
         if self.instantiated:
             self.fmu.reset()
         else:
-            self.fmu.instantiate(callbacks=self._callbacks)
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
             self.instantiated = True
         self.fmu.setupExperiment(startTime=start_time)
         self.apply(parameters)
@@ -278,6 +257,42 @@ class _Slave:
         finally:
             self.instantiated = False
             shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+_LOG: dict[str, Any] = {}
+
+
+def _callbacks(messages: list[str]) -> fmi2CallbackFunctions:
+    """FMI callbacks whose logger appends ``instance [status] message`` to ``messages``.
+
+    fmpy's variadic-logger proxy keeps one Python logger per process, so a single callbacks
+    structure is shared and pointed at the list of the master created last (masters are used
+    one after the other).
+    """
+    _LOG["messages"] = messages
+    if "callbacks" in _LOG:
+        return _LOG["callbacks"]
+    from fmpy import calloc, free
+
+    def log(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+        name = instance.decode("utf-8", "replace") if instance else "?"
+        text = message.decode("utf-8", "replace") if message else ""
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        _LOG["messages"].append(f"{name} [{label}] {text}")
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(log)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(ctypes.byref(callbacks))
+    except Exception:  # pragma: no cover - fmpy without its logging helper
+        pass
+    _LOG["callbacks"] = callbacks
+    _LOG["log"] = log
+    return callbacks
 
 
 def _typed(kind: str, value: Any, where: str) -> Any:
@@ -557,6 +572,7 @@ class Master:
             for name, slave in self.slaves.items()
         }
         self.messages.clear()
+        _LOG["messages"] = self.messages
         n_rows = n_steps // every + 1
         records = np.empty((n_rows + 1, 1 + len(self.signal_names)))
         clock = _time.perf_counter()

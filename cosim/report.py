@@ -217,7 +217,9 @@ def _extra(meta: Mapping[str, Any]) -> str:
     if "weight_search" in meta:
         ws = meta["weight_search"]
         rows = ", ".join(
-            f"window {w['loop']}: RMS ‖Δ‖ = {_fmt(w['rms_error'])}" for w in ws["windows"]
+            f"window {w['loop']}: RMS ‖Δ‖ = {_fmt(w['rms_error'])}"
+            + (f" ({w['reason']})" if w.get("reason") else "")
+            for w in ws["windows"]
         )
         return (
             f"Remark-4 search: {rows}; accepted the weights of window {ws['accepted_loop']}: "

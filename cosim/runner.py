@@ -146,11 +146,11 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
     with Master(scenario.system) as master:
         variables = master.slaves[ctrl].variables
         n = sum(1 for v in variables if v.startswith("x_hat["))
+        r = float(params.get("r", variables["r"].start if "r" in variables else 0.0))
         if ws["init"] == "parameters":
             w1 = np.array(params.get("W1_0", _start_matrix(variables, "W1_0", n)), dtype=float)
             w2 = np.array(params.get("W2_0", _start_matrix(variables, "W2_0", n)), dtype=float)
         else:
-            r = float(params.get("r", variables["r"].start if "r" in variables else 0.0))
             w1 = ws["scale"] * rng.standard_normal((n, n))
             w2 = ws["scale"] * rng.standard_normal((n, n))
             while np.linalg.norm(w2) <= 1.2 * r or abs(np.linalg.det(w2)) < 1e-3:
@@ -175,7 +175,14 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
                 if outcome.diverged
                 else _window_error(outcome.result, f"{ctrl}.identification_error")
             )
-            entry = {"loop": loop + 1, "W1_0": w1.tolist(), "W2_0": w2.tolist(), "rms_error": error}
+            entry = {
+                "loop": loop + 1,
+                "W1_0": w1.tolist(),
+                "W2_0": w2.tolist(),
+                "rms_error": error,
+                "diverged_at": outcome.diverged_at,
+                "reason": outcome.reason,
+            }
             history.append(entry)
             if best is not None and not error < best["rms_error"]:
                 break
@@ -184,6 +191,19 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
                 break
             w1 = np.array(_matrix(outcome.result, f"{ctrl}.w1", n))
             w2 = np.array(_matrix(outcome.result, f"{ctrl}.w2", n))
+            if not np.linalg.norm(w2) > r:
+                history.append(
+                    {
+                        "loop": loop + 2,
+                        "W1_0": w1.tolist(),
+                        "W2_0": w2.tolist(),
+                        "rms_error": None,
+                        "diverged_at": None,
+                        "reason": f"‖W2(T0)‖_F = {np.linalg.norm(w2):.4g} ≤ r = {r:g}: not "
+                        "admissible as W2⁰ (the projection (16) needs r < ‖W2⁰‖)",
+                    }
+                )
+                break
     assert best is not None
     assert best_outcome is not None
     best_outcome.wall_time = wall

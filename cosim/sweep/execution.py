@@ -148,18 +148,26 @@ class DaskExecutor:
     window : int, optional
         Most tasks submitted at once (default: 4 per worker thread, at least 16), so that huge
         campaigns do not flood the scheduler and results stream back in order of completion.
+    killed_worker_retries : int
+        How often a run that failed with ``KilledWorker`` is submitted again (default 1).
 
     Notes
     -----
     Tasks are submitted with ``pure=False`` and fresh keys, so nothing is shared with another
     campaign on the same cluster. When a worker dies, the scheduler reschedules the tasks it
-    held on other workers; a task that kills ``distributed.scheduler.allowed-failures`` + 1
-    workers (default 3 + 1) fails with ``KilledWorker``, which is recorded as that run's error.
+    was running and recomputes finished results the client had not fetched yet; a task that
+    was running on ``distributed.scheduler.allowed-failures`` + 1 dying workers (default 4)
+    fails with ``KilledWorker``. A run whose own code kills its worker (a segfaulting FMU) thus
+    fails; but a bystander assigned to the same worker may be blamed too, hence one more
+    attempt, after which ``KilledWorker`` is recorded as the run's error.
     """
 
-    def __init__(self, client: Any, window: int | None = None) -> None:
+    def __init__(
+        self, client: Any, window: int | None = None, killed_worker_retries: int = 1
+    ) -> None:
         self.client = client
         self.window = window
+        self.killed_worker_retries = killed_worker_retries
 
     def _install(self, runner: Runner) -> None:
         files = getattr(runner, "shipped_files", None)
@@ -177,17 +185,21 @@ class DaskExecutor:
         token = uuid.uuid4().hex[:8]
         pending = iter(specs)
         in_flight: dict[str, RunSpec] = {}
+        attempts: dict[str, int] = {}
         completed = as_completed()
 
-        def submit_next() -> bool:
-            spec = next(pending, None)
-            if spec is None:
-                return False
-            key = f"neurofmu-run-{spec.index}-{spec.key}-{token}"
+        def submit(spec: RunSpec) -> None:
+            attempt = attempts[spec.key] = attempts.get(spec.key, 0) + 1
+            key = f"neurofmu-run-{spec.index}-{spec.key}-{token}-{attempt}"
             future = self.client.submit(execute_run, runner, spec, key=key, pure=False)
             in_flight[future.key] = spec
             completed.add(future)
-            return True
+
+        def submit_next() -> bool:
+            spec = next(pending, None)
+            if spec is not None:
+                submit(spec)
+            return spec is not None
 
         for _ in range(window):
             if not submit_next():
@@ -201,6 +213,11 @@ class DaskExecutor:
                     continue  # not recorded: it runs again on resume
                 else:
                     exc = future.exception()
+                    future.release()
+                    killed = type(exc).__name__ == "KilledWorker"
+                    if killed and attempts[spec.key] <= self.killed_worker_retries:
+                        submit(spec)
+                        continue
                     message = _one_line(f"{type(exc).__name__}: {exc}")
                     outcome = RunOutcome(spec.key, "error", message)
                 future.release()
@@ -232,6 +249,7 @@ def dask_client(
     ------
     distributed.Client
     """
+    import dask
     from distributed import Client, LocalCluster
 
     if quiet:
@@ -245,13 +263,16 @@ def dask_client(
             client.close()
         return
     n = workers or min(2, os.cpu_count() or 1)
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.WARNING if quiet else logging.INFO,
-    )
+    # worker-saturation 1.0: a worker holds only the task it runs, so when a run kills its
+    # worker no queued bystander is blamed (and counted towards KilledWorker)
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.WARNING if quiet else logging.INFO,
+        )
     client = Client(cluster)
     try:
         yield client

@@ -31,6 +31,8 @@ LEADING_COLUMNS = ("run_key", "run_index", "scenario", "sample")
 TRAILING_COLUMNS = ("status", "message", "wall_time_s", "worker", "parameters")
 
 _METADATA_KEY = b"neurofmu.campaign"
+#: Columns that are text in every row (read from CSV as written, even when they look numeric).
+_TEXT_COLUMNS = frozenset({"run_key", "scenario", "status", "message", "worker", "parameters"})
 
 
 def _column_type(values: list[Any]) -> str:
@@ -131,12 +133,13 @@ def read_table(path: str | Path) -> list[dict[str, Any]]:
         with path.open(newline="") as handle:
             reader = csv.reader(handle)
             header = next(reader, [])
-            rows = [dict(zip(header, map(_parse_cell, cells), strict=True)) for cells in reader]
-        for row in rows:  # string columns that look numeric stay what the run wrote
-            for name in ("run_key", "message", "worker", "parameters", "scenario"):
-                if row.get(name) is not None:
-                    row[name] = str(row[name])
-        return rows
+            return [
+                {
+                    name: cell if name in _TEXT_COLUMNS else _parse_cell(cell)
+                    for name, cell in zip(header, cells, strict=True)
+                }
+                for cells in reader
+            ]
     import pyarrow.parquet as pq
 
     return pq.read_table(path).to_pylist()

@@ -2,9 +2,11 @@
 
 The client reads each FMU once and registers a :class:`FileShippingPlugin` holding the bytes.
 Dask runs the plugin's ``setup`` on every worker, including workers that join or are restarted
-later, which writes each file once into the worker's local directory and records its path in a
-per-process registry keyed by the SHA-256 digest of the content. Runners then look files up by
-digest with :func:`shipped_path`, so tasks carry only digests, never the bytes.
+later, which writes the files once into one folder of the worker's local directory (named by
+the bundle's digest, so the files keep their names side by side, like a ``dist/`` folder) and
+records each file's path in a per-process registry keyed by the SHA-256 digest of its content.
+Runners then look files up by digest with :func:`shipped_path`, so tasks carry only digests,
+never the bytes.
 
 :func:`process_cache` keeps objects (extracted FMUs, instantiated slaves) alive between runs in
 one worker process, which is what lets runners reuse FMU instances with ``reset``.
@@ -22,6 +24,7 @@ from typing import Any, TypeVar
 
 __all__ = [
     "FileShippingPlugin",
+    "bundle_id",
     "clear_process_cache",
     "file_entry",
     "install_files",
@@ -42,8 +45,14 @@ def file_entry(path: str | Path) -> tuple[str, tuple[str, bytes]]:
     return hashlib.sha256(data).hexdigest(), (path.name, data)
 
 
+def bundle_id(files: Mapping[str, tuple[str, bytes]]) -> str:
+    """Identifier of a set of files: digest over their names and content digests."""
+    text = "".join(f"{digest}:{name}\n" for digest, (name, _) in sorted(files.items()))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def install_files(files: Mapping[str, tuple[str, bytes]], root: str | Path) -> dict[str, Path]:
-    """Write ``files`` under ``root/<digest>/<name>`` (once) and register them in this process.
+    """Write ``files`` into ``root/<bundle id>/<name>`` (once) and register them here.
 
     Parameters
     ----------
@@ -58,10 +67,11 @@ def install_files(files: Mapping[str, tuple[str, bytes]], root: str | Path) -> d
         Digest -> path of the written file.
     """
     written: dict[str, Path] = {}
+    folder = Path(root) / bundle_id(files)
     for digest, (name, data) in files.items():
         if hashlib.sha256(data).hexdigest() != digest:
             raise ValueError(f"shipped file {name}: content does not match its digest")
-        target = Path(root) / digest / Path(name).name
+        target = folder / Path(name).name
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
             tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
@@ -132,8 +142,7 @@ class FileShippingPlugin(WorkerPlugin):  # type: ignore[misc,valid-type]
 
     def __init__(self, files: Mapping[str, tuple[str, bytes]]) -> None:
         self.files = dict(files)
-        combined = hashlib.sha256("".join(sorted(self.files)).encode()).hexdigest()[:12]
-        self.name = f"neurofmu-files-{combined}"
+        self.name = f"neurofmu-files-{bundle_id(self.files)}"
 
     def setup(self, worker: Any) -> None:
         """Write the files into the worker's local directory and register them."""

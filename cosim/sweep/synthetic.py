@@ -71,7 +71,7 @@ def synthetic_run(scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any
     -------
     dict
         ``rms_before``, ``rms_after`` (RMS of θ − θ* over [0, t_change) and [t_change, T]),
-        ``max_abs_tau``, ``diverged``, ``diverged_at`` (NaN if not), ``steps``.
+        ``max_abs_tau``, ``diverged``, ``diverged_at`` (None if not), ``steps``.
 
     Raises
     ------
@@ -120,6 +120,6 @@ def synthetic_run(scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any
         "rms_after": rms[1],
         "max_abs_tau": max_tau,
         "diverged": math.isfinite(diverged_at),
-        "diverged_at": diverged_at,
+        "diverged_at": diverged_at if math.isfinite(diverged_at) else None,
         "steps": steps,
     }

@@ -127,8 +127,8 @@ def test_weight_search_runs_windows_and_writes_the_weights(plant_fmu, controller
     accepted = record.extra["weight_search"]["accepted_loop"]
     # accepted windows decrease the error; the search stops at the first that does not
     assert all(a > b for a, b in itertools.pairwise(errors[:accepted]))
-    if len(errors) > accepted:
-        assert errors[accepted] >= errors[accepted - 1]
+    if len(errors) > accepted:  # the window that stopped the search: worse or inadmissible
+        assert errors[accepted] is None or errors[accepted] >= errors[accepted - 1]
     assert (tmp_path / "weight_search_weights.toml").is_file()
 
 
