@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -392,3 +393,78 @@ def test_performance_bound_19_on_a_long_run() -> None:
         bound = kappa * eta + (delta_0 @ p @ delta_0) / horizon
         worst_ratio = max(worst_ratio, (integral / horizon) / bound)
     assert worst_ratio <= 1.0
+
+
+# --- general n: the NumPy path against an independent integrator -------------------------------
+
+
+def three_channel_config(**changes: object) -> IdentifierConfig:
+    rng = np.random.default_rng(3)
+    w2_0 = np.diag([3.0, 2.5, 2.0]) + 0.2 * rng.normal(size=(3, 3))
+    base = IdentifierConfig(
+        a_matrix=np.array([[-2.0, 0.5, 0.0], [-0.3, -1.5, 0.2], [0.0, 0.4, -1.0]]),
+        activation=ActivationParameters(a=[2.0, 1.5, 3.0], b=[2.0, 1.0, 0.5], c=[0.5, 0.3, 1.0]),
+        k1p=np.diag([3.0, 2.0, 1.0]),
+        k2p=np.array([[2.0, 0.3, 0.0], [0.3, 1.5, 0.1], [0.0, 0.1, 1.0]]),
+        eta=0.0,
+        q0=np.eye(3),
+        r=1.0,
+        w1_0=rng.normal(size=(3, 3)),
+        w2_0=w2_0,
+        input_bound=2.5,
+        series_parallel=True,
+        substeps=8,
+    )
+    return dataclasses.replace(base, **changes)
+
+
+@pytest.mark.parametrize("series_parallel", [True, False])
+def test_general_path_matches_an_independent_ode_solution(series_parallel: bool) -> None:
+    # (2)/(84) + (15) over one step, x and u held, Δ(τ) = x̂(τ) − (x + τ ẋ), no dead zone and
+    # the projection inactive: compare with scipy's adaptive solver at tight tolerance
+    config = three_channel_config(series_parallel=series_parallel)
+    p = config.activation
+    x, u, dx, dt = (
+        np.array([0.3, -0.2, 0.5]),
+        np.array([1.0, -3.0, 0.5]),
+        np.array([0.4, 0.1, -0.2]),
+        0.05,
+    )
+    state = IdentifierState(np.array([0.1, 0.2, -0.1]), config.w1_0.copy(), config.w2_0.copy())
+
+    def full_system(tau: float, y: np.ndarray) -> np.ndarray:
+        x_hat, w1, w2 = y[:3], y[3:12].reshape(3, 3), y[12:].reshape(3, 3)
+        z = x if series_parallel else x_hat
+        s = np.clip(u, -2.5, 2.5)  # γ(u), (3)
+        sig = p.a / (1.0 + np.exp(-p.b * z)) - p.c
+        v = (p.a / (1.0 + np.exp(-p.b * z)) + p.c) * s
+        delta = x_hat - (x + tau * dx)
+        return np.concatenate(
+            [
+                config.a_matrix @ x_hat + w1 @ sig + w2 @ v,
+                (-np.outer(config.k1p @ delta, sig)).ravel(),
+                (-np.outer(config.k2p @ delta, v)).ravel(),
+            ]
+        )
+
+    y0 = np.concatenate([state.x_hat, state.w1.ravel(), state.w2.ravel()])
+    reference = scipy.integrate.solve_ivp(
+        full_system, (0.0, dt), y0, method="DOP853", rtol=1e-13, atol=1e-14
+    ).y[:, -1]
+    errors = []
+    for substeps in (2, 4):  # RK4: the error falls by 2⁴ when the sub-step is halved
+        new, _ = advance(dataclasses.replace(config, substeps=substeps), state, x, u, dt, dx=dx)
+        assert np.linalg.norm(new.w2 - config.w2_0) < config.r  # projection not involved
+        computed = np.concatenate([new.x_hat, new.w1.ravel(), new.w2.ravel()])
+        errors.append(np.max(np.abs(computed - reference)))
+    assert errors[1] < 1e-6
+    assert errors[0] / errors[1] == pytest.approx(16.0, rel=0.25)
+
+
+def test_general_path_keeps_the_ball_for_three_channels() -> None:
+    config = three_channel_config(k1p=1e3 * np.eye(3), k2p=1e3 * np.eye(3), substeps=1)
+    rng = np.random.default_rng(16)
+    state = IdentifierState.initial(config, np.zeros(3))
+    for _ in range(50):
+        state, _ = advance(config, state, 3.0 * rng.normal(size=3), 10.0 * rng.normal(size=3), 0.01)
+        assert np.linalg.norm(state.w2 - config.w2_0) <= config.r
