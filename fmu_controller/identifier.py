@@ -3,9 +3,8 @@
 Continuous-time model, with z = x (series-parallel, (84)) or z = x̂ (parallel, (2)) and
 Δ = x̂ − x:
 
-.. math::
-    \\dot{x̂} = A x̂ + W_1 σ(z) + W_2 φ(z) γ(u),                                   \\\\
-    \\dot W_1 = −s\\,K_1P\\,Δ\\,σ(z)ᵀ, \\qquad \\dot W_2 = −s\\,K_2P\\,Δ\\,(φ(z)γ(u))ᵀ,
+    dx̂/dt = A x̂ + W1 σ(z) + W2 φ(z) γ(u),
+    dW1/dt = −s K1P Δ σ(z)ᵀ,     dW2/dt = −s Pr[K2P Δ (φ(z) γ(u))ᵀ],
 
 with s the dead zone (17). The W2 law is the gradient form that cancels 2ΔᵀP W̃2 φγ in the
 Lyapunov derivative; (15) prints the factors as K2P φ γ Δᵀ (the transpose), see
@@ -244,7 +243,7 @@ def _rk4_substep(
         sig, v = _regressors(config, st.x_hat, x, u)
         rhs = config.a_matrix @ st.x_hat + st.w1 @ sig + st.w2 @ v
         if not learn:
-            return rhs, 0.0 * st.w1, 0.0 * st.w2
+            return rhs, np.zeros_like(st.w1), np.zeros_like(st.w2)
         return (rhs, *_gradient(config, st.x_hat - (x + at * dx), sig, v))
 
     def shifted(k: tuple[np.ndarray, ...], c: float) -> IdentifierState:
