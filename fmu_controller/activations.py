@@ -26,7 +26,7 @@ __all__ = ["ActivationParameters", "logistic", "phi", "saturation", "sigma"]
 def _positive_vector(name: str, value: object) -> np.ndarray:
     try:
         array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ConfigurationError(name, "must be a real vector") from exc
     if array.ndim != 1 or array.size == 0:
         raise ConfigurationError(name, f"must be a non-empty vector, got shape {array.shape}")

@@ -67,7 +67,7 @@ def _float_array(name: str, value: object, shape: tuple[int, ...]) -> np.ndarray
         if not dims:
             if isinstance(item, bool) or not isinstance(item, int | float):
                 raise ValueError(f"{name}: entries must be real numbers, got {type(item).__name__}")
-            number = float(item)
+            number = float(item) if abs(item) < 1e308 else math.inf
             if not math.isfinite(number):
                 raise ValueError(f"{name}: entries must be finite")
             return number

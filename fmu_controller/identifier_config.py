@@ -18,6 +18,9 @@ from fmu_controller.errors import ConfigurationError
 __all__ = ["IdentifierConfig", "SingularWeightWarning"]
 
 
+_MAX_SUBSTEPS = 10_000
+
+
 class SingularWeightWarning(UserWarning):
     """r ≥ σmin(W2⁰): the ball ‖W2 − W2⁰‖_F ≤ r keeps W2 ≠ 0 but W2 may become singular."""
 
@@ -25,7 +28,7 @@ class SingularWeightWarning(UserWarning):
 def _matrix(name: str, value: object, n: int) -> np.ndarray:
     try:
         array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ConfigurationError(name, "must be a real matrix") from exc
     if array.shape != (n, n):
         raise ConfigurationError(name, f"must have shape ({n}, {n}), got {array.shape}")
@@ -38,7 +41,10 @@ def _matrix(name: str, value: object, n: int) -> np.ndarray:
 def _real(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
         raise ConfigurationError(name, f"must be a real number, got {type(value).__name__}")
-    number = float(value)
+    try:
+        number = float(value)
+    except OverflowError as exc:
+        raise ConfigurationError(name, "is too large") from exc
     if math.isnan(number):
         raise ConfigurationError(name, "must not be NaN")
     return number
@@ -118,7 +124,7 @@ class IdentifierConfig:
         setattr_ = object.__setattr__
         try:
             a = np.array(self.a_matrix, dtype=float)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise ConfigurationError("a_matrix", "must be a real matrix") from exc
         if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
             raise ConfigurationError("a_matrix", f"must be square, got shape {a.shape}")
@@ -187,9 +193,11 @@ class IdentifierConfig:
         if (
             isinstance(self.substeps, bool)
             or not isinstance(self.substeps, int | np.integer)
-            or self.substeps < 1
+            or not 1 <= self.substeps <= _MAX_SUBSTEPS
         ):
-            raise ConfigurationError("substeps", f"must be an integer >= 1, got {self.substeps!r}")
+            raise ConfigurationError(
+                "substeps", f"must be an integer in [1, {_MAX_SUBSTEPS}], got {self.substeps!r}"
+            )
         setattr_(self, "substeps", int(self.substeps))
         setattr_(self, "learning", _flag("learning", self.learning))
         setattr_(self, "_dead_zone_threshold", eta / lambda_min_q0)

@@ -89,6 +89,7 @@ def test_state_round_trip_through_json_is_exact() -> None:
         {"x_hat": [0.0, "1"], "w1": [[0.0] * 2] * 2, "w2": [[0.0] * 2] * 2},
         {"x_hat": [0.0, True], "w1": [[0.0] * 2] * 2, "w2": [[0.0] * 2] * 2},
         {"x_hat": [0.0, math.nan], "w1": [[0.0] * 2] * 2, "w2": [[0.0] * 2] * 2},
+        {"x_hat": [0.0, 10**400], "w1": [[0.0] * 2] * 2, "w2": [[0.0] * 2] * 2},
         {"x_hat": [0.0, 0.0], "w1": [[0.0] * 2] * 2, "w2": [[0.0, math.inf], [0.0, 0.0]]},
         {"x_hat": [0.0, 0.0], "w1": [[0.0] * 3] * 2, "w2": [[0.0] * 2] * 2},
         {"x_hat": [0.0, 0.0], "w1": "[[0, 0], [0, 0]]", "w2": [[0.0] * 2] * 2},
@@ -468,3 +469,30 @@ def test_general_path_keeps_the_ball_for_three_channels() -> None:
     for _ in range(50):
         state, _ = advance(config, state, 3.0 * rng.normal(size=3), 10.0 * rng.normal(size=3), 0.01)
         assert np.linalg.norm(state.w2 - config.w2_0) <= config.r
+
+
+json_like = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.floats()
+    | st.integers()
+    | st.just(10**400)
+    | st.text(max_size=3),
+    lambda children: (
+        st.lists(children, max_size=3)
+        | st.dictionaries(st.sampled_from(["x_hat", "w1", "w2", "w3"]), children, max_size=4)
+    ),
+    max_leaves=12,
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=json_like)
+def test_from_dict_accepts_only_valid_states(data) -> None:
+    try:
+        state = IdentifierState.from_dict(data, 2)
+    except ValueError:
+        return
+    assert state.x_hat.shape == (2,)
+    assert state.w1.shape == state.w2.shape == (2, 2)
+    assert all(np.all(np.isfinite(a)) for a in (state.x_hat, state.w1, state.w2))

@@ -8,6 +8,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fmu_controller.activations import ActivationParameters
 from fmu_controller.errors import ConfigurationError
@@ -97,7 +99,10 @@ BAD_VALUES = [
     ("input_bound", -math.inf, "> 0"),
     ("input_bound", NAN, "NaN"),
     ("series_parallel", 1, "bool"),
-    ("substeps", 0, ">= 1"),
+    ("substeps", 0, "[1, 10000]"),
+    ("substeps", 10**400, "[1, 10000]"),
+    ("eta", 10**400, "too large"),
+    ("w1_0", [[10**400, 0.0], [0.0, 0.0]], "real matrix"),
     ("substeps", 1.5, "integer"),
     ("substeps", True, "integer"),
     ("learning", "yes", "bool"),
@@ -124,3 +129,32 @@ def test_small_w2_0_is_reported_on_r() -> None:
     with pytest.raises(ConfigurationError) as info:
         well_conditioned(w2_0=np.diag([0.5, 0.5]))
     assert info.value.field == "r"
+
+
+junk = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers()
+    | st.just(10**400)
+    | st.floats()
+    | st.complex_numbers()
+    | st.text(max_size=5),
+    lambda children: st.lists(children, max_size=3),
+    max_leaves=10,
+)
+FIELDS = ["a_matrix", "k1p", "k2p", "eta", "q0", "r", "w1_0", "w2_0", "input_bound"]
+FIELDS += ["series_parallel", "substeps", "learning", "activation"]
+
+
+@settings(max_examples=300, deadline=None)
+@given(field=st.sampled_from(FIELDS), value=junk)
+def test_arbitrary_values_are_accepted_or_rejected_with_the_field_named(field, value) -> None:
+    # never another exception type: the FMU turns ConfigurationError into an error status
+    rejected: ConfigurationError | None = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SingularWeightWarning)
+        try:
+            well_conditioned(**{field: value})
+        except ConfigurationError as error:
+            rejected = error
+    assert rejected is None or rejected.field == field
