@@ -32,15 +32,42 @@ import numpy as np
 DEFAULT_STOP_TIME = 20.0
 
 
-def _ours(scenario, stop_time: float) -> float:
+def _ours(scenario, stop_time: float) -> tuple[float, dict[str, float]]:
+    """µs/step of our master and the part of it spent inside each FMU's calls.
+
+    A second run times every FMI call the master makes (set/get/doStep per FMU) with
+    ``perf_counter``; the rest of a step is the master's own work (routing, sources,
+    divergence check, recording). The timers add ~0.2 µs per call to the FMU share.
+    """
     from cosim.master import Master
 
     sim = scenario.simulation
     with Master(scenario.system) as master:
         outcome = master.run(stop_time, sim.step_size, sim.output_interval, progress=False)
-    if outcome.diverged:
-        print(f"  (ours: diverged at {outcome.diverged_at}: {outcome.reason})")
-    return outcome.us_per_step
+        if outcome.diverged:
+            print(f"  (ours: diverged at {outcome.diverged_at}: {outcome.reason})")
+        inside = {name: 0.0 for name in master.slaves}
+        clock = time.perf_counter
+
+        def timed(function, name):
+            def call(*args):
+                started = clock()
+                status = function(*args)
+                inside[name] += clock() - started
+                return status
+
+            return call
+
+        for name, slave in master.slaves.items():
+            for attr in ("set_real", "do_step", "get_real"):
+                setattr(slave, attr, timed(getattr(slave, attr), name))
+            route = master.routes[name]
+            if route.read_other is not None:
+                route.read_other = timed(route.read_other, name)
+        timed_run = master.run(stop_time, sim.step_size, sim.output_interval, progress=False)
+    shares = {name: 1e6 * v / timed_run.steps for name, v in inside.items()}
+    shares["master (own work)"] = timed_run.us_per_step - sum(shares.values())
+    return outcome.us_per_step, shares
 
 
 def _fmpy_ssp(scenario, stop_time: float, folder: Path) -> float:
@@ -110,12 +137,14 @@ def main(argv: list[str] | None = None) -> None:
         h = scenario.simulation.step_size
         steps = round(args.stop_time / h)
         print(f"velocity-level scenario, h = {h * 1e3:g} ms, {args.stop_time:g} s = {steps} steps")
-        ours = _ours(scenario, args.stop_time)
+        ours, bare = _ours(scenario, args.stop_time)
         ssp = _fmpy_ssp(scenario, args.stop_time, folder)
         loop = _monolithic(args.stop_time, h)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     print(f"  ours (cosim.master, Gauss-Seidel)   {ours:8.1f} µs/step")
+    for name, cost in bare.items():
+        print(f"      {name:<30} {cost:8.1f} µs/step (timed run)")
     print(f"  (a) fmpy simulate_ssp (Jacobi)      {ssp:8.1f} µs/step", end="")
     print(f"   ours is {ssp / ours:.2f}x faster")
     print(f"  (b) monolithic core + Python twin   {loop:8.1f} µs/step", end="")

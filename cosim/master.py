@@ -329,6 +329,10 @@ class _Route:
     out_vr: Any
     out_ptr: Any
     other: list[tuple[str, Any, Any, np.ndarray, slice]]  # (type, vr array, buffer, view, slot)
+    read_other: Callable[[], int] | None = None
+    n_step: int = 0  # the first n_step Real outputs are read every step
+    rec_vr: Any = None  # the others only at recording points
+    rec_ptr: Any = None
 
 
 class Master:
@@ -404,15 +408,22 @@ class Master:
             driven[end] = start
         self.connections = driven
         # signals: every source output, then per FMU the outputs needed (connected/recorded)
+        # outputs read every step (connected or bounded) come first in each FMU's block, the
+        # outputs only recorded are read at the recording points
         needed: dict[str, list[str]] = {name: [] for name in self.slaves}
-        extra = list(system.outputs) + list(system.bounds)
-        wanted = [s for s in driven.values()]
-        for name in extra:
-            wanted.extend(self._signal_names(name, f"outputs.{name}"))
-        for signal in wanted:
+        every_step: set[str] = set(driven.values())
+        wanted = list(driven.values())
+        for name in system.bounds:
+            signals = self._signal_names(name, f"divergence.bounds.{name}")
+            every_step.update(signals)
+            wanted.extend(signals)
+        for name in system.outputs:
+            wanted.extend(self._signal_names(name, f"record.signals.{name}"))
+        for signal in sorted(wanted, key=lambda x: x not in every_step):
             element, variable = split_signal(signal)
             if element in needed and variable not in needed[element]:
                 needed[element].append(variable)
+        self._every_step = every_step
         names: list[str] = []
         self.source_slots: list[tuple[Callable[[float], tuple[float, ...]], int, int]] = []
         for sname, source in system.sources.items():
@@ -420,11 +431,13 @@ class Master:
             names.extend(f"{sname}.{v}" for v in source.names)
             self.source_slots.append((source.values, start, len(names)))
         real_blocks: dict[str, tuple[int, list[str]]] = {}
+        step_counts: dict[str, int] = {}
         other_blocks: dict[str, list[tuple[str, list[str], int]]] = {}
         for sname in system.order:  # type: ignore[union-attr]
             slave = self.slaves[sname]
             reals = [v for v in needed[sname] if slave.variables[v].type == "Real"]
             real_blocks[sname] = (len(names), reals)
+            step_counts[sname] = sum(f"{sname}.{v}" in every_step for v in reals)
             names.extend(f"{sname}.{v}" for v in reals)
             other_blocks[sname] = []
             for kind in ("Integer", "Enumeration", "Boolean"):
@@ -468,7 +481,15 @@ class Master:
                 ),
                 out_ptr=ctypes.cast(base + 8 * offset, ctypes.POINTER(ctypes.c_double)),
                 other=other,
+                n_step=step_counts[sname],
+                rec_vr=(fmi2ValueReference * max(len(reals) - step_counts[sname], 1))(
+                    *[slave.variables[v].valueReference for v in reals[step_counts[sname] :]]
+                ),
+                rec_ptr=ctypes.cast(
+                    base + 8 * (offset + step_counts[sname]), ctypes.POINTER(ctypes.c_double)
+                ),
             )
+            self.routes[sname].read_other = self._other_reader(sname) if other else None
         bounds = np.full(len(names), math.inf)
         for name, bound in system.bounds.items():
             for signal in self._signal_names(name, f"divergence.bounds.{name}"):
@@ -487,6 +508,47 @@ class Master:
                     self.start_values[i] = 0.0
 
     # -- running -----------------------------------------------------------------------------
+    def _other_reader(self, sname: str) -> Callable[[], int]:
+        """A function reading the non-Real outputs of ``sname`` into the signal vector."""
+        slave, route = self.slaves[sname], self.routes[sname]
+        fmu, signals, dll = slave.fmu, self.signals, slave.fmu.dll  # instantiated later
+        plan = [
+            (
+                dll.fmi2GetBoolean if kind == "Boolean" else dll.fmi2GetInteger,
+                vr,
+                len(buf),
+                buf,
+                slot.start,
+                slot.stop,
+            )
+            for kind, vr, buf, _view, slot in route.other
+        ]
+
+        def read() -> int:
+            status = 0
+            comp = fmu.component
+            for getter, vr, n, buf, a, b in plan:
+                status = max(status, getter(comp, vr, n, buf))
+                signals[a:b] = buf[:]
+            return status
+
+        return read
+
+    def _record_reader(self, sname: str) -> Callable[[], int]:
+        """A function reading the outputs of ``sname`` that are recorded but not routed."""
+        slave, route = self.slaves[sname], self.routes[sname]
+        fmu, get_real, other = slave.fmu, slave.get_real, route.read_other
+        n_rec = len(route.out_names) - route.n_step
+        rec_vr, rec_ptr = route.rec_vr, route.rec_ptr
+
+        def read() -> int:
+            status = get_real(fmu.component, rec_vr, n_rec, rec_ptr) if n_rec else 0
+            if other is not None:
+                status = max(status, other())
+            return status
+
+        return read
+
     def _read_outputs(self, sname: str) -> int:
         """Read one FMU's outputs into the signal vector; returns the worst status."""
         slave, route = self.slaves[sname], self.routes[sname]
@@ -495,12 +557,8 @@ class Master:
             status = slave.get_real(
                 slave.fmu.component, route.out_vr, len(route.out_names), route.out_ptr
             )
-        for kind, vr, buf, view, slot in route.other:
-            getter = (
-                slave.fmu.dll.fmi2GetBoolean if kind == "Boolean" else slave.fmu.dll.fmi2GetInteger
-            )
-            status = max(status, getter(slave.fmu.component, vr, len(buf), buf))
-            self.signal_view[slot] = view
+        if route.read_other is not None:
+            status = max(status, route.read_other())
         return status
 
     def _write_inputs(self, sname: str) -> int:
@@ -610,6 +668,9 @@ class Master:
             )
         wall = _time.perf_counter() - clock
         if failure:
+            with contextlib.suppress(Exception):  # the FMU may refuse after an error
+                for sname in order:
+                    self._read_outputs(sname)
             records[rows, 0] = t_fail
             records[rows, 1:] = sig
             rows += 1
@@ -687,12 +748,17 @@ class Master:
                     route.gather,
                     route.in_vr,
                     route.in_buf,
-                    len(route.out_names),
+                    route.n_step,
                     route.out_vr,
                     route.out_ptr,
-                    bool(route.other),
                 )
             )
+        recorders = [
+            (sname, self._record_reader(sname))
+            for sname in self.system.order  # type: ignore[union-attr]
+            if self.routes[sname].n_step < len(self.routes[sname].out_names)
+            or self.routes[sname].read_other is not None
+        ]
         bar = _progress(n_steps, show, description)
         chunk = max(1, min(n_steps // 100, 10000))
         row = 1
@@ -716,7 +782,6 @@ class Master:
                     n_out,
                     ovr,
                     optr,
-                    other,
                 ) in plan:
                     if n_in:
                         gather()
@@ -727,14 +792,17 @@ class Master:
                         return k, self._fmu_failure(sname, "doStep", status), t, row
                     if n_out and get_real(comp, ovr, n_out, optr) > 1:
                         return k, self._fmu_failure(sname, "getReal", 3), t, row
-                    if other:
-                        self._read_outputs(sname)
+                recording = (k + 1) % every == 0
+                if recording:  # outputs that are only recorded
+                    for sname, read in recorders:
+                        if read() > 1:
+                            return k + 1, self._fmu_failure(sname, "get", 3), t + h, row
                 # fast test: Σ(s_i/b_i)² ≤ 1 implies every |s_i| ≤ b_i, and a non-finite value
                 # makes it NaN (unbounded signals have 1/b = 0 and inf·0 = NaN)
                 multiply(sig, inv, out=check)
                 if not check.dot(check) <= 1.0 and self._check(check):
                     return k + 1, self._check(check), t0 + (k + 1) * h, row
-                if (k + 1) % every == 0:
+                if recording:
                     records[row, 0] = t0 + (k + 1) * h
                     records[row, 1:] = sig
                     row += 1

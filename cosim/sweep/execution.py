@@ -178,7 +178,7 @@ class DaskExecutor:
 
     def map(self, runner: Runner, specs: Iterable[RunSpec]) -> Iterator[tuple[RunSpec, RunOutcome]]:
         """Submit specs (bounded window) and yield ``(spec, outcome)`` as tasks finish."""
-        from distributed import as_completed
+        from distributed import CancelledError, as_completed
 
         self._install(runner)
         window = self.window or max(16, 4 * sum(self.client.nthreads().values()))
@@ -207,12 +207,13 @@ class DaskExecutor:
         try:
             for future in completed:
                 spec = in_flight.pop(future.key)
-                if future.status == "finished":
+                try:
+                    # blocks if the result was lost with a dying worker and is being recomputed
                     outcome = future.result()
-                elif future.status == "cancelled":
+                except CancelledError:
+                    future.release()
                     continue  # not recorded: it runs again on resume
-                else:
-                    exc = future.exception()
+                except Exception as exc:  # the task failed in Dask (KilledWorker, pickling)
                     future.release()
                     killed = type(exc).__name__ == "KilledWorker"
                     if killed and attempts[spec.key] <= self.killed_worker_retries:
