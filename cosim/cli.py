@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .errors import ScenarioError, SimulationError
@@ -27,6 +27,9 @@ DEMO_SCENARIOS = (
     "pd_d",
     "neuro_d",
     "velocity",
+    "velocity_frozen",
+    "pd_velocity",
+    "pd_matched_velocity",
 )
 
 
@@ -184,14 +187,19 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     jobs.sort(key=lambda j: -cost[j[0]])
     failures = 0
     print(f"demo: {len(jobs)} scenarios on {args.jobs} worker(s) -> {out}", flush=True)
-    if args.jobs > 1:
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            futures = {pool.submit(_run_one, job): job[0] for job in jobs}
-            for future in _as_completed(futures):
-                failures += _report_one(futures[future], future)
-    else:
-        for job in jobs:
-            failures += _report_one(job[0], None, job)
+    from tqdm import tqdm
+
+    with tqdm(total=len(jobs), desc="demo", unit="run", delay=1.0, disable=None) as bar:
+        if args.jobs > 1:
+            with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+                futures = {pool.submit(_run_one, job): job[0] for job in jobs}
+                for future in _as_completed(futures):
+                    failures += _report_one(futures[future], future, write=bar.write)
+                    bar.update()
+        else:
+            for job in jobs:
+                failures += _report_one(job[0], None, job, write=bar.write)
+                bar.update()
     index = write_report(out, Path(args.reports) / "paper", title="Reproduction of Section 4")
     print(f"wrote {index}; demo took {time.perf_counter() - started:.0f} s", flush=True)
     return 1 if failures else 0
@@ -203,14 +211,22 @@ def _as_completed(futures: dict):
     return as_completed(futures)
 
 
-def _report_one(name: str, future: object, job: tuple[str, str, str] | None = None) -> int:
+def _report_one(
+    name: str,
+    future: object,
+    job: tuple[str, str, str] | None = None,
+    write: Callable[[str], None] = print,
+) -> int:
     try:
-        name, metrics, wall = future.result() if future is not None else _run_one(job)  # type: ignore[union-attr]
+        if future is not None:
+            name, metrics, wall = future.result()  # type: ignore[attr-defined]
+        else:
+            name, metrics, wall = _run_one(job)  # type: ignore[arg-type]
     except (ScenarioError, SimulationError, OSError) as error:
-        print(f"demo: {name}: error: {error}", flush=True)
+        write(f"demo: {name}: error: {error}")
         return 1
     state = f"diverged at {metrics['diverged_at']} s" if metrics.get("diverged") else "completed"
-    print(f"demo: {name}: {state} in {wall:.1f} s", flush=True)
+    write(f"demo: {name}: {state} in {wall:.1f} s")
     return 0
 
 

@@ -142,6 +142,8 @@ def write_report(results: Path, out: Path, *, title: str = "neurofmu report") ->
         group = meta.get("report", {}).get("group")
         if group:
             groups.setdefault(str(group), []).append(name)
+    lines += ["## Summary: what reproduces", ""]
+    lines += _summary(runs, groups)
     lines += ["## Paper comparison", ""]
     for names in groups.values():
         neuros = [n for n in names if runs[n].get("report", {}).get("baseline") in runs]
@@ -160,6 +162,22 @@ def write_report(results: Path, out: Path, *, title: str = "neurofmu report") ->
             baseline = read_result(Path(runs[base]["_csv"]))
             t_change = _t_change(meta)
             stop = float(meta.get("simulation", {}).get("stop_time", result["time"][-1]))
+            pair = [
+                (rep.get("title", name), result),
+                (runs[base].get("report", {}).get("title", base), baseline),
+            ]
+            if meta.get("diverged"):  # zoom on the divergence
+                zoom = max(5.0 * float(meta.get("diverged_at") or 0.0), 1.0)
+                for joint in (1, 2):
+                    stem = figures / f"{name}_theta{joint}_zoom"
+                    plot_tracking(
+                        pair,
+                        joint,
+                        stem,
+                        title=f"θ{joint}: {rep.get('title', name)} (first {zoom:g} s)",
+                        stop_time=zoom,
+                    )
+                    lines.append(f"![θ{joint} {name} zoom](figures/{stem.name}.png)")
             for joint in (1, 2):
                 stem = figures / f"{name}_theta{joint}"
                 plot_tracking(
@@ -237,3 +255,28 @@ def _extra(meta: Mapping[str, Any]) -> str:
 
 def _matrix(rows: list[list[float]]) -> str:
     return "[" + ", ".join("[" + ", ".join(f"{v:.3g}" for v in row) + "]" for row in rows) + "]"
+
+
+def _summary(runs: Mapping[str, Mapping[str, Any]], groups: Mapping[str, list[str]]) -> list[str]:
+    """One bullet per neurocontrol run with its verdict, plus the frozen/matched comparisons."""
+    out = []
+    for names in groups.values():
+        for name in names:
+            meta = runs[name]
+            rep = meta.get("report", {})
+            base = rep.get("baseline")
+            if base in runs:
+                out.append(f"- `{name}` ({rep.get('title', name)}): {_verdict(meta, runs[base])}")
+            elif meta.get("kind") == "matched_pd" or "matched_pd" in meta:
+                status = (
+                    f"diverged at t = {_fmt(meta.get('diverged_at'))} s ({meta.get('reason', '')})"
+                    if meta.get("diverged")
+                    else "RMS after the change "
+                    + ", ".join(
+                        f"θ{j}: {_fmt(_number(meta, f'rms_theta{j}_after'))}" for j in (1, 2)
+                    )
+                    + " rad"
+                )
+                out.append(f"- `{name}` ({rep.get('title', name)}): {_extra(meta)} {status}")
+    out.append("")
+    return out
