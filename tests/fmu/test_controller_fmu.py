@@ -666,3 +666,61 @@ def test_fmus_of_different_n_share_one_process(unpacked: Unpacked, unpacked_n3: 
         assert two.get(["n"]) == [2]
         assert three.get(["n"]) == [3]
         assert len(three.vector("x_hat", 3)) == 3
+
+
+# ----------------------------------------------------------------------------------------
+# misuse by the host and plain fmpy use
+# ----------------------------------------------------------------------------------------
+
+
+def test_unknown_value_references_are_logged_not_fatal(unpacked: Unpacked):
+    with controller(unpacked) as c:
+        c.initialize({"mode": 0})
+        value = c.slave.getReal([99999])
+        assert math.isnan(value[0])
+        c.slave.setReal([99999], [1.0])
+        c.slave.setInteger([unpacked.vr["u[1]"]], [1])  # an output, and not an Integer
+        assert len(c.errors()) == 3
+        assert c.step(0.01) == 0
+
+
+def test_step_outside_step_mode_is_rejected(unpacked: Unpacked):
+    with controller(unpacked) as c:
+        assert c.step(0.01) == 2  # before initialization
+        assert "phase 'instantiated'" in c.errors()[-1]
+        c.initialize({"mode": 0})
+        assert c.step(0.0) == 2  # no zero-length communication step
+        c.slave.terminate()
+        assert c.step(0.01) == 2
+        c.slave.reset()  # back to instantiated; usable again
+        c.initialize({"mode": 0})
+        assert c.step(0.01) == 0
+
+
+def test_build_rejects_non_structural_sizes(tmp_path: Path):
+    from fmu_controller.build import build_controller_fmu
+
+    with pytest.raises(ValueError, match="n: must be a positive integer"):
+        build_controller_fmu(tmp_path, n=0)
+    with pytest.raises(ValueError, match="n_constraints"):
+        build_controller_fmu(tmp_path, n=2, n_constraints=-1)
+
+
+def test_fmpy_simulate_fmu_records_u_of_the_previous_communication_point(controller_fmu: Path):
+    """simulate_fmu stores the outputs after doStep(t, h) at t + h: there u = u(t)."""
+    from fmpy import simulate_fmu
+
+    times = np.linspace(0.0, 1.0, 101)
+    signal = np.array(
+        list(zip(times, 7.0 * np.sin(times), strict=True)),
+        dtype=[("time", float), ("u_excitation[1]", float)],
+    )
+    result = simulate_fmu(
+        str(controller_fmu),
+        stop_time=1.0,
+        output_interval=0.01,
+        start_values={"mode": 0},
+        input=signal,
+        output=["u[1]", "x_hat[1]"],
+    )
+    np.testing.assert_allclose(result["u[1]"][1:], 7.0 * np.sin(result["time"][:-1]), atol=1e-12)
