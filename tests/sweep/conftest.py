@@ -1,0 +1,24 @@
+"""Fixtures of the sweep tests: one 2-worker local Dask cluster for the whole module set."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def dask_client() -> Iterator[Any]:
+    """A client on a local cluster of 2 worker processes with 1 thread each."""
+    from cosim.sweep.execution import dask_client as make_client
+
+    with make_client(workers=2) as client:
+        yield client
+
+
+@pytest.fixture
+def client(dask_client: Any) -> Any:
+    """The session client, with both workers up (a previous test may have killed one)."""
+    dask_client.wait_for_workers(2, timeout=60)
+    return dask_client

@@ -1,0 +1,106 @@
+"""Campaigns on a 2-worker local Dask cluster: same rows as serial, worker deaths survived."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from sweep_helpers import comparable, invocations, logged_run
+
+from cosim.sweep import DaskExecutor, ResultStore, run_campaign
+from cosim.sweep.campaign import parse_campaign
+
+TIMING = frozenset({"wall_time_s", "worker"})
+
+
+def campaign(
+    tmp_path: Path, name: str, base: dict | None = None, grid: dict | None = None, samples: int = 3
+):
+    return parse_campaign(
+        {
+            "campaign": {
+                "name": name,
+                "scenario": "synthetic",
+                "seed": 3,
+                "samples": samples,
+                "output": str(tmp_path / f"{name}.parquet"),
+            },
+            "base": {"stop_time": 2.0, "t_change": 1.0, **(base or {})},
+            "grid": grid or {"plant.D": [0.0, 2.0], "kd": [1.0, 5.0]},
+            "random": {"plant.m_after": {"distribution": "uniform", "low": 0.5, "high": 5.0}},
+        }
+    )
+
+
+def without_timing(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return comparable(rows, TIMING)
+
+
+def test_two_workers_give_exactly_the_serial_rows(tmp_path: Path, client: Any) -> None:
+    # t_change = 5 > stop_time = 2 is invalid: error rows must match too
+    grid = {"plant.D": [0.0, 2.0], "t_change": [1.0, 5.0]}
+    serial = run_campaign(campaign(tmp_path, "serial", grid=grid), logged_run)
+    parallel = run_campaign(
+        campaign(tmp_path, "parallel", grid=grid), logged_run, executor=DaskExecutor(client)
+    )
+    assert parallel.complete
+    assert len(parallel.rows) == 12
+    assert [r["status"] for r in parallel.rows].count("error") == 6
+    assert without_timing(parallel.rows) == without_timing(serial.rows)
+    assert len({row["worker"] for row in parallel.rows}) == 2  # both workers took part
+    reread = ResultStore(tmp_path / "parallel.parquet").load()
+    assert without_timing([reread[r["run_key"]] for r in serial.rows]) == without_timing(
+        serial.rows
+    )
+
+
+def test_a_worker_killed_mid_campaign_loses_no_row(tmp_path: Path, client: Any) -> None:
+    log, marker = tmp_path / "log", tmp_path / "crashed"
+    base = {
+        "sleep": 0.1,
+        "test.log": str(log),
+        "test.crash_marker": str(marker),
+        "test.crash_if": ["plant.D", 3.0],  # the run with D = 3 kills its worker, once
+    }
+    grid = {"plant.D": [float(d) for d in range(8)]}
+    result = run_campaign(
+        campaign(tmp_path, "killed", base, grid, samples=2),
+        logged_run,
+        executor=DaskExecutor(client),
+    )
+    assert marker.exists()  # one worker process did die in the middle of a run
+    assert result.complete
+    assert len(result.rows) == 16
+    assert [r["message"] for r in result.rows if r["status"] != "ok"] == []
+    calls = [(pid, (p["plant.D"], p["plant.m_after"])) for pid, p in invocations(log, True)]
+    assert len({run for _, run in calls}) == 16  # every run started
+    crash_pid = next(pid for pid, (d, _) in calls if d == 3.0)  # the first D = 3 run died
+    first_pid: dict[tuple, int] = {}
+    for pid, run in calls:
+        if run in first_pid:
+            # a repeat is only work lost with the dead worker: the run that killed it, or a
+            # run it had finished whose result the client had not fetched yet
+            assert first_pid[run] == crash_pid
+        first_pid.setdefault(run, pid)
+    assert 17 <= len(calls) <= 19
+    assert len(ResultStore(tmp_path / "killed.parquet").load()) == 16
+
+
+def test_a_run_that_always_kills_its_worker_becomes_an_error_row(
+    tmp_path: Path, client: Any
+) -> None:
+    grid = {"plant.D": [0.0, 1.0], "test.always_crash": [False, True]}
+    result = run_campaign(
+        campaign(tmp_path, "poison", {"sleep": 0.05}, grid, samples=1),
+        logged_run,
+        executor=DaskExecutor(client),
+    )
+    assert result.complete
+    statuses = {(r["plant.D"], r["test.always_crash"]): r["status"] for r in result.rows}
+    assert statuses == {
+        (0.0, False): "ok",
+        (1.0, False): "ok",
+        (0.0, True): "error",
+        (1.0, True): "error",
+    }
+    assert all("KilledWorker" in r["message"] for r in result.rows if r["status"] == "error")
