@@ -226,10 +226,15 @@ def frequency_condition(a: np.ndarray, r: np.ndarray, q: np.ndarray) -> bool:
     bool
         True when the left side minus the right side is positive semi-definite (to a relative
         tolerance of 1e-12). For diagonal A, R, Q it reads aᵢ² ≥ rᵢqᵢ per channel.
+
+    Raises
+    ------
+    InfeasibleDesignError
+        When R is not symmetric positive definite.
     """
     a = _square("A", a)
     n = a.shape[0]
-    r = _square("R", r, n)
+    r = _symmetric_positive_definite("Frequency condition (13)", "R", _square("R", r, n))
     q = _square("Q", q, n)
     r_inv = np.linalg.inv(r)
     skew = a.T @ r_inv - r_inv @ a

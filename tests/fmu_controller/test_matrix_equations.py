@@ -173,3 +173,8 @@ def test_minimal_lambda4_with_non_commuting_design_is_reported() -> None:
     a = np.array([[-1.0, 2.0], [0.0, -3.0]])
     with pytest.raises(InfeasibleDesignError, match="symmetric"):
         solve_local_optimal_riccati(a, np.eye(2))
+
+
+def test_frequency_condition_needs_positive_definite_r() -> None:
+    with pytest.raises(InfeasibleDesignError, match="R is not positive definite"):
+        frequency_condition(-np.eye(2), np.diag([1.0, 0.0]), np.eye(2))
