@@ -530,9 +530,9 @@ INVALID_PARAMETERS = [
     ({"r": 100.0}, "r", "W2"),
     ({"act_b[2]": -1.0}, "act_b", ""),
     ({"Q0[1,2]": 0.5}, "Q0", "symmetric"),
-    ({"substeps": 0}, "substeps", ">= 1"),
+    ({"substeps": 0}, "substeps", "integer"),
     ({"compensator": 9}, "compensator", "9"),
-    ({"kp[1,1]": -1.0}, "kp", "semi-definite"),
+    ({"kp[1,1]": -1.0}, "kp", "definite"),
     ({"torque_limit": 0.0}, "torque_limit", "> 0"),
     ({"inverse_threshold": 0.0}, "inverse_threshold", "> 0"),
 ]
