@@ -93,6 +93,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"{record.outcome.reason}"
         )
     print(f"wrote {record.csv} and {record.json}")
+    if record.outcome.interrupted:
+        return _fail(
+            f"interrupted at t = {record.outcome.diverged_at} s; partial results kept", 130
+        )
     return 0
 
 

@@ -69,6 +69,7 @@ from .system import Component, System, split_signal
 
 Algorithm = Literal["gauss-seidel", "jacobi"]
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+INTERRUPTED = "interrupted by the user"
 
 
 class DivergenceWarning(RuntimeWarning):
@@ -84,9 +85,9 @@ class RunOutcome:
     result : numpy.ndarray
         Structured array: ``time`` then one float64 column per recorded signal.
     diverged : bool
-        True when the run stopped before ``stop_time``.
+        True when the run stopped before ``stop_time`` (not when it was interrupted).
     diverged_at : float or None
-        Communication point at which the run stopped.
+        Communication point at which the run stopped (diverged or interrupted).
     reason : str
         One line saying why it stopped ("" when it completed).
     steps : int
@@ -110,6 +111,7 @@ class RunOutcome:
     init_time: float
     messages: list[str] = field(default_factory=list)
     settings: dict[str, Any] = field(default_factory=dict)
+    interrupted: bool = False
 
     @property
     def us_per_step(self) -> float:
@@ -352,6 +354,7 @@ class Master:
     def __init__(self, system: System) -> None:
         self.system = system
         self.messages: list[str] = []
+        self._stop = [False]  # set by Ctrl-C during a run: stop cleanly, keep the results
         self.slaves: dict[str, _Slave] = {}
         try:
             for component in system.components:
@@ -662,7 +665,7 @@ class Master:
         stepper = self._gauss_seidel if algorithm == "gauss-seidel" else self._jacobi
         show = progress if progress is not None else _stderr_is_tty()
         clock = _time.perf_counter()
-        with np.errstate(invalid="ignore", over="ignore"):  # inf·0 = NaN is the signal
+        with np.errstate(invalid="ignore", over="ignore"), _sigint_flag(self._stop):
             steps, failure, t_fail, rows = stepper(
                 t0, h, n_steps, every, records, show, description, ssp_compatible
             )
@@ -680,8 +683,9 @@ class Master:
         flat[:] = records[:rows]
         return RunOutcome(
             result=result,
-            diverged=bool(failure),
+            diverged=bool(failure) and failure != INTERRUPTED,
             diverged_at=t_fail if failure else None,
+            interrupted=failure == INTERRUPTED,
             reason=failure,
             steps=steps,
             wall_time=wall,
@@ -734,6 +738,7 @@ class Master:
         sources = self.source_slots
         signals = self.signals
         multiply = np.multiply
+        stop = self._stop
         plan = []
         for sname in self.system.order:  # type: ignore[union-attr]
             slave, route = self.slaves[sname], self.routes[sname]
@@ -792,6 +797,8 @@ class Master:
                         return k, self._fmu_failure(sname, "doStep", status), t, row
                     if n_out and get_real(comp, ovr, n_out, optr) > 1:
                         return k, self._fmu_failure(sname, "getReal", 3), t, row
+                if stop[0]:
+                    return k + 1, INTERRUPTED, t0 + (k + 1) * h, row
                 recording = (k + 1) % every == 0
                 if recording:  # outputs that are only recorded
                     for sname, read in recorders:
@@ -809,6 +816,8 @@ class Master:
                 if (k + 1) % chunk == 0 and bar is not None:
                     bar.update(chunk)
             return n_steps, "", t0 + n_steps * h, row
+        except KeyboardInterrupt:
+            return k, INTERRUPTED, t0 + k * h, row
         finally:
             if bar is not None:
                 bar.close()
@@ -854,6 +863,8 @@ class Master:
                     t_end = t
                 else:
                     t_end = t0 + (k + 1) * h
+                if self._stop[0]:
+                    return k + 1, INTERRUPTED, t_end, row
                 reason = self._check(check)
                 if reason:
                     return k + 1, reason, t_end, row
@@ -864,6 +875,8 @@ class Master:
                 if (k + 1) % chunk == 0 and bar is not None:
                     bar.update(chunk)
             return n_steps, "", t, row
+        except KeyboardInterrupt:
+            return k, INTERRUPTED, t, row
         finally:
             if bar is not None:
                 bar.close()
@@ -898,6 +911,31 @@ def _gatherer(signals: Any, index: list[int], buffer: Any) -> Callable[[], None]
         buffer[:] = getter(signals)
 
     return gather
+
+
+@contextlib.contextmanager
+def _sigint_flag(flag: list[bool]) -> Any:
+    """While active, Ctrl-C sets ``flag[0]`` instead of raising inside an FMU callback.
+
+    A KeyboardInterrupt raised inside a pythonfmu callback would become an FMI error (or a
+    fatal state); the master instead stops at the end of the current step and keeps the rows.
+    """
+    import signal
+    import threading
+
+    flag[0] = False
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        flag[0] = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _stderr_is_tty() -> bool:

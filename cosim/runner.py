@@ -50,6 +50,7 @@ def _metadata(scenario: Scenario, outcome: RunOutcome, metrics: Mapping[str, Any
         "seed": scenario.simulation.seed,
         "simulation": outcome.settings,
         "diverged": outcome.diverged,
+        "interrupted": outcome.interrupted,
         "diverged_at": outcome.diverged_at,
         "reason": outcome.reason,
         "steps": outcome.steps,

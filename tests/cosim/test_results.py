@@ -132,3 +132,40 @@ def test_ssp_export_is_run_identically_by_fmpy(tmp_path, lag_loop):
     for name in ("ctrl.u", "plant.y"):
         np.testing.assert_allclose(ref[name][:n], ours[name][1 : n + 1], rtol=0, atol=1e-12)
     assert np.abs(ref["plant.y"]).max() > 0.1  # the comparison is not trivial
+
+
+def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus):
+    import os
+    import select
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    scenario = _write_scenario(tmp_path, test_fmus)
+    text = scenario.read_text().replace("stop_time = 2.0", "stop_time = 100000.0")
+    scenario.write_text(text)
+    out = tmp_path / "results"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cosim.cli", "run", str(scenario), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    # wait until the progress bar (shown after 1 s of stepping) appears on stderr
+    seen, deadline = "", time.monotonic() + 120
+    while "step" not in seen and time.monotonic() < deadline:
+        ready, _, _ = select.select([proc.stderr], [], [], 1.0)
+        if ready:
+            seen += os.read(proc.stderr.fileno(), 4096).decode(errors="replace")
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    err = seen + err
+    assert proc.returncode == 130
+    assert "partial results kept" in err
+    meta = json.loads((out / "loop.json").read_text())
+    assert meta["interrupted"] is True
+    assert meta["diverged"] is False
+    result = read_result(out / "loop.csv")
+    assert 1 < len(result) < 1_000_000
+    assert result["time"][-1] == meta["diverged_at"]

@@ -1,0 +1,245 @@
+"""The campaign's run function for real co-simulations: cosim scenarios on reused FMU instances.
+
+A :class:`ScenarioRunner` is built on the client from the campaign's scenarios and FMUs. It
+carries the scenarios' *data* (their TOML with the ``extends`` chain merged), so workers need no
+access to the scenario files, and the FMUs' content digests; the FMU bytes travel once per
+worker through :class:`~cosim.sweep.shipping.FileShippingPlugin` (never inside tasks).
+
+On a worker, each run applies its parameters as cosim ``--set`` overrides
+(:func:`cosim.scenario.apply_overrides`), validates the scenario (:func:`build_scenario`) and
+runs it on a :class:`cosim.master.Master` cached in the worker process. A master is reused for
+every run with the same *structure* — FMU files, connections, sources, order, recorded
+signals, divergence bounds and the set of parameter names — so the FMUs are unpacked and
+instantiated once per worker and reset (``fmi2Reset``) between runs; only parameter values and
+run settings (stop time, step) change from run to run. A run that raised, or that stopped on a
+failed FMU call, discards its master (the next run instantiates afresh).
+
+Metrics are those of :mod:`cosim.metrics` plus ``rms_before`` and ``rms_after``: the RMS over
+[t0, t_change) and [t_change, T] of the tracking-error norm ‖θ − θ*‖, i.e.
+``sqrt(Σ_i rms_theta{i}²)``, and ``diverged_reason``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from cosim.sweep.campaign import Campaign
+from cosim.sweep.runs import canonical_json, expand_runs
+from cosim.sweep.shipping import bundle_id, file_entry, process_cache, shipped_path
+
+__all__ = ["ScenarioRunner", "toml_literal"]
+
+#: Most masters (each holding its FMU instances) kept per worker process.
+MAX_CACHED_MASTERS = 4
+
+
+def toml_literal(value: Any) -> str:
+    """TOML spelling of a parameter value (for a cosim ``--set`` override)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(toml_literal(v) for v in value) + "]"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return repr(value)
+
+
+def _structure_key(scenario: Any) -> str:
+    system = scenario.system
+    return canonical_json(
+        {
+            "components": [
+                [c.name, str(c.fmu), sorted(c.parameters)] for c in system.components
+            ],
+            "connections": [[c.start, c.end] for c in system.connections],
+            "sources": {name: s.settings() for name, s in system.sources.items()},
+            "order": list(system.order),
+            "outputs": list(system.outputs),
+            "bounds": dict(system.bounds),
+        }
+    )
+
+
+def _masters() -> OrderedDict[str, Any]:
+    return process_cache("cosim.sweep.masters", OrderedDict)
+
+
+def _discard(key: str) -> None:
+    master = _masters().pop(key, None)
+    if master is not None:
+        try:
+            master.close()
+        except Exception:  # a failed FMU may refuse to terminate; it is dropped anyway
+            pass
+
+
+def _combined_rms(metrics: Mapping[str, Any], window: str) -> float:
+    values = [
+        v
+        for k, v in metrics.items()
+        if k.startswith("rms_theta") and k.endswith(f"_{window}") and isinstance(v, float)
+    ]
+    if not values:
+        return math.nan
+    return math.sqrt(sum(v * v for v in values))
+
+
+class ScenarioRunner:
+    """Run function ``runner(scenario, parameters) -> metrics`` over cosim scenarios.
+
+    Parameters
+    ----------
+    scenarios : Mapping[str, Mapping]
+        Scenario reference (as in the campaign) -> raw scenario data (``extends`` merged).
+    fmus : Mapping[str, Path]
+        FMU file name (as the scenarios name it) -> path on the client.
+
+    Attributes
+    ----------
+    shipped_files : dict
+        Digest -> (file name, bytes) of the FMUs, for the Dask executor (not pickled into
+        tasks).
+    """
+
+    def __init__(self, scenarios: Mapping[str, Mapping[str, Any]], fmus: Mapping[str, Path]):
+        self.scenarios = {k: dict(v) for k, v in scenarios.items()}
+        entries = dict(file_entry(path) for path in fmus.values())
+        self.shipped_files: dict[str, tuple[str, bytes]] | None = entries
+        self.bundle = bundle_id(entries)
+        self.fmus = {name: (digest, str(fmus[name])) for digest, (name, _) in entries.items()}
+
+    @classmethod
+    def for_campaign(cls, campaign: Campaign, dist: Path = Path("dist")) -> ScenarioRunner:
+        """The runner for every scenario the campaign's runs use, with the FMUs in ``dist``.
+
+        Raises
+        ------
+        cosim.errors.ScenarioError
+            An unknown scenario, or a scenario FMU missing from ``dist``.
+        """
+        from cosim.scenario import find_scenario, read_scenario_data
+
+        return cls._build(
+            {s.scenario for s in expand_runs(campaign)}, dist, find_scenario, read_scenario_data
+        )
+
+    @classmethod
+    def _build(
+        cls, refs: Iterable[str], dist: Path, find: Any, read: Any
+    ) -> ScenarioRunner:
+        from cosim.errors import ScenarioError
+
+        scenarios: dict[str, dict[str, Any]] = {}
+        fmus: dict[str, Path] = {}
+        for ref in sorted(refs):
+            data = read(find(ref))
+            scenarios[ref] = data
+            for cname, component in dict(data.get("components", {})).items():
+                name = component.get("fmu") if isinstance(component, Mapping) else None
+                if not isinstance(name, str):
+                    continue
+                path = Path(name) if Path(name).is_absolute() else Path(dist) / name
+                if not path.is_file():
+                    raise ScenarioError(
+                        f"{ref}: components.{cname}.fmu",
+                        f"no such file {str(path)!r} (build the FMUs or pass --dist)",
+                    )
+                fmus[Path(name).name] = path
+        return cls(scenarios, fmus)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["shipped_files"] = None  # tasks carry digests only; bytes go by the plugin
+        return state
+
+    def metadata(self) -> dict[str, Any]:
+        """FMU names and digests and the scenarios (for the results' metadata)."""
+        return {
+            "kind": "cosim",
+            "fmus": {name: digest for name, (digest, _) in self.fmus.items()},
+            "scenarios": sorted(self.scenarios),
+        }
+
+    def _dist(self) -> Path:
+        folders = {shipped_path(d, fallback).parent for d, fallback in self.fmus.values()}
+        if len(folders) != 1:  # unshipped FMUs from several folders: copy them side by side
+            from cosim.sweep.shipping import install_files
+
+            files = {d: (n, Path(f).read_bytes()) for n, (d, f) in self.fmus.items()}
+            import tempfile
+
+            written = install_files(files, Path(tempfile.gettempdir()) / "neurofmu-files")
+            folders = {p.parent for p in written.values()}
+        return folders.pop()
+
+    def scenario(self, ref: str, parameters: Mapping[str, Any]) -> Any:
+        """The validated :class:`cosim.scenario.Scenario` of one run (on this process's FMUs)."""
+        from cosim.errors import ScenarioError
+        from cosim.scenario import apply_overrides, build_scenario
+
+        if ref not in self.scenarios:
+            raise ScenarioError(ref, f"not a scenario of this campaign ({sorted(self.scenarios)})")
+        overrides = [f"{k}={toml_literal(v)}" for k, v in parameters.items()]
+        data = apply_overrides(self.scenarios[ref], overrides)
+        name = Path(ref).stem
+        return build_scenario(data, name=name, dist=self._dist(), overrides=overrides)
+
+    def __call__(self, scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any]:
+        """Run one co-simulation and return its metrics."""
+        from cosim.metrics import compute_metrics
+        from cosim.runner import run_scenario
+
+        sc = self.scenario(scenario, parameters)
+        if sc.kind != "run":  # weight search / matched PD: cosim's own multi-run logic
+            metrics = dict(run_scenario(sc, None, progress=False).metrics)
+        else:
+            outcome = self._run(sc)
+            metrics = compute_metrics(outcome.result, sc.metrics)
+            metrics.update(
+                diverged=outcome.diverged,
+                diverged_at=outcome.diverged_at,
+                diverged_reason=outcome.reason,
+                wall_time_s=outcome.wall_time,
+                us_per_step=outcome.us_per_step,
+                steps=outcome.steps,
+            )
+        metrics["rms_before"] = _combined_rms(metrics, "before")
+        metrics["rms_after"] = _combined_rms(metrics, "after")
+        return metrics
+
+    def _run(self, sc: Any) -> Any:
+        from cosim.master import Master
+
+        key = _structure_key(sc)
+        masters = _masters()
+        if key in masters:
+            masters.move_to_end(key)
+        else:
+            while len(masters) >= MAX_CACHED_MASTERS:
+                _discard(next(iter(masters)))
+            masters[key] = Master(sc.system)
+        master = masters[key]
+        sim = sc.simulation
+        try:
+            outcome = master.run(
+                sim.stop_time,
+                sim.step_size,
+                sim.output_interval,
+                start_time=sim.start_time,
+                algorithm=sim.algorithm,
+                parameters={c.name: c.parameters for c in sc.system.components},
+                progress=False,
+                description=sc.name,
+            )
+        except BaseException:
+            _discard(key)
+            raise
+        if outcome.diverged and " returned " in outcome.reason:  # an FMU call failed
+            _discard(key)
+        return outcome
