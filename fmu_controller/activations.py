@@ -70,6 +70,13 @@ class ActivationParameters:
         """Number of channels."""
         return self.a.size
 
+    def __setstate__(self, state: dict) -> None:
+        """Unpickling / deepcopy: keep the arrays read-only."""
+        for value in state.values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+        self.__dict__.update(state)
+
     @classmethod
     def paper(cls, n: int = 2) -> ActivationParameters:
         """Section 4 values (84): a_i = 2, b_i = 2, c_i = 1/2 for every channel."""

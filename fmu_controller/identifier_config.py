@@ -202,6 +202,13 @@ class IdentifierConfig:
         setattr_(self, "learning", _flag("learning", self.learning))
         setattr_(self, "_dead_zone_threshold", eta / lambda_min_q0)
 
+    def __setstate__(self, state: dict) -> None:
+        """Unpickling / deepcopy (e.g. into worker processes): keep the arrays read-only."""
+        for value in state.values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+        self.__dict__.update(state)
+
     @property
     def n(self) -> int:
         """Dimension of the neural state."""

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
+import pickle
 import warnings
 
 import numpy as np
@@ -51,6 +53,15 @@ def test_arrays_are_read_only() -> None:
     config = well_conditioned()
     with pytest.raises(ValueError, match="read-only"):
         config.a_matrix[0, 0] = 1.0
+
+
+def test_pickle_and_deepcopy_keep_values_and_read_only_arrays() -> None:
+    config = well_conditioned(eta=0.3)
+    for clone in (pickle.loads(pickle.dumps(config)), copy.deepcopy(config)):
+        assert clone.dead_zone_threshold == config.dead_zone_threshold
+        np.testing.assert_array_equal(clone.w2_0, config.w2_0)
+        assert not clone.a_matrix.flags.writeable
+        assert not clone.activation.a.flags.writeable
 
 
 def test_no_warning_when_r_below_smallest_singular_value() -> None:
