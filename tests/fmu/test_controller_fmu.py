@@ -724,3 +724,21 @@ def test_fmpy_simulate_fmu_records_u_of_the_previous_communication_point(control
         output=["u[1]", "x_hat[1]"],
     )
     np.testing.assert_allclose(result["u[1]"][1:], 7.0 * np.sin(result["time"][:-1]), atol=1e-12)
+
+
+def test_learned_weights_carry_over_to_the_next_run(unpacked: Unpacked):
+    """Remark 4 as a loop of co-simulations: final w1, w2 outputs → W1_0, W2_0 parameters."""
+    w_names = names("w1", (N, N)) + names("w2", (N, N))
+    with controller(unpacked, logging=False) as first:
+        first.initialize({"mode": 0}, open_loop_inputs(0.0))
+        run_steps(first, open_loop_inputs, 300)
+        learned = first.get(w_names)
+    assert learned[:4] != PAPER_DEFAULTS["W1_0"].ravel().tolist()  # it did learn
+    carried = {
+        name.replace("w1", "W1_0").replace("w2", "W2_0"): value
+        for name, value in zip(w_names, learned, strict=True)
+    }
+    with controller(unpacked, logging=False) as second:
+        second.initialize({"mode": 0, **carried}, open_loop_inputs(0.0))
+        assert second.get(w_names) == learned  # exact through FMI doubles
+        assert second.get(["w2_distance"]) == [0.0]
