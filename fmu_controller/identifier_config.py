@@ -100,7 +100,7 @@ class IdentifierConfig:
         True: activations evaluated at the measured state, σ(x), φ(x) (84); False: parallel
         form σ(x̂), φ(x̂) (2).
     substeps : int
-        Number of RK4 sub-steps per :func:`fmu_controller.identifier.advance` call (≥ 1).
+        Number of RK4 sub-steps per :func:`fmu_controller.identifier.advance` call, 1 … 10,000.
     learning : bool
         False freezes the weights (pure simulation of the neural model).
     """

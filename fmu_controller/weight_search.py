@@ -153,11 +153,10 @@ def search_initial_weights(
         warnings.simplefilter("ignore", SingularWeightWarning)  # already issued for `config`
         for _ in range(max_windows):
             error, end = window_rms_error(window, x, u, dt, dx=dx)
-            if errors and not error < errors[-1]:
-                reason = "error stopped decreasing"
-                errors.append(error)
-                break
             errors.append(error)
+            if len(errors) > 1 and not error < errors[-2]:
+                reason = "error stopped decreasing"
+                break
             best, best_index = window, len(errors) - 1
             try:
                 window = dataclasses.replace(window, w1_0=end.w1, w2_0=end.w2)
