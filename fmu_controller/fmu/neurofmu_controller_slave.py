@@ -649,24 +649,23 @@ class NeuroController(Fmi2Slave):
 
     def _set(self, vrs: list[int], values: list, kind: str) -> None:
         try:
+            stored, kinds, settable = self._values, self._kind, self._settable
+            size = len(stored)
+            parameters_open = self._phase in ("instantiated", "initialization")
             for vr, value in zip(vrs, values, strict=False):
-                if not (0 <= vr < len(self._values)) or self._kind[vr] != kind:
+                if not (0 <= vr < size) or kinds[vr] != kind:
                     self._log_error(f"set: value reference {vr} is not a {kind} variable")
-                    continue
-                settable = self._settable[vr]
-                name = self.vars[vr].name
-                if settable == "input":
-                    self._values[vr] = value
-                elif settable == "parameter":
-                    if self._phase in ("instantiated", "initialization"):
-                        self._values[vr] = value
-                    else:
-                        self._log_error(
-                            f"set: parameter {name} is fixed; it can only be set before "
-                            "exitInitializationMode (value ignored)"
-                        )
+                elif settable[vr] == "input" or (settable[vr] == "parameter" and parameters_open):
+                    stored[vr] = value
+                elif settable[vr] == "parameter":
+                    self._log_error(
+                        f"set: parameter {self.vars[vr].name} is fixed; it can only be set "
+                        "before exitInitializationMode (value ignored)"
+                    )
                 else:
-                    self._log_error(f"set: {name} is not an input or parameter (value ignored)")
+                    self._log_error(
+                        f"set: {self.vars[vr].name} is not an input or parameter (value ignored)"
+                    )
         except Exception as exc:
             self._log_error(f"set: {type(exc).__name__}: {exc}")
 

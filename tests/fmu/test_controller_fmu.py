@@ -742,3 +742,20 @@ def test_learned_weights_carry_over_to_the_next_run(unpacked: Unpacked):
         second.initialize({"mode": 0, **carried}, open_loop_inputs(0.0))
         assert second.get(w_names) == learned  # exact through FMI doubles
         assert second.get(["w2_distance"]) == [0.0]
+
+
+def test_velocity_level_routes_q_and_the_outer_loop(unpacked: Unpacked):
+    """Velocity level: x = θ̇, q = θ. PD (87) on θ − θ*, θ̇ − θ̇*; Δ* = θ̇ − v*, v* = θ̇* − Λ(θ − θ*)."""
+    theta, theta_ref = np.array([0.4, -0.1]), np.array([1.0, 0.3])
+    rate, rate_ref = np.array([0.2, 0.5]), np.array([0.0, 0.1])
+    inputs = {}
+    for i in IDX:
+        inputs.update({f"q[{i}]": theta[i - 1], f"q_ref[{i}]": theta_ref[i - 1]})
+        inputs.update({f"x[{i}]": rate[i - 1], f"x_ref[{i}]": rate_ref[i - 1]})
+    lam = 2.0 * np.eye(N)  # lambda_outer default (docs/fmu.md)
+    with controller(unpacked) as c:
+        c.initialize({"level": 1, "compensator": PD}, inputs)
+        expected = -10.0 * (theta - theta_ref) - 5.0 * (rate - rate_ref)
+        np.testing.assert_allclose(c.vector("u"), expected, rtol=1e-15)
+        v_star = rate_ref - lam @ (theta - theta_ref)
+        assert c.get(["tracking_error"])[0] == pytest.approx(np.linalg.norm(rate - v_star))
