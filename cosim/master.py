@@ -24,18 +24,19 @@ FMUs one step late (a source value at t_k is applied in the step starting at t_{
 is accumulated as ``t += h``.
 
 Per communication step every FMU gets exactly one batched ``fmi2SetReal`` (its connected inputs)
-and one batched ``fmi2GetReal`` (its needed outputs), with value-reference and value buffers
-allocated once: ``fmi2GetReal`` writes straight into the master's signal vector. A non-Real
-output that is recorded costs one more batched call of its type.
+and one batched ``fmi2GetReal`` (its connected or bounded outputs), with value-reference and
+value buffers allocated once: ``fmi2GetReal`` writes straight into the master's signal vector.
+Outputs that are only recorded (and non-Real ones) are read with one batched call per type at
+the recording points.
 
 Recording. The result has one row per output interval, the first at ``t0`` (after
 initialization). A row at t_k holds every signal as it is at the communication point t_k: the
 sources at t_k and each FMU's outputs after its step ending at t_k (so a sampled-data
 controller's ``u`` in that row is the control held over [t_{k−1}, t_k]).
 
-Divergence. After every step the master checks every recorded signal: a non-finite value, a
-value beyond its bound (``System.bounds``), or an FMU call returning ``fmi2Error``/``fmi2Fatal``
-stops the run. The rows recorded so far plus a last row at the failure time are kept and the run
+Divergence. After every step the master checks the signals it holds (routed and bounded ones
+every step, recorded ones at the recording points): a non-finite value, a value beyond its bound
+(``System.bounds``), or an FMU call returning ``fmi2Error``/``fmi2Fatal`` stops the run. The rows recorded so far plus a last row at the failure time are kept and the run
 is marked diverged at that time: a diverged run is a result, not an exception.
 """
 

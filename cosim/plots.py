@@ -91,7 +91,8 @@ def plot_tracking(
         ax.set_xlim(0.0, stop_time)
     ax.set_title(title or f"joint {joint}")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    if ax.lines:
+        ax.legend(loc="best", fontsize=8)
     return _save(fig, stem)
 
 

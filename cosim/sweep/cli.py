@@ -20,7 +20,7 @@ from cosim.sweep.summary import format_summary, summarize, write_summary
 __all__ = ["build_parser", "main", "resolve_runner"]
 
 #: Override key that ``--stop-time`` sets (the scenario's stop time).
-STOP_TIME_KEY = "stop_time"
+STOP_TIME_KEY = "simulation.stop_time"
 
 
 def build_parser(prog: str = "neurofmu sweep") -> argparse.ArgumentParser:
@@ -71,7 +71,7 @@ def resolve_runner(campaign: Campaign, dist: Path = Path("dist")) -> Any:
     if name == "cosim":
         from cosim.sweep.scenario_runner import ScenarioRunner
 
-        return ScenarioRunner.from_dist(dist)
+        return ScenarioRunner.for_campaign(campaign, dist)
     module, sep, attribute = name.partition(":")
     if not sep:
         raise CampaignError(

@@ -11,17 +11,20 @@ runs it on a :class:`cosim.master.Master` cached in the worker process. A master
 every run with the same *structure* — FMU files, connections, sources, order, recorded
 signals, divergence bounds and the set of parameter names — so the FMUs are unpacked and
 instantiated once per worker and reset (``fmi2Reset``) between runs; only parameter values and
-run settings (stop time, step) change from run to run. A run that raised, or that stopped on a
-failed FMU call, discards its master (the next run instantiates afresh).
+run settings (stop time, step) change from run to run. A run that raises on a reused master is
+repeated once on a fresh one (see :meth:`ScenarioRunner._run`).
 
 Metrics are those of :mod:`cosim.metrics` plus ``rms_before`` and ``rms_after``: the RMS over
 [t0, t_change) and [t_change, T] of the tracking-error norm ‖θ − θ*‖, i.e.
-``sqrt(Σ_i rms_theta{i}²)``, and ``diverged_reason``.
+``sqrt(Σ_i rms_theta{i}²)``, ``diverged_reason``, and ``reused_instances`` (whether the run
+reused FMU instances of an earlier run in the same worker, through ``fmi2Reset``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import tempfile
 from collections import OrderedDict
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -29,7 +32,13 @@ from typing import Any
 
 from cosim.sweep.campaign import Campaign
 from cosim.sweep.runs import canonical_json, expand_runs
-from cosim.sweep.shipping import bundle_id, file_entry, process_cache, shipped_path
+from cosim.sweep.shipping import (
+    bundle_id,
+    file_entry,
+    install_files,
+    process_cache,
+    shipped_path,
+)
 
 __all__ = ["ScenarioRunner", "toml_literal"]
 
@@ -54,9 +63,7 @@ def _structure_key(scenario: Any) -> str:
     system = scenario.system
     return canonical_json(
         {
-            "components": [
-                [c.name, str(c.fmu), sorted(c.parameters)] for c in system.components
-            ],
+            "components": [[c.name, str(c.fmu), sorted(c.parameters)] for c in system.components],
             "connections": [[c.start, c.end] for c in system.connections],
             "sources": {name: s.settings() for name, s in system.sources.items()},
             "order": list(system.order),
@@ -73,10 +80,8 @@ def _masters() -> OrderedDict[str, Any]:
 def _discard(key: str) -> None:
     master = _masters().pop(key, None)
     if master is not None:
-        try:
+        with contextlib.suppress(Exception):  # a failed FMU may refuse to terminate
             master.close()
-        except Exception:  # a failed FMU may refuse to terminate; it is dropped anyway
-            pass
 
 
 def _combined_rms(metrics: Mapping[str, Any], window: str) -> float:
@@ -130,9 +135,7 @@ class ScenarioRunner:
         )
 
     @classmethod
-    def _build(
-        cls, refs: Iterable[str], dist: Path, find: Any, read: Any
-    ) -> ScenarioRunner:
+    def _build(cls, refs: Iterable[str], dist: Path, find: Any, read: Any) -> ScenarioRunner:
         from cosim.errors import ScenarioError
 
         scenarios: dict[str, dict[str, Any]] = {}
@@ -169,11 +172,7 @@ class ScenarioRunner:
     def _dist(self) -> Path:
         folders = {shipped_path(d, fallback).parent for d, fallback in self.fmus.values()}
         if len(folders) != 1:  # unshipped FMUs from several folders: copy them side by side
-            from cosim.sweep.shipping import install_files
-
             files = {d: (n, Path(f).read_bytes()) for n, (d, f) in self.fmus.items()}
-            import tempfile
-
             written = install_files(files, Path(tempfile.gettempdir()) / "neurofmu-files")
             folders = {p.parent for p in written.values()}
         return folders.pop()
@@ -199,8 +198,9 @@ class ScenarioRunner:
         if sc.kind != "run":  # weight search / matched PD: cosim's own multi-run logic
             metrics = dict(run_scenario(sc, None, progress=False).metrics)
         else:
-            outcome = self._run(sc)
+            outcome, reused = self._run(sc)
             metrics = compute_metrics(outcome.result, sc.metrics)
+            metrics["reused_instances"] = reused
             metrics.update(
                 diverged=outcome.diverged,
                 diverged_at=outcome.diverged_at,
@@ -213,10 +213,29 @@ class ScenarioRunner:
         metrics["rms_after"] = _combined_rms(metrics, "after")
         return metrics
 
-    def _run(self, sc: Any) -> Any:
+    def _run(self, sc: Any) -> tuple[Any, bool]:
+        """Run on the cached master of this structure (or a new one); returns (outcome, reused).
+
+        FMI 2.0 allows ``fmi2Reset`` after ``fmi2Error``, so a master stays cached after a failed
+        or diverged run. If a run on a reused master raises, it is repeated once on a fresh
+        master, so a stale instance can never turn a valid run into an error; an error on a
+        fresh master is the run's own (e.g. an invalid parameter value).
+        """
+        key = _structure_key(sc)
+        masters = _masters()
+        reused = key in masters
+        try:
+            return self._run_on(self._master(key, sc), sc), reused
+        except Exception:
+            _discard(key)
+            if not reused:
+                raise
+        return self._run_on(self._master(key, sc), sc), False
+
+    @staticmethod
+    def _master(key: str, sc: Any) -> Any:
         from cosim.master import Master
 
-        key = _structure_key(sc)
         masters = _masters()
         if key in masters:
             masters.move_to_end(key)
@@ -224,22 +243,18 @@ class ScenarioRunner:
             while len(masters) >= MAX_CACHED_MASTERS:
                 _discard(next(iter(masters)))
             masters[key] = Master(sc.system)
-        master = masters[key]
+        return masters[key]
+
+    @staticmethod
+    def _run_on(master: Any, sc: Any) -> Any:
         sim = sc.simulation
-        try:
-            outcome = master.run(
-                sim.stop_time,
-                sim.step_size,
-                sim.output_interval,
-                start_time=sim.start_time,
-                algorithm=sim.algorithm,
-                parameters={c.name: c.parameters for c in sc.system.components},
-                progress=False,
-                description=sc.name,
-            )
-        except BaseException:
-            _discard(key)
-            raise
-        if outcome.diverged and " returned " in outcome.reason:  # an FMU call failed
-            _discard(key)
-        return outcome
+        return master.run(
+            sim.stop_time,
+            sim.step_size,
+            sim.output_interval,
+            start_time=sim.start_time,
+            algorithm=sim.algorithm,
+            parameters={c.name: c.parameters for c in sc.system.components},
+            progress=False,
+            description=sc.name,
+        )

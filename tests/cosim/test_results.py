@@ -169,3 +169,20 @@ def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus):
     result = read_result(out / "loop.csv")
     assert 1 < len(result) < 1_000_000
     assert result["time"][-1] == meta["diverged_at"]
+
+
+def test_plot_and_report_write_figures_and_index(tmp_path, test_fmus, capsys):
+    extra = '[report]\ngroup = "X"\ntitle = "gain and lag"\n'
+    scenario = _write_scenario(tmp_path, test_fmus, extra)
+    out = tmp_path / "results"
+    assert main(["run", str(scenario), "--out", str(out), "--no-progress"]) == 0
+    assert main(["plot", str(out / "loop.csv"), "--out", str(tmp_path / "fig")]) == 0
+    for stem in ("loop_overview", "loop_theta1"):
+        for suffix in (".png", ".svg"):
+            assert (tmp_path / "fig" / f"{stem}{suffix}").stat().st_size > 1000
+    reports = tmp_path / "reports"
+    assert main(["report", "--results", str(out), "--out", str(reports), "--name", "t"]) == 0
+    index = (reports / "t" / "index.md").read_text()
+    assert "| loop |" in index
+    assert "figures/loop_overview.png" in index
+    assert (reports / "t" / "figures" / "loop_overview.png").is_file()
