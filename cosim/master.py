@@ -36,8 +36,9 @@ controller's ``u`` in that row is the control held over [t_{k−1}, t_k]).
 
 Divergence. After every step the master checks the signals it holds (routed and bounded ones
 every step, recorded ones at the recording points): a non-finite value, a value beyond its bound
-(``System.bounds``), or an FMU call returning ``fmi2Error``/``fmi2Fatal`` stops the run. The rows recorded so far plus a last row at the failure time are kept and the run
-is marked diverged at that time: a diverged run is a result, not an exception.
+(``System.bounds``), or an FMU call returning ``fmi2Error``/``fmi2Fatal`` stops the run. The
+rows recorded so far plus a last row at the failure time are kept and the run is marked
+diverged at that time: a diverged run is a result, not an exception.
 """
 
 from __future__ import annotations
