@@ -49,6 +49,7 @@ _controller = importlib.import_module(f"{_CORE_PACKAGE}.controller")
 BUILD_INFO_FILE = "neurofmu_controller_build.json"
 STATE_FORMAT = "neurofmu-controller-state"
 STATE_VERSION = 1
+MAX_STATE_BYTES = 64 * 1024 * 1024  # far above any real snapshot (history of (46) included)
 
 # Log categories (FMI 2.0 LogCategories); the host selects them with fmi2SetDebugLogging.
 LOG_ERROR = "logStatusError"
@@ -916,6 +917,8 @@ class NeuroController(Fmi2Slave):
     def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
         """Decode serialised bytes; hostile input yields a marker that setFMUstate rejects."""
         try:
+            if len(data) > MAX_STATE_BYTES:
+                return {"format": STATE_FORMAT, "invalid": f"larger than {MAX_STATE_BYTES} bytes"}
             state = json.loads(bytes(data).decode("utf-8"))
         except Exception as exc:
             return {"format": STATE_FORMAT, "invalid": f"not a serialised state: {exc}"}
