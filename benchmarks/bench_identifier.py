@@ -6,6 +6,7 @@ path, both measured in this run on the same inputs, and their ratio. Target: ≤
 
 from __future__ import annotations
 
+import dataclasses
 import timeit
 import warnings
 
@@ -27,22 +28,24 @@ def main() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SingularWeightWarning)
         config = IdentifierConfig.paper()
+        four_substeps = dataclasses.replace(config, substeps=4)
     state = IdentifierState.initial(config, np.zeros(2))
     x, u, dx, dt = np.array([0.4, -0.3]), np.array([7.0, 0.0]), np.array([0.2, 0.1]), 0.01
     cases = {
-        "learning (outside dead zone)": (x, None),
-        "learning, with measured dx": (x, dx),
-        "inside dead zone": (state.x_hat + 0.01, None),
+        "learning (outside dead zone)": (config, x, None),
+        "learning, with measured dx": (config, x, dx),
+        "inside dead zone": (config, state.x_hat + 0.01, None),
+        "learning, substeps = 4": (four_substeps, x, dx),
     }
-    print(f"identifier advance, n = 2, substeps = {config.substeps} (target <= {TARGET_US} µs)")
-    for name, (x_case, dx_case) in cases.items():
+    print(f"identifier advance, n = 2, dt = 10 ms (target <= {TARGET_US} µs with substeps = 1)")
+    for name, (case, x_case, dx_case) in cases.items():
 
-        def step(fast_path: bool, x_case=x_case, dx_case=dx_case) -> None:
-            advance(config, state, x_case, u, dt, dx=dx_case, fast_path=fast_path)
+        def step(fast_path: bool, case=case, x_case=x_case, dx_case=dx_case) -> None:
+            advance(case, state, x_case, u, dt, dx=dx_case, fast_path=fast_path)
 
         fast = _per_call_us(lambda step=step: step(True), 20_000)
         general = _per_call_us(lambda step=step: step(False), 2_000)
-        verdict = "ok" if fast <= TARGET_US else "ABOVE TARGET"
+        verdict = "ok" if fast <= TARGET_US or case.substeps > 1 else "ABOVE TARGET"
         print(
             f"  {name:30s} float kernel {fast:6.2f} µs ({verdict})   "
             f"NumPy path {general:7.2f} µs   speed-up {general / fast:5.1f}x"
