@@ -1,0 +1,79 @@
+"""End-to-end campaign of real co-simulations (plant and controller FMUs), very short horizons."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pytest
+from sweep_helpers import comparable
+
+from cosim.runner import run_scenario
+from cosim.scenario import load_scenario
+from cosim.sweep import DaskExecutor, run_campaign
+from cosim.sweep.campaign import parse_campaign
+from cosim.sweep.runs import expand_runs
+from cosim.sweep.scenario_runner import ScenarioRunner, toml_literal
+
+# timing, and where the run happened to find a warm master, differ between executions
+VOLATILE = frozenset({"wall_time_s", "worker", "metric.wall_time_s", "us_per_step"})
+VOLATILE_PLACEMENT = VOLATILE | {"reused_instances"}
+
+
+@pytest.fixture(scope="module")
+def dist(tmp_path_factory: pytest.TempPathFactory, plant_fmu: Path, controller_fmu: Path) -> Path:
+    folder = tmp_path_factory.mktemp("sweep-dist")
+    shutil.copy(plant_fmu, folder / "TwoLinkRobot.fmu")
+    shutil.copy(controller_fmu, folder / "NeuroController.fmu")
+    return folder
+
+
+def campaign(tmp_path: Path, name: str):
+    return parse_campaign(
+        {
+            "campaign": {"name": name, "scenario": "pd_b", "output": str(tmp_path / f"{name}.csv")},
+            "base": {"simulation.stop_time": 1.0, "plant.t_change": 0.5},
+            "grid": {
+                "scenario": ["pd_b", "neuro_b"],
+                "plant.D": [0.0, 3.0],
+                "plant.m_after[2]": [2.5, -1.0],  # a negative mass is invalid
+            },
+        }
+    )
+
+
+@pytest.mark.slow
+def test_cosim_campaign_on_dask_equals_serial_and_fresh_instances(
+    tmp_path: Path, dist: Path, client: Any
+) -> None:
+    serial_campaign = campaign(tmp_path, "serial")
+    runner = ScenarioRunner.for_campaign(serial_campaign, dist)
+    serial = run_campaign(serial_campaign, runner)
+    parallel = run_campaign(campaign(tmp_path, "dask"), runner, executor=DaskExecutor(client))
+    assert serial.complete
+    assert parallel.complete
+    assert comparable(parallel.rows, VOLATILE_PLACEMENT) == comparable(
+        serial.rows, VOLATILE_PLACEMENT
+    )
+
+    status = {(r["scenario"], r["plant.D"], r["plant.m_after[2]"]): r for r in serial.rows}
+    for (_scenario, _, mass), row in status.items():
+        if mass < 0:
+            assert row["status"] == "error"
+            assert "m_after[2]" in row["message"]
+        else:
+            assert row["status"] in ("ok", "diverged")
+    pd_rows = [r for r in serial.rows if r["scenario"] == "pd_b" and r["status"] == "ok"]
+    assert len(pd_rows) == 2  # PD (87) keeps the arm bounded over this short horizon
+    assert any(r["reused_instances"] for r in serial.rows if r["status"] != "error")
+
+    # the reused, reset instances give exactly the metrics of a fresh co-simulation
+    for spec, row in zip(expand_runs(serial_campaign), serial.rows, strict=True):
+        if row["status"] == "error":
+            continue
+        overrides = [f"{k}={toml_literal(v)}" for k, v in spec.parameters.items()]
+        fresh = run_scenario(load_scenario(spec.scenario, overrides, dist=dist), None).metrics
+        expected = comparable([{k: v for k, v in fresh.items() if k not in VOLATILE}])[0]
+        got = comparable([{k: row.get(k) for k in expected}])[0]
+        assert got == expected, spec.axes
