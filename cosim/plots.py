@@ -100,8 +100,11 @@ def plot_overview(result: np.ndarray, stem: Path, *, title: str = "") -> list[Pa
     """Four panels of one run: angles with references, torques, ‖Δ‖, ‖W2 − W2⁰‖."""
     fig, axes = plt.subplots(4, 1, figsize=(8.0, 9.0), sharex=True)
     t = result["time"]
+    first = ["plant.theta", "reference.theta"]
+    if not columns(result, "reference.theta"):  # identification: show the estimate θ̂
+        first.append("controller.x_hat")
     panels = [
-        (["plant.theta", "reference.theta"], "angle (rad)"),
+        (first, "angle (rad)"),
         (["controller.u"], "torque τ (N·m)"),
         (["controller.identification_error"], "‖Δ‖ = ‖x̂ − x‖"),
         (["controller.w2_distance"], "‖W2 − W2⁰‖"),
@@ -109,7 +112,7 @@ def plot_overview(result: np.ndarray, stem: Path, *, title: str = "") -> list[Pa
     for ax, (signals, label) in zip(axes, panels, strict=True):
         for signal in signals:
             for name in columns(result, signal):
-                ls = "--" if name.startswith("reference") else "-"
+                ls = "--" if name.startswith(("reference", "controller.x_hat")) else "-"
                 ax.plot(t, result[name], ls, lw=0.9, label=name)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cosim.cli import main
 from cosim.master import run_system
@@ -186,3 +187,16 @@ def test_plot_and_report_write_figures_and_index(tmp_path, test_fmus, capsys):
     assert "| loop |" in index
     assert "figures/loop_overview.png" in index
     assert (reports / "t" / "figures" / "loop_overview.png").is_file()
+
+
+def test_scenario_metrics_is_a_sweep_runner(tmp_path, test_fmus):
+    from cosim.runner import scenario_metrics
+
+    scenario = _write_scenario(tmp_path, test_fmus)
+    slow = scenario_metrics(str(scenario), {"ctrl.k": 0.5})
+    fast = scenario_metrics(str(scenario), {"ctrl.k": 4.0, "simulation.stop_time": 4.0})
+    assert slow["diverged"] is False
+    assert fast["steps"] == 400
+    # higher gain: smaller steady error 1 − b k/(−a + b k) of the loop y' = −y + 1.5 k (1 − y)
+    assert abs(fast["final_error_theta1"]) < abs(slow["final_error_theta1"])
+    assert fast["final_error_theta1"] == pytest.approx(-1.0 / (1.0 + 1.5 * 4.0), abs=1e-3)
