@@ -7,6 +7,7 @@ path, both measured in this run on the same inputs, and their ratio. Target: ≤
 from __future__ import annotations
 
 import dataclasses
+import time
 import timeit
 import warnings
 
@@ -18,9 +19,14 @@ from fmu_controller.identifier_config import IdentifierConfig, SingularWeightWar
 TARGET_US = 10.0
 
 
-def _per_call_us(function, number: int, repeat: int = 7) -> float:
-    """Best of ``repeat`` runs of ``number`` calls, in µs per call (least disturbed by noise)."""
-    return min(timeit.repeat(function, number=number, repeat=repeat)) / number * 1e6
+def _per_call_us(function, number: int, timer=time.process_time, repeat: int = 7) -> float:
+    """Best of ``repeat`` runs of ``number`` calls, in µs per call.
+
+    The default timer is the process CPU time, so that other jobs on this shared 2-core machine,
+    which take the CPU away from the process, do not count; the best run is the least disturbed
+    one. The wall-clock figure is printed beside it.
+    """
+    return min(timeit.repeat(function, number=number, repeat=repeat, timer=timer)) / number * 1e6
 
 
 def main() -> None:
@@ -37,17 +43,21 @@ def main() -> None:
         "inside dead zone": (config, state.x_hat + 0.01, None),
         "learning, substeps = 4": (four_substeps, x, dx),
     }
-    print(f"identifier advance, n = 2, dt = 10 ms (target <= {TARGET_US} µs with substeps = 1)")
+    print(
+        f"identifier advance, n = 2, dt = 10 ms, CPU time per call "
+        f"(target <= {TARGET_US} µs with substeps = 1)"
+    )
     for name, (case, x_case, dx_case) in cases.items():
 
         def step(fast_path: bool, case=case, x_case=x_case, dx_case=dx_case) -> None:
             advance(case, state, x_case, u, dt, dx=dx_case, fast_path=fast_path)
 
         fast = _per_call_us(lambda step=step: step(True), 20_000)
+        fast_wall = _per_call_us(lambda step=step: step(True), 20_000, timer=time.perf_counter)
         general = _per_call_us(lambda step=step: step(False), 2_000)
         verdict = "ok" if fast <= TARGET_US or case.substeps > 1 else "ABOVE TARGET"
         print(
-            f"  {name:30s} float kernel {fast:6.2f} µs ({verdict})   "
+            f"  {name:30s} float kernel {fast:6.2f} µs ({verdict}; wall {fast_wall:6.2f} µs)   "
             f"NumPy path {general:7.2f} µs   speed-up {general / fast:5.1f}x"
         )
 
