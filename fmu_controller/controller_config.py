@@ -397,21 +397,40 @@ class ControllerConfig:
         return cls(**params)  # type: ignore[arg-type]
 
 
-def _velocity_identifier(w2_scale: float, r: float) -> dict[str, object]:
-    return {"w1_0": np.zeros((2, 2)), "w2_0": w2_scale * np.eye(2), "r": r}
+def _velocity_identifier(w2_scale: float, r: float, a: float | None = None) -> dict[str, object]:
+    changes: dict[str, object] = {"w1_0": np.zeros((2, 2)), "w2_0": w2_scale * np.eye(2), "r": r}
+    if a is not None:
+        changes["a_matrix"] = a * np.eye(2)
+    return changes
 
 
-#: Velocity-level defaults per compensator (n = 2), from docs/scripts/explore_velocity_level.py.
+#: Velocity-level defaults per compensator (n = 2), chosen from the closed-loop exploration of
+#: docs/scripts/explore_velocity_level.py (numbers in docs/controller.md). Common: W1⁰ = 0,
+#: Λ = 2·I, 50 N·m torque limit, the paper's activations, K1P = K2P = diag(5, 2), η = 0.1.
+#: (A)/(B) are incremental laws (docs §3) and need W2φ larger than the largest eigenvalue of the
+#: arm's M⁻¹ (≈ 65): W2⁰ = 60·I, with a fast A = −20·I.
 VELOCITY_DEFAULTS: dict[Compensator, dict[str, object]] = {
-    Compensator.PD: {"identifier": _velocity_identifier(1.0, 0.5), "kp": 10.0, "kd": 5.0},
-    Compensator.EXACT: {"identifier": _velocity_identifier(25.0, 5.0), "torque_limit": 50.0},
-    Compensator.APPROXIMATE: {"identifier": _velocity_identifier(25.0, 5.0), "torque_limit": 50.0},
+    Compensator.PD: {
+        "identifier": _velocity_identifier(1.0, 0.5),
+        "kp": 10.0,
+        "kd": 5.0,
+        "torque_limit": 50.0,
+    },
+    Compensator.EXACT: {"identifier": _velocity_identifier(60.0, 5.0, -20.0), "torque_limit": 50.0},
+    Compensator.APPROXIMATE: {
+        "identifier": _velocity_identifier(60.0, 5.0, -20.0),
+        "torque_limit": 50.0,
+    },
     Compensator.SLIDING: {
         "identifier": _velocity_identifier(1.0, 0.5),
         "k_sliding": 5.0,
-        "boundary_layer": 0.05,
+        "boundary_layer": 0.3,
         "torque_limit": 50.0,
     },
-    Compensator.LOCAL_OPTIMAL: {"identifier": _velocity_identifier(1.0, 0.5), "torque_limit": 50.0},
+    Compensator.LOCAL_OPTIMAL: {
+        "identifier": _velocity_identifier(1.0, 0.5),
+        "r4": np.eye(2) / 40.0,
+        "torque_limit": 50.0,
+    },
     Compensator.NONE: {"identifier": _velocity_identifier(1.0, 0.5), "torque_limit": 50.0},
 }

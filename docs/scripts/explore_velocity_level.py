@@ -252,9 +252,46 @@ def velocity_refine(t_end: float, dt: float, t_change: float, t_settle: float) -
         print(line, flush=True)
 
 
+def velocity_refine2(t_end: float, dt: float, t_change: float, t_settle: float) -> None:
+    """Third round: larger W2⁰ for (A)/(B), wider boundary layers, LQ designs with smaller R4."""
+    base = ControllerConfig.velocity_level
+    idc = ControllerConfig.velocity_level(Compensator.NONE).identifier
+    candidates: list[tuple[str, ControllerConfig]] = []
+    for comp in (Compensator.EXACT, Compensator.APPROXIMATE):
+        for w2, a in ((40.0, -20.0), (60.0, -20.0), (40.0, -10.0)):
+            ident = dataclasses.replace(idc, w2_0=w2 * np.eye(2), r=5.0, a_matrix=a * np.eye(2))
+            candidates.append((f"{comp.name} W2⁰={w2:g}I A={a:g}I", base(comp, identifier=ident)))
+    for k, eps in ((5.0, 0.3), (10.0, 1.0), (10.0, 0.5)):
+        candidates.append(
+            (
+                f"SLIDING W2⁰=I k={k:g} eps={eps:g}",
+                base(Compensator.SLIDING, k_sliding=k, boundary_layer=eps),
+            )
+        )
+    tight = dataclasses.replace(idc, r=0.1)
+    for k in (20.0, 30.0):
+        candidates.append(
+            (
+                f"LOCAL_OPTIMAL W2⁰=I r=0.1 k={k:g}",
+                base(Compensator.LOCAL_OPTIMAL, identifier=tight, k_local_optimal=k),
+            )
+        )
+    for r4 in (40.0, 60.0):
+        candidates.append(
+            (
+                f"LOCAL_OPTIMAL W2⁰=I LQ R4=I/{r4:g}",
+                base(Compensator.LOCAL_OPTIMAL, r4=np.eye(2) / r4),
+            )
+        )
+    params = RobotParameters(t_change=t_change)
+    for label, cfg in candidates:
+        line = run(f"refine2 {label} dt={dt * 1e3:g}ms", cfg, dt, t_end, params, t_settle).line()
+        print(line, flush=True)
+
+
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=["position", "velocity", "explore", "refine"])
+    parser.add_argument("what", choices=["position", "velocity", "explore", "refine", "refine2"])
     parser.add_argument("--t-end", type=float, default=None)
     parser.add_argument("--dt", type=float, default=None, help="control period (s)")
     parser.add_argument("--t-change", type=float, default=480.0, help="robot change (explore)")
@@ -267,8 +304,10 @@ def main(argv: list[str]) -> int:
         velocity_defaults(args.t_end or 600.0, args.dt or 1e-3)
     elif args.what == "explore":
         velocity_explore(args.t_end or 600.0, args.dt or 1e-3, args.t_change, args.t_settle)
-    else:
+    elif args.what == "refine":
         velocity_refine(args.t_end or 600.0, args.dt or 1e-3, args.t_change, args.t_settle)
+    else:
+        velocity_refine2(args.t_end or 600.0, args.dt or 1e-3, args.t_change, args.t_settle)
     return 0
 
 
