@@ -574,6 +574,21 @@ class Master:
         route.gather()
         return slave.set_real(slave.fmu.component, route.in_vr, n, route.in_buf)
 
+    def _write_initial_inputs(self, sname: str, ready: set[str]) -> None:
+        """Set the inputs of ``sname`` whose driver (source or FMU) is already initialized.
+
+        The others keep their own start values (e.g. τ = 0 for the plant before the controller
+        has computed its first output).
+        """
+        slave, route = self.slaves[sname], self.routes[sname]
+        refs, values = [], []
+        for k, end in enumerate(route.in_names):
+            if split_signal(self.connections[end])[0] in ready:
+                refs.append(route.in_vr[k])
+                values.append(float(self.signal_view[route.in_index[k]]))
+        if refs:
+            slave.fmu.setReal(refs, values)
+
     def _set_sources(self, t: float) -> None:
         for values, a, b in self.source_slots:
             self.signals[a:b] = values(t)
@@ -647,13 +662,15 @@ class Master:
                 self._set_sources(t0)
             # initialization in reverse stepping order: for [controller, plant] the plant's
             # initial outputs x(t0) are available when the controller initializes
+            ready = set(self.system.sources)
             for sname in reversed(order):
                 self.slaves[sname].start(t0, typed[sname])
                 if not ssp_compatible:
-                    self._write_inputs(sname)
+                    self._write_initial_inputs(sname, ready)
                 self.slaves[sname].fmu.exitInitializationMode()
                 if not ssp_compatible:
                     self._read_outputs(sname)
+                ready.add(sname)
             if ssp_compatible:
                 sig[:] = 0.0
         except ScenarioError:

@@ -265,8 +265,13 @@ def dask_client(
         return
     n = workers or min(2, os.cpu_count() or 1)
     # worker-saturation 1.0: a worker holds only the task it runs, so when a run kills its
-    # worker no queued bystander is blamed (and counted towards KilledWorker)
-    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+    # worker no queued bystander is blamed (and counted towards KilledWorker); the statistical
+    # profiler (a thread sampling every 10 ms) is of no use for FMU runs
+    settings = {
+        "distributed.scheduler.worker-saturation": 1.0,
+        "distributed.worker.profile.enabled": False,
+    }
+    with dask.config.set(settings):
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,

@@ -66,8 +66,8 @@ def test_one_batched_set_and_get_per_fmu_and_step(lag_loop):
                 setattr(slave, attr, counted)
         master.run(1.0, H, progress=False)
     # 100 steps, 2 FMUs: one setReal (all connected inputs), one doStep, one getReal each,
-    # plus one setReal/getReal per FMU during initialization
-    assert counts == {"set": 202, "get": 202, "step": 200}
+    # plus one getReal per FMU after initialization
+    assert counts == {"set": 200, "get": 202, "step": 200}
 
 
 def test_reused_master_reproduces_a_run_after_reset(lag_loop):
