@@ -267,6 +267,15 @@ def _summary(runs: Mapping[str, Mapping[str, Any]], groups: Mapping[str, list[st
             base = rep.get("baseline")
             if base in runs:
                 out.append(f"- `{name}` ({rep.get('title', name)}): {_verdict(meta, runs[base])}")
+            other = rep.get("compare_with")
+            if other in runs:
+                cells = []
+                for j in (1, 2):
+                    a = _number(runs[other], f"rms_theta{j}_after")
+                    b = _number(meta, f"rms_theta{j}_after")
+                    cells.append(f"θ{j}: {_fmt(a)} (`{other}`) vs {_fmt(b)} (`{name}`)")
+                note = rep.get("note", f"`{other}` against `{name}`")
+                out.append(f"- {note}: RMS after the change " + "; ".join(cells) + " rad")
             elif meta.get("kind") == "matched_pd" or "matched_pd" in meta:
                 status = (
                     f"diverged at t = {_fmt(meta.get('diverged_at'))} s ({meta.get('reason', '')})"

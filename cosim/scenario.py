@@ -75,7 +75,7 @@ _SIMULATION_KEYS = {
     "seed",
 }
 _METRIC_KEYS = {"theta", "theta_ref", "torque", "w2_distance", "dead_zone", "t_change"}
-_REPORT_KEYS = {"group", "baseline", "title", "figure", "paper_claim", "order"}
+_REPORT_KEYS = {"group", "baseline", "title", "figure", "compare_with", "note"}
 _WEIGHT_SEARCH_KEYS = {"window", "loops", "init", "scale", "controller"}
 _MATCHED_PD_KEYS = {"reference", "controller", "probe", "delta"}
 
