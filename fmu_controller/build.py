@@ -25,11 +25,14 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
+import os
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 import uuid
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -40,6 +43,9 @@ BUILD_INFO_FILE = "neurofmu_controller_build.json"
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 _SLAVE_SOURCE = _PACKAGE_DIR / "fmu" / "neurofmu_controller_slave.py"
+_SHIM_SOURCE = _PACKAGE_DIR / "fmu" / "neurofmu_status_shim.c"
+_BINARY = f"binaries/linux64/{FMU_NAME}.so"
+_INNER_LIBRARY = "neurofmu_pythonfmu_export.so"
 _CORE_EXCLUDE = {"build.py"}
 _CORE_PLACEHOLDER = '_CORE_PACKAGE = "fmu_controller"'
 _IMPORT_RE = re.compile(r"^(\s*)(from|import)\s+fmu_controller(?=[\s.])", re.MULTILINE)
@@ -72,7 +78,7 @@ def source_digest() -> str:
         12 hexadecimal digits of the SHA-256 of every bundled source file.
     """
     digest = hashlib.sha256()
-    for path in [_SLAVE_SOURCE, *_core_sources()]:
+    for path in [_SLAVE_SOURCE, _SHIM_SOURCE, *_core_sources()]:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
@@ -83,7 +89,43 @@ def _rewrite_imports(text: str, package: str) -> str:
     return _IMPORT_RE.sub(lambda m: f"{m.group(1)}{m.group(2)} {package}", text)
 
 
-def _stage(staging: Path, n: int, n_constraints: int | None) -> tuple[Path, list[Path], dict]:
+def _compile_status_shim(staging: Path) -> bytes | None:
+    """Compile the linux64 status shim (``neurofmu_status_shim.c``); None without a compiler.
+
+    The shim becomes the FMU's binary and forwards to pythonfmu's library, turning calls that
+    logged an fmi2Error message into an fmi2Error status (pythonfmu alone can only return
+    fmi2OK, fmi2Discard or fmi2Fatal). Compiled from a relative path without debug information
+    and stripped, so the bytes do not depend on the build folder.
+    """
+    if not sys.platform.startswith("linux"):
+        return None
+    compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    if compiler is None:
+        warnings.warn(
+            "no C compiler: NeuroController.fmu is built without its status shim, so errors "
+            "are reported as fmi2Discard (doStep) or only in the log (docs/fmu.md)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return None
+    shutil.copy2(_SHIM_SOURCE, staging / _SHIM_SOURCE.name)
+    command = [
+        compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-s",
+        f'-DNEUROFMU_INNER_LIBRARY="{_INNER_LIBRARY}"',
+        "-o", "status_shim.so", _SHIM_SOURCE.name, "-ldl", "-lpthread",
+    ]  # fmt: skip
+    done = subprocess.run(command, cwd=staging, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"compiling {_SHIM_SOURCE.name} failed:\n{done.stderr}")
+    data = (staging / "status_shim.so").read_bytes()
+    for leftover in ("status_shim.so", _SHIM_SOURCE.name):
+        (staging / leftover).unlink()
+    return data
+
+
+def _stage(
+    staging: Path, n: int, n_constraints: int | None, status_shim: bool
+) -> tuple[Path, list[Path], dict]:
     """Write the slave, the renamed core package and the build info into ``staging``."""
     digest = source_digest()
     core_package = f"neurofmu_core_{digest}"
@@ -103,6 +145,7 @@ def _stage(staging: Path, n: int, n_constraints: int | None) -> tuple[Path, list
         "n_constraints": n_constraints,
         "core_package": core_package,
         "source_digest": digest,
+        "status_shim": status_shim,
     }
     info_file = staging / BUILD_INFO_FILE
     info_file.write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
@@ -118,10 +161,17 @@ def _forget_modules(prefixes: tuple[str, ...], path_entry: str) -> None:
     importlib.invalidate_caches()
 
 
-def _make_reproducible(fmu: Path, guid: str) -> None:
-    """Rewrite ``fmu`` with a content-derived GUID, no generation date and fixed zip times."""
+def _make_reproducible(fmu: Path, guid: str, shim: bytes | None) -> None:
+    """Rewrite ``fmu`` with a content-derived GUID, no generation date and fixed zip times.
+
+    With ``shim``, pythonfmu's linux64 library is renamed to ``_INNER_LIBRARY`` and the shim
+    takes its place as the FMU's binary.
+    """
     with zipfile.ZipFile(fmu) as archive:
         entries = {info.filename: archive.read(info) for info in archive.infolist()}
+    if shim is not None:
+        entries[f"binaries/linux64/{_INNER_LIBRARY}"] = entries.pop(_BINARY)
+        entries[_BINARY] = shim
     xml = entries["modelDescription.xml"].decode("utf-8")
     xml = re.sub(r'guid="[^"]*"', f'guid="{guid}"', xml, count=1)
     xml = re.sub(r'\s+generationDateAndTime="[^"]*"', "", xml, count=1)
@@ -131,7 +181,7 @@ def _make_reproducible(fmu: Path, guid: str) -> None:
         for name in sorted(entries):
             info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
+            info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
             archive.writestr(info, entries[name])
     tmp.replace(fmu)
 
@@ -173,7 +223,8 @@ def build_controller_fmu(dist: Path, n: int = 2, n_constraints: int | None = Non
     target = dist / f"{FMU_NAME}.fmu"
     with tempfile.TemporaryDirectory(prefix="neurofmu_controller_build_") as tmp:
         staging = Path(tmp)
-        script, project_files, info = _stage(staging, n, n_constraints)
+        shim = _compile_status_shim(staging)
+        script, project_files, info = _stage(staging, n, n_constraints, shim is not None)
         try:
             built = FmuBuilder.build_FMU(
                 script,
@@ -185,7 +236,7 @@ def build_controller_fmu(dist: Path, n: int = 2, n_constraints: int | None = Non
         finally:
             _forget_modules((script.stem, info["core_package"]), str(staging))
     guid = uuid.uuid5(_GUID_NAMESPACE, json.dumps(info, sort_keys=True))
-    _make_reproducible(Path(built), f"{{{guid}}}")
+    _make_reproducible(Path(built), f"{{{guid}}}", shim)
     if Path(built).resolve() != target.resolve():  # pythonfmu names the file after the class
         shutil.move(str(built), target)
     return target

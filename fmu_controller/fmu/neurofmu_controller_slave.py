@@ -621,14 +621,18 @@ class NeuroController(Fmi2Slave):
 
     # -- logging --------------------------------------------------------------------------
 
+    # pythonfmu hands the text to the FMI logger as its printf format: a '%' (e.g. inside a
+    # hostile FMU state echoed in a message) would make a C host read arguments that are not
+    # there. It is replaced by the look-alike U+FF05.
+
     def _log_error(self, message: str) -> None:
-        self.log(message, status=Fmi2Status.error, category=LOG_ERROR)
+        self.log(message.replace("%", "\uff05"), status=Fmi2Status.error, category=LOG_ERROR)
 
     def _log_warning(self, message: str) -> None:
-        self.log(message, status=Fmi2Status.warning, category=LOG_WARNING)
+        self.log(message.replace("%", "\uff05"), status=Fmi2Status.warning, category=LOG_WARNING)
 
     def _log_event(self, message: str) -> None:
-        self.log(message, status=Fmi2Status.ok, category=LOG_EVENTS)
+        self.log(message.replace("%", "\uff05"), status=Fmi2Status.ok, category=LOG_EVENTS)
 
     # -- value access (never raises) ------------------------------------------------------
 

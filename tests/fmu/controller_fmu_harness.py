@@ -82,14 +82,26 @@ class Controller:
 
     # -- values ---------------------------------------------------------------------------
 
-    def set(self, values: Mapping[str, float | int | bool]) -> None:
+    @staticmethod
+    def status(function: Callable, *args) -> int:
+        """Call an fmpy method; return the FMI status instead of raising for a non-OK one."""
+        try:
+            function(*args)
+        except FMICallException as error:
+            return error.status
+        return 0
+
+    def set(self, values: Mapping[str, float | int | bool]) -> int:
         by_type: dict[str, tuple[list[int], list]] = {}
         for name, value in values.items():
             refs, vals = by_type.setdefault(self.u.types[name], ([], []))
             refs.append(self.u.vr[name])
             vals.append(value)
-        for kind, (refs, vals) in by_type.items():
-            getattr(self.slave, f"set{kind}")(refs, vals)
+        statuses = [
+            self.status(getattr(self.slave, f"set{kind}"), refs, vals)
+            for kind, (refs, vals) in by_type.items()
+        ]
+        return max(statuses, default=0)
 
     def set_vector(self, name: str, values) -> None:
         self.set({f"{name}[{i + 1}]": float(v) for i, v in enumerate(values)})
@@ -110,23 +122,20 @@ class Controller:
 
     # -- life cycle -----------------------------------------------------------------------
 
-    def initialize(self, parameters: Mapping | None = None, inputs: Mapping | None = None):
+    def initialize(self, parameters: Mapping | None = None, inputs: Mapping | None = None) -> int:
+        """Set up, set parameters and inputs, initialize; the status of exitInitializationMode."""
         self.slave.setupExperiment(startTime=0.0)
         self.slave.enterInitializationMode()
         if parameters:
             self.set(parameters)
         if inputs:
             self.set(inputs)
-        self.slave.exitInitializationMode()
         self.time = 0.0
+        return self.status(self.slave.exitInitializationMode)
 
     def step(self, h: float) -> int:
         """doStep; returns the FMI status (0 = ok) instead of raising."""
-        try:
-            self.slave.doStep(self.time, h)
-            status = 0
-        except FMICallException as error:
-            status = error.status
+        status = self.status(self.slave.doStep, self.time, h)
         if status == 0:
             self.time += h
         return status

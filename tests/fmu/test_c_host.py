@@ -64,8 +64,10 @@ def run_host(host: Path, folder: Path, unpacked: Unpacked, env: dict[str, str]):
 
 
 def test_c_host_needs_libpython_preloaded(host: Path, unzipped: Path, unpacked: Unpacked):
+    """The FMU's binary (the status shim) loads, pythonfmu's library behind it does not."""
     done = run_host(host, unzipped, unpacked, {})
-    assert done.returncode == 3
+    assert done.returncode == 4  # fmi2Instantiate returned NULL, with a logged reason
+    assert "cannot load pythonfmu's library" in done.stderr
     assert "undefined symbol: _Py" in done.stderr
 
 

@@ -43,6 +43,8 @@ PAPER_DEFAULTS = {
     "torque_limit": math.inf,
 }
 
+OK, ERROR = 0, 3  # fmi2Status
+
 # Compensator integer values are binding (CONTRACT.md).
 PD, EXACT, APPROXIMATE, SLIDING, LOCAL_OPTIMAL, NONE = range(6)
 
@@ -379,6 +381,7 @@ HOSTILE = [
     b'{"format": "neurofmu-controller-state", "version": 1}',
     b'{"format": "neurofmu-controller-state", "version": 99, "n": 2}',
     b"[" * 100000,
+    b'{"format": "neurofmu-controller-state", "version": "%s%s%n"}',  # printf in the message
 ]
 
 
@@ -389,7 +392,7 @@ def test_hostile_state_bytes_are_rejected_without_a_crash(unpacked: Unpacked, bl
         reference = run_steps(c, open_loop_inputs, 3)
         before = c.outputs()
         state = c.slave.deSerializeFMUstate(blob)
-        c.slave.setFMUstate(state)
+        assert c.status(c.slave.setFMUstate, state) == ERROR
         c.slave.freeFMUstate(state)
         assert any("setFMUstate" in e and "state unchanged" in e for e in c.errors())
         assert c.outputs() == before
@@ -413,7 +416,7 @@ def test_tampered_state_values_are_rejected(unpacked: Unpacked):
         for bad in (nan_weight, other_n, short):
             blob = json.dumps(bad).encode()
             restored = c.slave.deSerializeFMUstate(blob)
-            c.slave.setFMUstate(restored)
+            assert c.status(c.slave.setFMUstate, restored) == ERROR
             c.slave.freeFMUstate(restored)
             assert c.outputs() == before
         assert len([e for e in c.errors() if "state unchanged" in e]) == 3
@@ -514,7 +517,7 @@ def test_non_finite_input_rejects_the_step_naming_the_input(unpacked: Unpacked, 
         reference = run_steps(c, open_loop_inputs, 3)
         before = c.outputs()
         c.set({name: value})
-        assert c.step(0.01) == 2  # fmi2Discard: pythonfmu's only non-fatal failure status
+        assert c.step(0.01) == ERROR
         assert c.outputs() == before  # nothing committed
         [record_] = [r for r in c.log if r.status == "error"]
         assert record_.category == "logStatusError"
@@ -545,12 +548,12 @@ def test_invalid_parameter_fails_at_exit_initialization_naming_it(
     unpacked: Unpacked, values, parameter, rule
 ):
     with controller(unpacked) as c:
-        c.initialize(values)  # returns: pythonfmu cannot report fmi2Error here (docs/fmu.md)
+        assert c.initialize(values) == ERROR
         errors = c.errors()
         assert len(errors) == 1
         assert errors[0].startswith(f"invalid parameter {parameter}: ")
         assert rule in errors[0]
-        assert c.step(0.01) == 2
+        assert c.step(0.01) == ERROR
         assert c.errors()[-1].startswith("doStep rejected: invalid parameter")
     with controller(unpacked) as fine:  # the process and the FMU are still usable
         fine.initialize({"mode": 0})
@@ -562,10 +565,10 @@ def test_infeasible_riccati_design_says_so(unpacked: Unpacked):
     values = {"compensator": LOCAL_OPTIMAL, "k_local_optimal": -1.0}
     values.update(matrix_values("A", [[-1.0, 5.0], [0.0, -1.0]]))
     with controller(unpacked) as c:
-        c.initialize(values)
+        assert c.initialize(values) == ERROR
         [error] = c.errors()
         assert error.startswith("infeasible design: Riccati (70)")
-        assert c.step(0.01) == 2
+        assert c.step(0.01) == ERROR
 
 
 def test_lq_gain_of_a_feasible_design_is_used(unpacked: Unpacked):
@@ -598,7 +601,7 @@ def test_singular_w2phi_gives_finite_outputs(unpacked: Unpacked):
 def test_parameters_cannot_change_after_initialization(unpacked: Unpacked):
     with controller(unpacked) as c:
         c.initialize({"mode": 0}, open_loop_inputs(0.0))
-        c.set({"eta": 0.5})
+        assert c.set({"eta": 0.5}) == ERROR
         assert c.get(["eta"]) == [0.1]
         assert "parameter eta is fixed" in c.errors()[-1]
         c.set(open_loop_inputs(0.0))
@@ -617,7 +620,7 @@ def test_quiet_by_default_no_messages_while_stepping(unpacked: Unpacked):
 def test_debug_logging_categories_filter_messages(unpacked: Unpacked):
     with controller(unpacked) as c:
         c.slave.setDebugLogging(True, ["logStatusError"])
-        c.initialize({"mode": 0, "eta": -1.0})
+        assert c.initialize({"mode": 0, "eta": -1.0}) == ERROR
         assert {r.category for r in c.log} == {"logStatusError"}
 
 
@@ -676,22 +679,21 @@ def test_fmus_of_different_n_share_one_process(unpacked: Unpacked, unpacked_n3: 
 def test_unknown_value_references_are_logged_not_fatal(unpacked: Unpacked):
     with controller(unpacked) as c:
         c.initialize({"mode": 0})
-        value = c.slave.getReal([99999])
-        assert math.isnan(value[0])
-        c.slave.setReal([99999], [1.0])
-        c.slave.setInteger([unpacked.vr["u[1]"]], [1])  # an output, and not an Integer
+        assert c.status(c.slave.getReal, [99999]) == ERROR
+        assert c.status(c.slave.setReal, [99999], [1.0]) == ERROR
+        assert c.status(c.slave.setInteger, [unpacked.vr["u[1]"]], [1]) == ERROR  # an output
         assert len(c.errors()) == 3
         assert c.step(0.01) == 0
 
 
 def test_step_outside_step_mode_is_rejected(unpacked: Unpacked):
     with controller(unpacked) as c:
-        assert c.step(0.01) == 2  # before initialization
+        assert c.step(0.01) == ERROR  # before initialization
         assert "phase 'instantiated'" in c.errors()[-1]
         c.initialize({"mode": 0})
-        assert c.step(0.0) == 2  # no zero-length communication step
+        assert c.step(0.0) == ERROR  # no zero-length communication step
         c.slave.terminate()
-        assert c.step(0.01) == 2
+        assert c.step(0.01) == ERROR
         c.slave.reset()  # back to instantiated; usable again
         c.initialize({"mode": 0})
         assert c.step(0.01) == 0
@@ -759,3 +761,45 @@ def test_velocity_level_routes_q_and_the_outer_loop(unpacked: Unpacked):
         np.testing.assert_allclose(c.vector("u"), expected, rtol=1e-15)
         v_star = rate_ref - lam @ (theta - theta_ref)
         assert c.get(["tracking_error"])[0] == pytest.approx(np.linalg.norm(rate - v_star))
+
+
+# ----------------------------------------------------------------------------------------
+# the status shim (fmu_controller/fmu/neurofmu_status_shim.c)
+# ----------------------------------------------------------------------------------------
+
+
+def test_status_shim_is_the_linux_binary(controller_fmu: Path):
+    import zipfile
+
+    with zipfile.ZipFile(controller_fmu) as archive:
+        files = set(archive.namelist())
+        info = json.loads(archive.read("resources/neurofmu_controller_build.json"))
+    assert info["status_shim"] is True
+    assert "binaries/linux64/NeuroController.so" in files
+    assert "binaries/linux64/neurofmu_pythonfmu_export.so" in files
+
+
+def test_errors_are_fmi2error_even_with_logging_off(unpacked: Unpacked):
+    with controller(unpacked, logging=False) as c:
+        assert c.initialize({"mode": 0}, open_loop_inputs(0.0)) == OK
+        c.set({"x[1]": math.nan})
+        assert c.step(0.01) == ERROR
+        assert c.log == []  # loggingOn = false: the host hears nothing
+    with controller(unpacked, logging=False) as c:
+        assert c.initialize({"eta": -1.0}) == ERROR
+
+
+def test_without_a_compiler_the_fmu_falls_back_to_discard(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+):
+    import fmu_controller.build as build
+
+    monkeypatch.setattr(build.shutil, "which", lambda name: None)
+    with pytest.warns(RuntimeWarning, match="without its status shim"):
+        fmu = build.build_controller_fmu(tmp_path, n=N)
+    plain = Unpacked.of(fmu, tmp_path / "unpacked")
+    with controller(plain) as c:
+        assert c.initialize({"mode": 0}, open_loop_inputs(0.0)) == OK
+        c.set({"x[1]": math.nan})
+        assert c.step(0.01) == 2  # pythonfmu's own mapping of do_step() -> False
+        assert "input x[1] is not finite" in c.errors()[0]

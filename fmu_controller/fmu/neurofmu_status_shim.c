@@ -1,0 +1,361 @@
+/* FMI 2.0 status shim of NeuroController.fmu (linux64).
+ *
+ * pythonfmu 0.7.0 cannot return fmi2Error from Python: a callback returning False from do_step
+ * becomes fmi2Discard, every other callback's return value is ignored, and an exception becomes
+ * fmi2Fatal (and destroys the instance). This library is the FMU's binary; it forwards every
+ * fmi2 function to pythonfmu's library (bundled next to it as NEUROFMU_INNER_LIBRARY) and
+ *
+ *   - returns fmi2Error from a call during which the FMU logged a message with status
+ *     fmi2Error (the facade logs exactly when it rejects a step, a parameter, a design or an
+ *     FMU state), instead of pythonfmu's fmi2OK / fmi2Discard;
+ *   - does the FMI logging itself: pythonfmu's logger is always fully enabled (so that errors
+ *     are seen), and messages reach the host's logger only as the host asked
+ *     (loggingOn of fmi2Instantiate, categories of fmi2SetDebugLogging).
+ *
+ * It contains no model logic. Built by fmu_controller/build.py with the system C compiler.
+ */
+#define _GNU_SOURCE /* dladdr */
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef NEUROFMU_INNER_LIBRARY
+#error "define NEUROFMU_INNER_LIBRARY (file name of pythonfmu's library in binaries/linux64)"
+#endif
+
+#define EXPORT __attribute__((visibility("default")))
+
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char *fmi2String;
+typedef char fmi2Byte;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef int fmi2Type;
+typedef int fmi2StatusKind;
+
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String,
+                                   fmi2String, ...);
+typedef struct {
+    fmi2CallbackLogger logger;
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+/* ------------------------------------------------------------------ the inner library */
+
+typedef struct {
+    fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                 const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
+    void (*FreeInstance)(fmi2Component);
+    fmi2Status (*SetDebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
+    fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean,
+                                  fmi2Real);
+    fmi2Status (*EnterInitializationMode)(fmi2Component);
+    fmi2Status (*ExitInitializationMode)(fmi2Component);
+    fmi2Status (*Terminate)(fmi2Component);
+    fmi2Status (*Reset)(fmi2Component);
+    fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
+    fmi2Status (*GetInteger)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
+    fmi2Status (*GetBoolean)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Boolean[]);
+    fmi2Status (*GetString)(fmi2Component, const fmi2ValueReference[], size_t, fmi2String[]);
+    fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
+    fmi2Status (*SetInteger)(fmi2Component, const fmi2ValueReference[], size_t,
+                             const fmi2Integer[]);
+    fmi2Status (*SetBoolean)(fmi2Component, const fmi2ValueReference[], size_t,
+                             const fmi2Boolean[]);
+    fmi2Status (*SetString)(fmi2Component, const fmi2ValueReference[], size_t,
+                            const fmi2String[]);
+    fmi2Status (*GetFMUstate)(fmi2Component, fmi2FMUstate *);
+    fmi2Status (*SetFMUstate)(fmi2Component, fmi2FMUstate);
+    fmi2Status (*FreeFMUstate)(fmi2Component, fmi2FMUstate *);
+    fmi2Status (*SerializedFMUstateSize)(fmi2Component, fmi2FMUstate, size_t *);
+    fmi2Status (*SerializeFMUstate)(fmi2Component, fmi2FMUstate, fmi2Byte[], size_t);
+    fmi2Status (*DeSerializeFMUstate)(fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate *);
+    fmi2Status (*GetDirectionalDerivative)(fmi2Component, const fmi2ValueReference[], size_t,
+                                           const fmi2ValueReference[], size_t, const fmi2Real[],
+                                           fmi2Real[]);
+    fmi2Status (*SetRealInputDerivatives)(fmi2Component, const fmi2ValueReference[], size_t,
+                                          const fmi2Integer[], const fmi2Real[]);
+    fmi2Status (*GetRealOutputDerivatives)(fmi2Component, const fmi2ValueReference[], size_t,
+                                           const fmi2Integer[], fmi2Real[]);
+    fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+    fmi2Status (*CancelStep)(fmi2Component);
+    fmi2Status (*GetStatus)(fmi2Component, const fmi2StatusKind, fmi2Status *);
+    fmi2Status (*GetRealStatus)(fmi2Component, const fmi2StatusKind, fmi2Real *);
+    fmi2Status (*GetIntegerStatus)(fmi2Component, const fmi2StatusKind, fmi2Integer *);
+    fmi2Status (*GetBooleanStatus)(fmi2Component, const fmi2StatusKind, fmi2Boolean *);
+    fmi2Status (*GetStringStatus)(fmi2Component, const fmi2StatusKind, fmi2String *);
+} Inner;
+
+static Inner inner;
+static int inner_loaded = 0;
+static char inner_error[4608] = "";
+static pthread_once_t inner_once = PTHREAD_ONCE_INIT;
+
+#define BIND(name)                                                                     \
+    do {                                                                               \
+        *(void **)(&inner.name) = dlsym(handle, "fmi2" #name);                         \
+        if (!inner.name) {                                                             \
+            snprintf(inner_error, sizeof inner_error, "missing fmi2%s in %s", #name, path); \
+            return;                                                                    \
+        }                                                                              \
+    } while (0)
+
+static void load_inner(void) {
+    Dl_info info;
+    char path[4096];
+    if (!dladdr((void *)&load_inner, &info) || !info.dli_fname) {
+        snprintf(inner_error, sizeof inner_error, "cannot locate the FMU binary (dladdr)");
+        return;
+    }
+    snprintf(path, sizeof path, "%s", info.dli_fname);
+    char *slash = strrchr(path, '/');
+    size_t dir = slash ? (size_t)(slash - path + 1) : 0;
+    snprintf(path + dir, sizeof path - dir, "%s", NEUROFMU_INNER_LIBRARY);
+    /* never dlclose'd: pythonfmu keeps its interpreter thread alive for the process anyway */
+    void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!handle) {
+        snprintf(inner_error, sizeof inner_error, "%s", dlerror());
+        return;
+    }
+    BIND(Instantiate); BIND(FreeInstance); BIND(SetDebugLogging); BIND(SetupExperiment);
+    BIND(EnterInitializationMode); BIND(ExitInitializationMode); BIND(Terminate); BIND(Reset);
+    BIND(GetReal); BIND(GetInteger); BIND(GetBoolean); BIND(GetString);
+    BIND(SetReal); BIND(SetInteger); BIND(SetBoolean); BIND(SetString);
+    BIND(GetFMUstate); BIND(SetFMUstate); BIND(FreeFMUstate); BIND(SerializedFMUstateSize);
+    BIND(SerializeFMUstate); BIND(DeSerializeFMUstate); BIND(GetDirectionalDerivative);
+    BIND(SetRealInputDerivatives); BIND(GetRealOutputDerivatives); BIND(DoStep);
+    BIND(CancelStep); BIND(GetStatus); BIND(GetRealStatus); BIND(GetIntegerStatus);
+    BIND(GetBooleanStatus); BIND(GetStringStatus);
+    inner_loaded = 1;
+}
+
+/* ------------------------------------------------------------------ one instance */
+
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions host;
+    fmi2CallbackFunctions mine;
+    char *name;
+    int logging_on;
+    size_t n_categories; /* 0 = every category */
+    char **categories;
+    int error_logged;
+} Shim;
+
+static int category_enabled(const Shim *s, fmi2String category) {
+    if (s->n_categories == 0) return 1;
+    for (size_t i = 0; i < s->n_categories; i++)
+        if (category && strcmp(s->categories[i], category) == 0) return 1;
+    return 0;
+}
+
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                        fmi2String category, fmi2String message, ...) {
+    Shim *s = (Shim *)env;
+    char text[8192];
+    /* pythonfmu passes the finished text as the "format" (no arguments follow): take it
+     * literally, never format it (a '%' in a message would read arguments that are not there) */
+    snprintf(text, sizeof text, "%s", message ? message : "");
+    if (status >= fmi2Error) s->error_logged = 1;
+    if (!(s->logging_on && s->host.logger && category_enabled(s, category))) return;
+    /* The FMI message is a printf format: pass the text itself with '%' doubled, so that hosts
+     * that format it (C) and hosts that cannot see variadic arguments (ctypes, e.g. fmpy) both
+     * show it. */
+    char escaped[2 * sizeof text];
+    size_t j = 0;
+    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; i++) {
+        if (text[i] == '%') escaped[j++] = '%';
+        escaped[j++] = text[i];
+    }
+    escaped[j] = '\0';
+    s->host.logger(s->host.componentEnvironment, name, status, category, escaped);
+}
+
+static void clear_categories(Shim *s) {
+    for (size_t i = 0; i < s->n_categories; i++) free(s->categories[i]);
+    free(s->categories);
+    s->categories = NULL;
+    s->n_categories = 0;
+}
+
+/* An error message logged during the call makes the call's status fmi2Error. */
+static fmi2Status finish(Shim *s, fmi2Status status) {
+    return (s->error_logged && status < fmi2Error) ? fmi2Error : status;
+}
+
+#define BEGIN(c)                      \
+    Shim *s = (Shim *)(c);            \
+    if (!s) return fmi2Error;         \
+    s->error_logged = 0
+
+/* ------------------------------------------------------------------ the FMI 2.0 API */
+
+EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                                     fmi2String resources,
+                                     const fmi2CallbackFunctions *callbacks,
+                                     fmi2Boolean visible, fmi2Boolean logging_on) {
+    pthread_once(&inner_once, load_inner);
+    if (!inner_loaded) {
+        if (callbacks && callbacks->logger)
+            callbacks->logger(callbacks->componentEnvironment, name, fmi2Fatal, "logStatusFatal",
+                              "cannot load pythonfmu's library: %s", inner_error);
+        return NULL;
+    }
+    Shim *s = (Shim *)calloc(1, sizeof(Shim));
+    if (!s) return NULL;
+    if (callbacks) s->host = *callbacks;
+    s->mine = s->host;
+    s->mine.logger = shim_logger;
+    s->mine.componentEnvironment = s;
+    s->name = strdup(name ? name : "");
+    s->logging_on = logging_on;
+    s->inner = inner.Instantiate(name, type, guid, resources, &s->mine, visible, 1);
+    if (!s->inner) {
+        free(s->name);
+        free(s);
+        return NULL;
+    }
+    return s;
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    if (!s) return;
+    inner.FreeInstance(s->inner);
+    clear_categories(s);
+    free(s->name);
+    free(s);
+}
+
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
+                                      const fmi2String categories[]) {
+    BEGIN(c);
+    clear_categories(s);
+    s->logging_on = on;
+    if (on && n > 0 && categories) {
+        s->categories = (char **)calloc(n, sizeof(char *));
+        if (!s->categories) return fmi2Error;
+        for (size_t i = 0; i < n; i++) s->categories[i] = strdup(categories[i] ? categories[i] : "");
+        s->n_categories = n;
+    }
+    return fmi2OK;
+}
+
+#define FORWARD(call) \
+    BEGIN(c);         \
+    return finish(s, inner.call)
+
+EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, fmi2Real tol,
+                                      fmi2Real start, fmi2Boolean stop_defined, fmi2Real stop) {
+    FORWARD(SetupExperiment(s->inner, tol_defined, tol, start, stop_defined, stop));
+}
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    FORWARD(EnterInitializationMode(s->inner));
+}
+EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    FORWARD(ExitInitializationMode(s->inner));
+}
+EXPORT fmi2Status fmi2Terminate(fmi2Component c) { FORWARD(Terminate(s->inner)); }
+EXPORT fmi2Status fmi2Reset(fmi2Component c) { FORWARD(Reset(s->inner)); }
+
+EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                              fmi2Real v[]) {
+    FORWARD(GetReal(s->inner, vr, n, v));
+}
+EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                 fmi2Integer v[]) {
+    FORWARD(GetInteger(s->inner, vr, n, v));
+}
+EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                 fmi2Boolean v[]) {
+    FORWARD(GetBoolean(s->inner, vr, n, v));
+}
+EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                fmi2String v[]) {
+    FORWARD(GetString(s->inner, vr, n, v));
+}
+EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                              const fmi2Real v[]) {
+    FORWARD(SetReal(s->inner, vr, n, v));
+}
+EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                 const fmi2Integer v[]) {
+    FORWARD(SetInteger(s->inner, vr, n, v));
+}
+EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                 const fmi2Boolean v[]) {
+    FORWARD(SetBoolean(s->inner, vr, n, v));
+}
+EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                const fmi2String v[]) {
+    FORWARD(SetString(s->inner, vr, n, v));
+}
+
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    FORWARD(GetFMUstate(s->inner, state));
+}
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
+    FORWARD(SetFMUstate(s->inner, state));
+}
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    FORWARD(FreeFMUstate(s->inner, state));
+}
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
+    FORWARD(SerializedFMUstateSize(s->inner, state, size));
+}
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
+                                        size_t size) {
+    FORWARD(SerializeFMUstate(s->inner, state, bytes, size));
+}
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
+                                          fmi2FMUstate *state) {
+    FORWARD(DeSerializeFMUstate(s->inner, bytes, size, state));
+}
+EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[],
+                                               size_t nu, const fmi2ValueReference z[],
+                                               size_t nz, const fmi2Real dz[], fmi2Real du[]) {
+    FORWARD(GetDirectionalDerivative(s->inner, u, nu, z, nz, dz, du));
+}
+EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                              size_t n, const fmi2Integer order[],
+                                              const fmi2Real v[]) {
+    FORWARD(SetRealInputDerivatives(s->inner, vr, n, order, v));
+}
+EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                               size_t n, const fmi2Integer order[],
+                                               fmi2Real v[]) {
+    FORWARD(GetRealOutputDerivatives(s->inner, vr, n, order, v));
+}
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {
+    FORWARD(DoStep(s->inner, t, h, no_prior));
+}
+EXPORT fmi2Status fmi2CancelStep(fmi2Component c) { FORWARD(CancelStep(s->inner)); }
+EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) {
+    FORWARD(GetStatus(s->inner, k, v));
+}
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    FORWARD(GetRealStatus(s->inner, k, v));
+}
+EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) {
+    FORWARD(GetIntegerStatus(s->inner, k, v));
+}
+EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    FORWARD(GetBooleanStatus(s->inner, k, v));
+}
+EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) {
+    FORWARD(GetStringStatus(s->inner, k, v));
+}
