@@ -81,6 +81,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(
         args.scenario, args.set or (), stop_time=args.stop_time, dist=args.dist
     )
+    if args.ssp is not None:
+        from .ssp import export_ssp
+
+        sim = scenario.simulation
+        export_ssp(
+            scenario.system,
+            args.ssp,
+            name=scenario.name,
+            start_time=sim.start_time,
+            stop_time=sim.stop_time,
+            step_size=sim.step_size,
+        )
+        print(f"wrote {args.ssp} (fmpy: simulate_ssp, see docs/cosim.md)")
     try:
         record = run_scenario(scenario, args.out, progress=not args.no_progress)
     except ScenarioError as error:
@@ -266,6 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dist", type=Path, default=Path("dist"), help="folder of the FMUs")
     p.add_argument("--out", type=Path, default=Path("results"), help="results folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--ssp", type=Path, help="also export the system as an SSP 1.0 archive")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("plot", help="figures of a result CSV")
