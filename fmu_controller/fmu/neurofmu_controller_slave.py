@@ -14,8 +14,10 @@ parameters and the inputs set during initialization.
 Error handling follows ``/work/shared/FINDINGS.md``: no exception ever escapes a callback
 (pythonfmu would turn it into ``fmi2Fatal`` and later crash the host). Errors are logged through
 the FMI logger with status ``fmi2Error`` and a message naming the offending variable; ``do_step``
-then returns ``False`` (pythonfmu 0.7.0 reports that as ``fmi2Discard``, the only recoverable
-non-OK status it can return from Python) and leaves the state unchanged.
+then returns ``False`` and leaves the state unchanged. pythonfmu 0.7.0 alone reports that as
+``fmi2Discard`` (and cannot fail other calls at all); the FMU's linux64 binary, the status shim
+``neurofmu_status_shim.c``, turns every call that logged an ``fmi2Error`` message into an
+``fmi2Error`` status.
 
 The bundled copy of this module is named ``neurofmu_controller_slave_<hash>`` and imports the
 core from ``neurofmu_core_<hash>``; :mod:`fmu_controller.build` rewrites ``_CORE_PACKAGE``.
@@ -752,9 +754,9 @@ class NeuroController(Fmi2Slave):
         """Validate the parameters, build the core configuration and the initial outputs.
 
         An invalid parameter or an infeasible design is logged (status ``fmi2Error``, naming the
-        parameter and the rule); pythonfmu 0.7.0 cannot return ``fmi2Error`` from this callback
-        without an exception (which it turns into ``fmi2Fatal``), so the instance is put into a
-        failed state in which every ``doStep`` returns ``fmi2Discard`` with the same message.
+        parameter and the rule; the status shim makes the call return ``fmi2Error``) and the
+        instance is put into a failed state in which every ``doStep`` fails with the same
+        message. Never raises (pythonfmu would turn an exception into ``fmi2Fatal``).
         """
         try:
             if self._error is not None:
