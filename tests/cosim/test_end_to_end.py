@@ -6,6 +6,7 @@ balance of a PD without integral action under gravity, never from the co-simulat
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from pathlib import Path
 
@@ -139,3 +140,60 @@ def test_effective_gains_of_the_pd_baseline_are_its_gains(plant_fmu, controller_
     kp, kd = effective_gains(_pd(plant_fmu, controller_fmu), [3.0, 1.0], 1e-4)
     np.testing.assert_allclose(kp, KP * np.eye(2), atol=1e-8)
     np.testing.assert_allclose(kd, KD * np.eye(2), atol=1e-8)
+
+
+def test_velocity_level_cosimulation_equals_the_monolithic_loop(plant_fmu, controller_fmu):
+    """The master's ordering and wiring (x ← θ̇, dx ← θ̈, q ← θ, ...) reproduce a loop that
+    calls the controller core and the plant's twin directly, with the same sampled timing."""
+    from cosim.sources import Reference
+    from fmu_controller.controller import ControllerState, Measurement, controller_step
+    from fmu_controller.controller_config import Compensator, ControllerConfig
+    from plant_models import dynamics
+    from plant_models.parameters import RobotParameters
+
+    overrides = [f"components.plant.fmu={plant_fmu}", f"components.controller.fmu={controller_fmu}"]
+    scenario = load_scenario("velocity", overrides, stop_time=2.0)
+    h = scenario.simulation.step_size
+    every = round(scenario.simulation.output_interval / h)
+    result = run_scenario(scenario).outcome.result
+
+    # the core configured with the scenario's parameters (independent of the FMU's defaults)
+    given = scenario.system.component("controller").parameters
+    base = ControllerConfig.velocity_level(Compensator.EXACT)
+    identifier = dataclasses.replace(
+        base.identifier,
+        a_matrix=np.array(given["A"], dtype=float),
+        w1_0=np.array(given["W1_0"], dtype=float),
+        w2_0=np.array(given["W2_0"], dtype=float),
+        r=float(given["r"]),
+    )
+    config = base.replace(
+        identifier=identifier,
+        torque_limit=float(given["torque_limit"]),
+        lambda_outer=np.array(given["lambda_outer"], dtype=float),
+    )
+    params = RobotParameters(D=1.0)
+    reference = Reference(transition=2.0)
+    x = np.zeros(4)
+    ddtheta = dynamics.forward_dynamics(x[:2], x[2:], np.zeros(2), 0.0, params)  # τ = 0 before
+    state = ControllerState.initial(config, x[2:])
+    theta = [x[:2].copy()]
+    for k in range(round(2.0 / h)):
+        t = k * h
+        r = reference.values(t)
+        m = Measurement(
+            x=x[2:],
+            dx=ddtheta,
+            q=x[:2],
+            q_ref=np.array(r[0:2]),
+            x_ref=np.array(r[2:4]),
+            dx_ref=np.array(r[4:6]),
+        )
+        state, out = controller_step(config, state, m, h)
+        x = dynamics.advance(x, out.u, t, h, params)
+        ddtheta = dynamics.forward_dynamics(x[:2], x[2:], out.u, t + h, params)
+        theta.append(x[:2].copy())
+    theta = np.array(theta)[::every]
+    assert np.abs(theta).max() > 0.5  # the arm moved
+    for i in (1, 2):
+        np.testing.assert_allclose(result[f"plant.theta[{i}]"], theta[:, i - 1], atol=1e-8)
