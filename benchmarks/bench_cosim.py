@@ -86,14 +86,34 @@ def _fmpy_ssp(scenario, stop_time: float, folder: Path) -> float:
     return 1e6 * wall / len(result)
 
 
-def _monolithic(stop_time: float, h: float) -> float:
+def _core_config(scenario):
+    """The controller core configured with the velocity scenario's FMU parameters."""
+    import dataclasses
+
+    from fmu_controller.controller_config import Compensator, ControllerConfig
+
+    given = scenario.system.component("controller").parameters
+    base = ControllerConfig.velocity_level(Compensator.EXACT)
+    identifier = dataclasses.replace(
+        base.identifier,
+        a_matrix=np.array(given["A"], dtype=float),
+        w1_0=np.array(given["W1_0"], dtype=float),
+        w2_0=np.array(given["W2_0"], dtype=float),
+        r=float(given["r"]),
+    )
+    return base.replace(
+        identifier=identifier,
+        torque_limit=float(given["torque_limit"]),
+        lambda_outer=np.array(given["lambda_outer"], dtype=float),
+    )
+
+
+def _monolithic(config, stop_time: float, h: float) -> float:
     from cosim.sources import Reference
     from fmu_controller.controller import ControllerState, Measurement, controller_step
-    from fmu_controller.controller_config import Compensator, ControllerConfig
     from plant_models import dynamics
     from plant_models.parameters import RobotParameters
 
-    config = ControllerConfig.velocity_level(Compensator.EXACT)
     params = RobotParameters()
     reference = Reference(transition=2.0)
     x = np.array([*params.theta0, *params.dtheta0], dtype=float)
@@ -139,7 +159,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"velocity-level scenario, h = {h * 1e3:g} ms, {args.stop_time:g} s = {steps} steps")
         ours, bare = _ours(scenario, args.stop_time)
         ssp = _fmpy_ssp(scenario, args.stop_time, folder)
-        loop = _monolithic(args.stop_time, h)
+        loop = _monolithic(_core_config(scenario), args.stop_time, h)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     print(f"  ours (cosim.master, Gauss-Seidel)   {ours:8.1f} µs/step")
