@@ -155,8 +155,10 @@ typedef struct {
 
 static int category_enabled(const Shim *s, fmi2String category) {
     if (s->n_categories == 0) return 1;
-    for (size_t i = 0; i < s->n_categories; i++)
+    for (size_t i = 0; i < s->n_categories; i++) {
+        if (strcmp(s->categories[i], "logAll") == 0) return 1;
         if (category && strcmp(s->categories[i], category) == 0) return 1;
+    }
     return 0;
 }
 

@@ -622,6 +622,14 @@ def test_debug_logging_categories_filter_messages(unpacked: Unpacked):
         c.slave.setDebugLogging(True, ["logStatusError"])
         assert c.initialize({"mode": 0, "eta": -1.0}) == ERROR
         assert {r.category for r in c.log} == {"logStatusError"}
+    with controller(unpacked) as c:  # the paper's defaults: a warning and the summary
+        c.slave.setDebugLogging(True, ["logAll"])
+        assert c.initialize() == OK
+        assert {r.category for r in c.log} == {"logStatusWarning", "logEvents"}
+    with controller(unpacked) as c:
+        c.slave.setDebugLogging(False, [])
+        assert c.initialize({"eta": -1.0}) == ERROR
+        assert c.log == []
 
 
 # ----------------------------------------------------------------------------------------
