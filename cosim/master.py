@@ -690,6 +690,8 @@ class Master:
             )
         wall = _time.perf_counter() - clock
         if failure:
+            if not ssp_compatible:
+                self._set_sources(t_fail)
             with contextlib.suppress(Exception):  # the FMU may refuse after an error
                 for sname in order:
                     self._read_outputs(sname)
@@ -819,7 +821,10 @@ class Master:
                 if stop[0]:
                     return k + 1, INTERRUPTED, t0 + (k + 1) * h, row
                 recording = (k + 1) % every == 0
-                if recording:  # outputs that are only recorded
+                if recording:  # sources at t_{k+1}, outputs that are only recorded
+                    t_next = t0 + (k + 1) * h
+                    for values, a, b in sources:
+                        signals[a:b] = values(t_next)
                     for sname, read in recorders:
                         if read() > 1:
                             return k + 1, self._fmu_failure(sname, "get", 3), t + h, row
@@ -884,6 +889,8 @@ class Master:
                     t_end = t0 + (k + 1) * h
                 if self._stop[0]:
                     return k + 1, INTERRUPTED, t_end, row
+                if not ssp_compatible and (k + 1) % every == 0:
+                    self._set_sources(t_end)
                 reason = self._check(check)
                 if reason:
                     return k + 1, reason, t_end, row

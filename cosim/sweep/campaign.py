@@ -241,7 +241,8 @@ class Campaign:
                 raise CampaignError(f"axis {name}", "is given more than once (grid and random)")
         if any(axis.name == SCENARIO_AXIS for axis in self.random):
             raise CampaignError(f"random.{SCENARIO_AXIS}", "the scenario can only be a grid axis")
-        if self.group_by is not None and self.group_by not in names:
+        fixed = {*self.base, SCENARIO_AXIS}  # an axis turned into a fixed value by --set
+        if self.group_by is not None and self.group_by not in names and self.group_by not in fixed:
             raise CampaignError(
                 "campaign.group_by", f"{self.group_by!r} is not an axis (axes: {names})"
             )
@@ -259,9 +260,9 @@ class Campaign:
     @property
     def group_axis(self) -> str | None:
         """Axis that the summary and plots group by (see ``group_by``)."""
-        if self.group_by is not None:
-            return self.group_by
         names = [a.name for a in self.grid]
+        if self.group_by is not None:
+            return self.group_by if self.group_by in self.axis_names else None
         if SCENARIO_AXIS in names:
             return SCENARIO_AXIS
         for name in names:

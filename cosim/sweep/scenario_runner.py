@@ -84,6 +84,15 @@ def _discard(key: str) -> None:
             master.close()
 
 
+def _guid(path: Path) -> str | None:
+    from fmpy import read_model_description
+
+    try:
+        return str(read_model_description(str(path), validate=False).guid)
+    except Exception:  # informative only: a bad FMU fails properly when a run loads it
+        return None
+
+
 def _combined_rms(metrics: Mapping[str, Any], window: str) -> float:
     values = [
         v
@@ -118,6 +127,7 @@ class ScenarioRunner:
         self.shipped_files: dict[str, tuple[str, bytes]] | None = entries
         self.bundle = bundle_id(entries)
         self.fmus = {name: (digest, str(fmus[name])) for digest, (name, _) in entries.items()}
+        self.guids = {name: _guid(path) for name, path in fmus.items()}
 
     @classmethod
     def for_campaign(cls, campaign: Campaign, dist: Path = Path("dist")) -> ScenarioRunner:
@@ -165,7 +175,10 @@ class ScenarioRunner:
         """FMU names and digests and the scenarios (for the results' metadata)."""
         return {
             "kind": "cosim",
-            "fmus": {name: digest for name, (digest, _) in self.fmus.items()},
+            "fmus": {
+                name: {"sha256": digest, "guid": self.guids.get(name)}
+                for name, (digest, _) in self.fmus.items()
+            },
             "scenarios": sorted(self.scenarios),
         }
 

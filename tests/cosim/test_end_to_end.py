@@ -197,3 +197,29 @@ def test_velocity_level_cosimulation_equals_the_monolithic_loop(plant_fmu, contr
     assert np.abs(theta).max() > 0.5  # the arm moved
     for i in (1, 2):
         np.testing.assert_allclose(result[f"plant.theta[{i}]"], theta[:, i - 1], atol=1e-8)
+
+
+def test_identification_input_drives_the_robot_with_a_zero_order_hold(plant_fmu, controller_fmu):
+    from plant_models.dynamics import simulate
+    from plant_models.parameters import RobotParameters
+
+    overrides = [
+        f"components.plant.fmu={plant_fmu}",
+        f"components.controller.fmu={controller_fmu}",
+        "simulation.output_interval=0.005",
+    ]
+    scenario = load_scenario("identification", overrides, stop_time=3.0)
+    h = scenario.simulation.step_size
+    result = run_scenario(scenario).outcome.result
+    t = result["time"]
+    np.testing.assert_allclose(result["excitation.value[1]"], 7.0 * np.sin(t), atol=1e-12)
+    # identify mode: u = u_excitation; the row at t_k holds the torque of [t_{k−1}, t_k]
+    np.testing.assert_allclose(result["controller.u[1]"][1:], 7.0 * np.sin(t[:-1]), atol=1e-12)
+    np.testing.assert_allclose(result["controller.u[2]"], 0.0, atol=0.0)
+    twin = simulate(
+        RobotParameters(t_change=1e9), lambda tk, th, dth: [7.0 * np.sin(tk), 0.0], 3.0, h
+    )
+    for i in (1, 2):
+        np.testing.assert_allclose(
+            result[f"plant.theta[{i}]"], twin.theta[:, i - 1], rtol=0, atol=1e-9
+        )
