@@ -165,6 +165,38 @@ def _core_step_us(compensator: str) -> float:
     return min(times)
 
 
+def _facade_in_process_us(compensator: str) -> tuple[float, float]:
+    """(µs per ``NeuroController.do_step`` called directly, µs per core step), alternating runs.
+
+    The facade class is instantiated in this process (no FMI), its own core state stepping in
+    lockstep with a copy driven by ``controller_step`` directly, so the difference is the
+    facade's own cost, free of the noise between separate measurements.
+    """
+    from fmu_controller.controller import controller_step
+    from fmu_controller.fmu.neurofmu_controller_slave import NeuroController
+
+    slave = NeuroController(instance_name="bench", resources=None)
+    vr = {v.name: ref for ref, v in slave.vars.items()}
+    slave.set_integer([vr["compensator"]], [COMPENSATORS.index(compensator)])
+    slave.set_real([vr[k] for k in PARAMETERS], list(PARAMETERS.values()))
+    inputs = [n for n in vr if n.split("[")[0] in ("x", "dx", "x_ref", "dx_ref", "u_excitation")]
+    slave.set_real([vr[n] for n in inputs], _inputs(0.0))
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    config, state, measurement = slave._config, slave._state, slave._read_measurement()
+    facade, core = [], []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        for _ in range(STEPS):
+            slave.do_step(0.0, H)
+        facade.append((time.perf_counter() - start) / STEPS * 1e6)
+        start = time.perf_counter()
+        for _ in range(STEPS):
+            state, _out = controller_step(config, state, measurement, H)
+        core.append((time.perf_counter() - start) / STEPS * 1e6)
+    return min(facade), min(core)
+
+
 def main() -> None:
     """Build both FMUs into a temporary folder, measure, print the table and ratios."""
     from fmu_controller.build import build_controller_fmu
@@ -216,6 +248,15 @@ def main() -> None:
         print("x base: ratio to the do-nothing FMU; -base: controller cost on top of fmpy and "
               "pythonfmu overhead; core: controller_step called directly; "
               "facade: the rest")  # fmt: skip
+        print("\nfacade in-process (NeuroController.do_step without FMI vs controller_step, "
+              "same trajectory, alternating runs)")  # fmt: skip
+        print(f"{'':14s} {'do_step':>9s} {'core':>8s} {'facade':>8s} {'x core':>7s}")
+        for compensator in COMPENSATORS:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                facade, core = _facade_in_process_us(compensator)
+            print(f"{compensator:14s} {facade:8.1f}µ {core:7.1f}µ {facade - core:7.1f}µ "
+                  f"{facade / core:7.2f}")  # fmt: skip
 
 
 if __name__ == "__main__":
