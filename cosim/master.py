@@ -43,6 +43,7 @@ diverged at that time: a diverged run is a result, not an exception.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import ctypes
 import math
@@ -50,7 +51,7 @@ import operator
 import shutil
 import time as _time
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, MutableSequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -72,6 +73,7 @@ from .system import Component, System, split_signal
 Algorithm = Literal["gauss-seidel", "jacobi"]
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 INTERRUPTED = "interrupted by the user"
+MAX_MESSAGES = 1000  # FMU log messages kept per run (the most recent)
 
 
 class DivergenceWarning(RuntimeWarning):
@@ -102,6 +104,8 @@ class RunOutcome:
         Log messages the FMUs sent (``instance [status] message``).
     settings : dict
         Algorithm, step size, output interval, start and stop time of the run.
+    interrupted : bool
+        True when Ctrl-C stopped the run (``diverged_at`` is then the stop time).
     """
 
     result: np.ndarray
@@ -160,7 +164,7 @@ def _flatten_parameter(name: str, value: Any, variables: Mapping[str, Any]) -> d
 class _Slave:
     """One loaded FMU with its pre-allocated I/O buffers."""
 
-    def __init__(self, component: Component, messages: list[str]) -> None:
+    def __init__(self, component: Component, messages: MutableSequence[str]) -> None:
         self.name = component.name
         self.component = component
         path = component.fmu
@@ -266,7 +270,7 @@ class _Slave:
 _LOG: dict[str, Any] = {}
 
 
-def _callbacks(messages: list[str]) -> fmi2CallbackFunctions:
+def _callbacks(messages: MutableSequence[str]) -> fmi2CallbackFunctions:
     """FMI callbacks whose logger appends ``instance [status] message`` to ``messages``.
 
     fmpy's variadic-logger proxy keeps one Python logger per process, so a single callbacks
@@ -355,7 +359,7 @@ class Master:
 
     def __init__(self, system: System) -> None:
         self.system = system
-        self.messages: list[str] = []
+        self.messages: collections.deque[str] = collections.deque(maxlen=MAX_MESSAGES)
         self._stop = [False]  # set by Ctrl-C during a run: stop cleanly, keep the results
         self.slaves: dict[str, _Slave] = {}
         try:
