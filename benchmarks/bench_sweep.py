@@ -12,8 +12,10 @@ co-simulation) is executed, in one process run:
   instantiation on each worker included).
 
 Printed: runs/s of each, the scaling efficiency ``(T1 / T2) / 2`` (target ≥ 0.8) and the per-run
-overhead of the Dask path ``(T1 − T_bare) / T_bare`` (target < 10%). The machine is shared,
-so the load average is printed with the figures.
+overhead of the Dask path ``(T1 − T_bare) / T_bare`` (target < 10%), and against the serial
+engine (which reuses instances too, so the difference is Dask's own cost). The machine is
+shared, so the load average and each run's own time on the workers are printed as well: a run
+that takes longer on 2 workers than on 1 means the workers did not each get a core.
 """
 
 from __future__ import annotations
@@ -128,6 +130,10 @@ def main() -> None:
     print(
         f"Dask path overhead per run vs bare loop: {100 * (t1 - bare) / bare:+.1f}%  "
         f"({1e3 * (t1 - bare) / RUNS:+.0f} ms/run; target < 10%)"
+    )
+    print(
+        f"Dask path overhead per run vs the serial engine (both reuse instances): "
+        f"{100 * (t1 - serial) / serial:+.1f}%  ({1e3 * (t1 - serial) / RUNS:+.0f} ms/run)"
     )
     print(f"serial engine vs bare loop: {100 * (serial - bare) / bare:+.1f}%")
     print(

@@ -77,3 +77,23 @@ def test_cosim_campaign_on_dask_equals_serial_and_fresh_instances(
         expected = comparable([{k: v for k, v in fresh.items() if k not in VOLATILE}])[0]
         got = comparable([{k: row.get(k) for k in expected}])[0]
         assert got == expected, spec.axes
+
+
+@pytest.mark.slow
+def test_workers_get_the_fmus_as_bytes_not_from_the_clients_folder(
+    tmp_path: Path, dist: Path, client: Any
+) -> None:
+    private = tmp_path / "private-dist"
+    shutil.copytree(dist, private)
+    small = parse_campaign(
+        {
+            "campaign": {"name": "bytes", "scenario": "pd_b", "output": str(tmp_path / "b.csv")},
+            "base": {"simulation.stop_time": 0.5},
+            "grid": {"plant.D": [0.0, 1.0]},
+        }
+    )
+    runner = ScenarioRunner.for_campaign(small, private)
+    shutil.rmtree(private)  # what the workers can reach of the client's files: nothing
+    result = run_campaign(small, runner, executor=DaskExecutor(client))
+    assert [row["status"] for row in result.rows] == ["ok", "ok"], result.rows
+    assert runner.metadata()["fmus"]["TwoLinkRobot.fmu"]["guid"]
