@@ -166,3 +166,47 @@ def test_the_step_sequence_matters_for_the_sliding_mode(unpacked):
     fixed = fmpy_reference(unpacked, params, [(k * H, H) for k in range(STEPS)])
     integer_ns = fmpy_reference(unpacked, params, libcosim_steps())
     assert np.max(np.abs(fixed - integer_ns)) > 1e-6
+
+
+def test_libcosim_runs_two_instances_in_parallel_threads(controller_fmu: Path, unpacked):
+    """libcosim steps its slaves from worker threads: two differently parameterised instances."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    configs = [CONFIGURATIONS["sliding"], CONFIGURATIONS["approximate"]]
+    execution = CosimExecution.from_step_size(step_size=STEP_NS)
+    override = CosimManipulator.create_override()
+    execution.add_manipulator(override)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    reals, _ = output_names(unpacked)
+    in_names = list(inputs(0.0))
+    indices = []
+    for k, params in enumerate(configs):
+        index = execution.add_local_slave(
+            CosimLocalSlave(fmu_path=str(controller_fmu), instance_name=f"ctrl{k}")
+        )
+        for name, value in {**params, **inputs(0.0)}.items():
+            if unpacked.types[name] == "Integer":
+                execution.integer_initial_value(index, unpacked.vr[name], value)
+            else:
+                execution.real_initial_value(index, unpacked.vr[name], float(value))
+        indices.append(index)
+    rows: list[list] = [[], []]
+    for k in range(STEPS):
+        values = inputs(k * H)
+        for index in indices:
+            override.slave_real_values(
+                index, [unpacked.vr[n] for n in in_names], [values[n] for n in in_names]
+            )
+        assert execution.step()
+        for i, index in enumerate(indices):
+            rows[i].append(observer.last_real_values(index, [unpacked.vr[n] for n in reals]))
+    del execution
+    for params, result in zip(configs, rows, strict=True):
+        reference = fmpy_reference(unpacked, params, libcosim_steps())[:, : len(reals)]
+        np.testing.assert_allclose(np.array(result), reference, rtol=0.0, atol=1e-12)
