@@ -116,6 +116,7 @@ def read_opt(path: Path) -> dict[str, float]:
     """Read ``{model}_ref.opt`` (``Name, value`` lines) and check the required entries."""
     options: dict[str, float] = {}
     for line in path.read_text().splitlines():
+        line = line.split("//", 1)[0]  # the rules' examples annotate values with // comments
         parts = [part.strip() for part in line.split(",")]
         if len(parts) == 2 and parts[0]:
             try:

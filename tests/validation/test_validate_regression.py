@@ -9,7 +9,7 @@ import pytest
 
 from cosim.validation import Options, main, validate_fmu
 from cosim.validation.harness import Drive, Trajectory
-from cosim.validation.regression import compare, find_reference, read_csv, write_csv
+from cosim.validation.regression import compare, find_reference, read_csv, read_opt, write_csv
 
 
 def test_csv_round_trip_is_exact_with_commas_in_names(tmp_path):
@@ -22,6 +22,14 @@ def test_csv_round_trip_is_exact_with_commas_in_names(tmp_path):
     assert got_names == names
     assert times.tolist() == [0.0, 0.01]
     assert values.tolist() == rows
+
+
+def test_ref_opt_reads_the_cross_check_example_with_comments(tmp_path):
+    path = tmp_path / "m_ref.opt"
+    path.write_text(
+        "StartTime, 0.0         // in seconds\nStopTime, 2.0\nStepSize, 0.01\nRelTol, 0.0001\n"
+    )
+    assert read_opt(path) == {"StartTime": 0.0, "StopTime": 2.0, "StepSize": 0.01, "RelTol": 1e-4}
 
 
 def test_inputs_interpolate_linearly_and_jump_right_continuously():
