@@ -4,6 +4,7 @@ Usage::
 
     python build_fmu.py                      # NeuroController.fmu (n = 2) and TwoLinkRobot.fmu
     python build_fmu.py --n 3 --only controller --dist out/
+    python build_fmu.py --n-constraints 4   # controller with QP constraint rows a0[k,j], b0[k] (77)
 
 The build is idempotent: re-running overwrites the FMUs with identical content. Any problem
 reported by ``fmpy.validation.validate_fmu`` fails the build with a non-zero exit code.
@@ -32,7 +33,9 @@ def validate(fmu: Path) -> None:
         raise BuildError(f"{fmu.name} failed fmpy validation: " + "; ".join(problems))
 
 
-def build(dist: Path, n: int = 2, only: Sequence[str] = TARGETS) -> list[Path]:
+def build(
+    dist: Path, n: int = 2, only: Sequence[str] = TARGETS, n_constraints: int | None = None
+) -> list[Path]:
     """Build the requested FMUs into ``dist`` and validate them.
 
     Parameters
@@ -43,6 +46,9 @@ def build(dist: Path, n: int = 2, only: Sequence[str] = TARGETS) -> list[Path]:
         Dimension of the neural state of the controller FMU (structural).
     only : sequence of {"controller", "plant"}
         Which FMUs to build.
+    n_constraints : int, optional
+        Rows of the controller's QP constraint ``A0 (U1 + U) <= B0`` of (77) (structural);
+        default: none, the paper's unconstrained configuration.
 
     Returns
     -------
@@ -58,7 +64,7 @@ def build(dist: Path, n: int = 2, only: Sequence[str] = TARGETS) -> list[Path]:
     if "controller" in only:
         from fmu_controller.build import build_controller_fmu
 
-        built.append(build_controller_fmu(dist, n=n))
+        built.append(build_controller_fmu(dist, n=n, n_constraints=n_constraints))
     for fmu in built:
         validate(fmu)
     return built
@@ -70,14 +76,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--dist", type=Path, default=Path("dist"), help="output folder")
     parser.add_argument("--n", type=int, default=2, help="controller state dimension")
     parser.add_argument(
+        "--n-constraints", type=int, default=None, help="rows of the QP constraint A0 (U1+U) <= B0"
+    )
+    parser.add_argument(
         "--only", choices=TARGETS, action="append", help="build only this FMU (repeatable)"
     )
     args = parser.parse_args(argv)
     if args.n < 1:
         print(f"build_fmu: --n: must be a positive integer, got {args.n}", file=sys.stderr)
         return 2
+    if args.n_constraints is not None and args.n_constraints < 0:
+        print(
+            f"build_fmu: --n-constraints: must be >= 0, got {args.n_constraints}", file=sys.stderr
+        )
+        return 2
     try:
-        for fmu in build(args.dist, n=args.n, only=args.only or TARGETS):
+        targets = args.only or TARGETS
+        for fmu in build(args.dist, n=args.n, only=targets, n_constraints=args.n_constraints):
             print(f"built and validated {fmu}")
     except BuildError as error:
         print(f"build_fmu: {error}", file=sys.stderr)
