@@ -190,7 +190,7 @@ class ControllerState:
         return cls(identifier, u_prev, time, history_t, history_x)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ControlResult:
     """The control part of one sample (:func:`compute_control`).
 
@@ -219,7 +219,7 @@ class ControlResult:
     qp_exitflag: int = 0
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ControllerOutput:
     """Outputs of one controller step (the FMU's outputs).
 
