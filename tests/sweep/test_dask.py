@@ -7,7 +7,7 @@ from typing import Any
 
 from sweep_helpers import comparable, invocations, logged_run
 
-from cosim.sweep import DaskExecutor, ResultStore, run_campaign
+from cosim.sweep import DaskExecutor, ResultStore, main, run_campaign
 from cosim.sweep.campaign import parse_campaign
 
 TIMING = frozenset({"wall_time_s", "worker"})
@@ -104,3 +104,22 @@ def test_a_run_that_always_kills_its_worker_becomes_an_error_row(
         (1.0, True): "error",
     }
     assert all("KilledWorker" in r["message"] for r in result.rows if r["status"] == "error")
+
+
+def test_cli_runs_on_an_existing_scheduler_and_resumes(tmp_path: Path, client: Any, capsys) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(
+        "[campaign]\n"
+        'name = "remote"\nscenario = "synthetic"\nrunner = "sweep_helpers:logged_run"\n'
+        f'output = "{tmp_path / "remote.csv"}"\n'
+        f'[base]\nstop_time = 1.0\nt_change = 0.5\n"test.log" = "{tmp_path / "log"}"\n'
+        '[grid]\n"plant.D" = [0.0, 1.0, 2.0, 3.0]\n'
+    )
+    address = client.scheduler.address
+    argv = [str(path), "--scheduler", address, "--no-progress", "--no-plots"]
+    assert main(argv) == 0
+    assert "remote: 4/4 runs" in capsys.readouterr().out
+    assert main(argv) == 0
+    assert "(0 run now" in capsys.readouterr().out
+    assert len(invocations(tmp_path / "log")) == 4
+    assert client.status == "running"  # the sweep closed its own client, not the cluster
