@@ -506,3 +506,49 @@ def test_two_channel_fast_path_equals_the_numpy_path(comp, level):
             assert fast.w2phi_condition == pytest.approx(slow.w2phi_condition, rel=1e-8)
             assert fast.qp_exitflag == slow.qp_exitflag
             state, _ = controller_step(cfg, state, m, DT)
+
+
+# ----------------------------------------------------------------------------- on the robot twin
+
+
+def robot_rms_after_change(config: ControllerConfig, t_end: float = 16.0) -> float:
+    """Velocity-level loop on the robot twin (change at 8 s); RMS ‖θ − θ*‖ over [8 s, t_end]."""
+    from plant_models import dynamics
+    from plant_models.parameters import RobotParameters
+
+    params = RobotParameters(t_change=8.0)
+    x4 = np.zeros(4)
+    state = ControllerState.initial(config, x4[2:])
+    tau = np.zeros(2)
+    q_ref = np.array([1.0, -0.5])
+    err2, count = 0.0, 0
+    for k in range(round(t_end / DT)):
+        t = k * DT
+        dd = dynamics.forward_dynamics(x4[:2], x4[2:], tau, t, params)
+        m = Measurement(
+            x=x4[2:], dx=dd, x_ref=np.zeros(2), dx_ref=np.zeros(2), q=x4[:2], q_ref=q_ref
+        )
+        state, out = controller_step(config, state, m, DT)
+        tau = out.u
+        x4 = dynamics.advance(x4, tau, t, DT, params)
+        assert np.all(np.abs(x4) < 100.0), f"diverged at t = {t}"
+        if t >= params.t_change:
+            e = x4[:2] - q_ref
+            err2 += float(e @ e)
+            count += 1
+    return math.sqrt(err2 / count)
+
+
+@pytest.mark.slow
+def test_velocity_level_defaults_track_the_changed_robot_far_better_than_pd():
+    """The issue's claim at velocity level: bounded, and much better than PD (87) after t_change."""
+    pd = robot_rms_after_change(ControllerConfig.velocity_level(Compensator.PD))
+    assert pd > 0.1  # PD leaves the gravity offset of the heavier arm
+    for comp in (
+        Compensator.EXACT,
+        Compensator.APPROXIMATE,
+        Compensator.SLIDING,
+        Compensator.LOCAL_OPTIMAL,
+    ):
+        rms = robot_rms_after_change(ControllerConfig.velocity_level(comp))
+        assert rms < 0.2 * pd, comp.name
