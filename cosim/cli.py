@@ -178,7 +178,9 @@ def _run_one(job: tuple[str, str, str]) -> tuple[str, dict, float]:
 
     name, dist, out = job
     started = time.perf_counter()
-    record = run_scenario(load_scenario(name, dist=Path(dist)), Path(out), progress=False)
+    record = run_scenario(
+        load_scenario(name, dist=Path(dist)), Path(out), progress=False, keep_failures=True
+    )
     return name, record.metrics, time.perf_counter() - started
 
 
@@ -242,7 +244,7 @@ def _report_one(
     except (ScenarioError, SimulationError, OSError) as error:
         write(f"demo: {name}: error: {error}")
         return 1
-    state = f"diverged at {metrics['diverged_at']} s" if metrics.get("diverged") else "completed"
+    state = f"stopped at {metrics['diverged_at']} s" if metrics.get("diverged") else "completed"
     write(f"demo: {name}: {state} in {wall:.1f} s")
     return 0
 

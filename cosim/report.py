@@ -73,6 +73,8 @@ def _number(meta: Mapping[str, Any], key: str) -> float:
 
 def _verdict(neuro: Mapping[str, Any], pd: Mapping[str, Any]) -> str:
     """Does the neurocontrol track better than PD after the change (paper's claim)?"""
+    if neuro.get("failed"):
+        return f"**not reproduced**: the run failed at initialization ({neuro.get('reason', '')})"
     if neuro.get("diverged"):
         return (
             f"**not reproduced**: the neurocontrol run diverged at t = "
@@ -278,7 +280,10 @@ def _summary(runs: Mapping[str, Mapping[str, Any]], groups: Mapping[str, list[st
                 out.append(f"- {note}: RMS after the change " + "; ".join(cells) + " rad")
             elif meta.get("kind") == "matched_pd" or "matched_pd" in meta:
                 status = (
-                    f"diverged at t = {_fmt(meta.get('diverged_at'))} s ({meta.get('reason', '')})"
+                    f"failed: {meta.get('reason', '')}"
+                    if meta.get("failed")
+                    else f"diverged at t = {_fmt(meta.get('diverged_at'))} s "
+                    f"({meta.get('reason', '')})"
                     if meta.get("diverged")
                     else "RMS after the change "
                     + ", ".join(

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import ScenarioError, SimulationError
 from .master import Master, RunOutcome
 from .metrics import columns, compute_metrics
 from .results import fmu_info, versions, write_metadata, write_result
@@ -93,25 +93,66 @@ def _finish(
 
 
 def run_scenario(
-    scenario: Scenario, out_dir: Path | None = None, *, progress: bool | None = None
+    scenario: Scenario,
+    out_dir: Path | None = None,
+    *,
+    progress: bool | None = None,
+    keep_failures: bool = False,
 ) -> RunRecord:
-    """Run a scenario of any kind and write its result files into ``out_dir`` (if given)."""
+    """Run a scenario of any kind and write its result files into ``out_dir`` (if given).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario.
+    out_dir : Path, optional
+        Folder for ``<name>.csv`` and ``<name>.json``.
+    progress : bool, optional
+        Progress bar (default: when stderr is a terminal).
+    keep_failures : bool
+        An FMU that fails at initialization (e.g. rejects a parameter) raises
+        :class:`~cosim.errors.SimulationError`; the files are written first (no rows,
+        ``"failed": true`` and the FMU's message). With ``keep_failures`` the failure is
+        returned as a record instead of raised (the demo reports it like any run).
+    """
     if scenario.kind == "weight_search":
         return _weight_search(scenario, out_dir, progress)
     if scenario.kind == "matched_pd":
-        return _matched_pd(scenario, out_dir, progress)
+        return _matched_pd(scenario, out_dir, progress, keep_failures)
     sim = scenario.simulation
     with Master(scenario.system) as master:
-        outcome = master.run(
-            sim.stop_time,
-            sim.step_size,
-            sim.output_interval,
-            start_time=sim.start_time,
-            algorithm=sim.algorithm,  # type: ignore[arg-type]
-            progress=progress,
-            description=scenario.name,
-        )
+        try:
+            outcome = master.run(
+                sim.stop_time,
+                sim.step_size,
+                sim.output_interval,
+                start_time=sim.start_time,
+                algorithm=sim.algorithm,  # type: ignore[arg-type]
+                progress=progress,
+                description=scenario.name,
+            )
+        except SimulationError as error:
+            record = _finish(scenario, _failed(master, sim, str(error)), out_dir, {"failed": True})
+            if keep_failures:
+                return record
+            raise
     return _finish(scenario, outcome, out_dir, {})
+
+
+def _failed(master: Master, sim: Any, reason: str) -> RunOutcome:
+    """The outcome of a run that failed before its first step: no rows."""
+    dtype = np.dtype([("time", np.float64)] + [(n, np.float64) for n in master.signal_names])
+    return RunOutcome(
+        result=np.empty(0, dtype=dtype),
+        diverged=True,
+        diverged_at=sim.start_time,
+        reason=reason,
+        steps=0,
+        wall_time=0.0,
+        init_time=0.0,
+        messages=list(master.messages),
+        settings={"stop_time": sim.stop_time, "step_size": sim.step_size},
+    )
 
 
 def _matrix(result: np.ndarray, signal: str, n: int) -> list[list[float]]:
@@ -305,7 +346,9 @@ def effective_gains(
     return kp, kd
 
 
-def _matched_pd(scenario: Scenario, out_dir: Path | None, progress: bool | None) -> RunRecord:
+def _matched_pd(
+    scenario: Scenario, out_dir: Path | None, progress: bool | None, keep_failures: bool
+) -> RunRecord:
     """PD whose gains are the effective linear gains of a neurocontroller scenario."""
     mp = scenario.matched_pd
     dist = scenario.system.component(mp["controller"]).fmu.parent
@@ -315,10 +358,20 @@ def _matched_pd(scenario: Scenario, out_dir: Path | None, progress: bool | None)
         {mp["controller"]: {"kp": kp.tolist(), "kd": kd.tolist()}}
     )
     run = replace(scenario, system=system, kind="run")
-    record = run_scenario(run, None, progress=progress)
-    extra = {"matched_pd": {"reference": mp["reference"], "kp": kp.tolist(), "kd": kd.tolist()}}
-    record = _finish(replace(scenario, system=system), record.outcome, out_dir, extra)
-    return record
+    extra: dict[str, Any] = {
+        "matched_pd": {"reference": mp["reference"], "kp": kp.tolist(), "kd": kd.tolist()}
+    }
+    try:
+        record = run_scenario(run, None, progress=progress)
+    except SimulationError as error:
+        with Master(system) as master:
+            outcome = _failed(master, scenario.simulation, str(error))
+        extra["failed"] = True
+        record = _finish(replace(scenario, system=system), outcome, out_dir, extra)
+        if keep_failures:
+            return record
+        raise
+    return _finish(replace(scenario, system=system), record.outcome, out_dir, extra)
 
 
 def scenario_metrics(scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any]:

@@ -184,7 +184,7 @@ class DaskExecutor:
         window = self.window or max(16, 4 * sum(self.client.nthreads().values()))
         token = uuid.uuid4().hex[:8]
         pending = iter(specs)
-        in_flight: dict[str, RunSpec] = {}
+        in_flight: dict[str, tuple[RunSpec, Any]] = {}
         attempts: dict[str, int] = {}
         completed = as_completed()
 
@@ -192,7 +192,7 @@ class DaskExecutor:
             attempt = attempts[spec.key] = attempts.get(spec.key, 0) + 1
             key = f"neurofmu-run-{spec.index}-{spec.key}-{token}-{attempt}"
             future = self.client.submit(execute_run, runner, spec, key=key, pure=False)
-            in_flight[future.key] = spec
+            in_flight[future.key] = (spec, future)
             completed.add(future)
 
         def submit_next() -> bool:
@@ -206,28 +206,28 @@ class DaskExecutor:
                 break
         try:
             for future in completed:
-                spec = in_flight.pop(future.key)
+                spec, _ = in_flight.pop(future.key)
                 try:
                     # blocks if the result was lost with a dying worker and is being recomputed
                     outcome = future.result()
                 except CancelledError:
-                    future.release()
                     continue  # not recorded: it runs again on resume
                 except Exception as exc:  # the task failed in Dask (KilledWorker, pickling)
-                    future.release()
                     killed = type(exc).__name__ == "KilledWorker"
                     if killed and attempts[spec.key] <= self.killed_worker_retries:
                         submit(spec)
                         continue
                     message = _one_line(f"{type(exc).__name__}: {exc}")
                     outcome = RunOutcome(spec.key, "error", message)
-                future.release()
+                finally:
+                    future.release()
                 yield spec, outcome
                 submit_next()
         finally:
-            for key in list(in_flight):
+            leftover = [future for _, future in in_flight.values()]
+            if leftover:  # interrupted: do not leave the campaign's tasks running
                 with contextlib.suppress(Exception):
-                    self.client.cancel([key])
+                    self.client.cancel(leftover)
 
 
 @contextlib.contextmanager

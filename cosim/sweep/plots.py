@@ -42,6 +42,17 @@ def _groups(rows: Sequence[Mapping[str, Any]], axis: str | None) -> dict[str, li
     return out
 
 
+def _unit(metric: str) -> str:
+    """Unit suffix of the known metrics (SI, as in cosim.metrics)."""
+    if metric.startswith(("rms_", "final_error")):
+        return " [rad]"
+    if metric == "max_abs_torque":
+        return " [N·m]"
+    if metric.endswith("wall_time_s"):
+        return " [s]"
+    return ""
+
+
 def _label(value: Any) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
@@ -94,7 +105,9 @@ def _heatmaps(campaign: Campaign, rows: Sequence[Mapping[str, Any]], axes: list[
         panel.set_title(label if group_axis is None else f"{group_axis} = {label}", fontsize=9)
     panels[0][0].set_ylabel(ax_y.name)
     if image is not None:
-        fig.colorbar(image, ax=panels[0].tolist(), label=f"{metric} (median, bounded runs)")
+        fig.colorbar(
+            image, ax=panels[0].tolist(), label=f"{metric}{_unit(metric)}, median of bounded runs"
+        )
     fig.suptitle(f"{campaign.name}: {metric} (× = all runs diverged or failed)", fontsize=10)
     return fig
 
@@ -126,7 +139,7 @@ def _curves(campaign: Campaign, rows: Sequence[Mapping[str, Any]], axis: Any) ->
     if log:
         ax.set_yscale("log")
     ax.set_xlabel(axis.name)
-    ax.set_ylabel(f"{metric} (median, bounded runs)")
+    ax.set_ylabel(f"{metric}{_unit(metric)}, median of bounded runs")
     ax.grid(True, alpha=0.3)
     if campaign.group_axis:
         ax.legend(title=campaign.group_axis, fontsize=8)
@@ -155,7 +168,7 @@ def _distribution(campaign: Campaign, rows: Sequence[Mapping[str, Any]]) -> Any:
     flat = [v for d in data for v in d]
     if flat and min(flat) > 0 and max(flat) / min(flat) > 20:
         ax.set_yscale("log")
-    ax.set_ylabel(f"{metric} (bounded runs)")
+    ax.set_ylabel(f"{metric}{_unit(metric)}, bounded runs")
     ax.grid(True, axis="y", alpha=0.3)
     ax.set_title(f"{campaign.name}: Monte Carlo, {campaign.samples} samples per point", fontsize=10)
     return fig

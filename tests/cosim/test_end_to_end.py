@@ -223,3 +223,38 @@ def test_identification_input_drives_the_robot_with_a_zero_order_hold(plant_fmu,
         np.testing.assert_allclose(
             result[f"plant.theta[{i}]"], twin.theta[:, i - 1], rtol=0, atol=1e-9
         )
+
+
+def test_a_parameter_the_fmu_rejects_is_one_line_and_a_failed_record(
+    plant_fmu, controller_fmu, tmp_path, capsys
+):
+    import json
+
+    from cosim.cli import main
+
+    args = [
+        "run",
+        "pd_b",
+        "--set",
+        f"components.plant.fmu={plant_fmu}",
+        "--set",
+        f"components.controller.fmu={controller_fmu}",
+        "--set",
+        "controller.kp=[[-1.0, 0.0], [0.0, -1.0]]",
+        "--stop-time",
+        "1",
+        "--out",
+        str(tmp_path),
+        "--no-progress",
+    ]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "kp" in err
+    meta = json.loads((tmp_path / "pd_b.json").read_text())
+    assert meta["failed"] is True
+    assert "kp" in meta["reason"]
+    scenario = _pd(plant_fmu, controller_fmu, "controller.kp=[[-1.0, 0.0], [0.0, -1.0]]")
+    record = run_scenario(scenario, tmp_path / "kept", keep_failures=True)
+    assert record.extra["failed"] is True
+    assert len(record.outcome.result) == 0
