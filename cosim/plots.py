@@ -50,7 +50,7 @@ def plot_tracking(
     Parameters
     ----------
     runs : sequence of (label, result)
-        Results to overlay; the reference is taken from the first.
+        Results to overlay; the reference is taken from the longest.
     joint : int
         1 or 2.
     stem : Path
@@ -65,7 +65,7 @@ def plot_tracking(
         Upper limit of the time axis.
     """
     fig, ax = plt.subplots(figsize=(8.0, 3.4))
-    first = runs[0][1]
+    first = max((result for _, result in runs), key=len)  # the reference of the longest run
     ref = f"{reference}[{joint}]"
     styles = ["-", "-", "--", ":"]
     colors = ["tab:blue", "tab:red", "tab:green", "tab:purple"]
