@@ -73,9 +73,14 @@ def singular_value_gain(s: np.ndarray, threshold: float, method: InverseMethod) 
     """
     if method is InverseMethod.CUTOFF:
         floor = np.maximum(s, threshold)
-        return s / (floor * floor)
+        return s / floor / floor  # not s/floor²: floor² may underflow
     if method is InverseMethod.DAMPED:
-        return s / (s * s + threshold * threshold)
+        big = np.maximum(s, threshold)  # s/(s² + ε²) written without under/overflow
+        small = np.minimum(s, threshold)
+        ratio = small / big
+        with np.errstate(over="ignore"):  # only in the branch np.where discards
+            branch = np.where(s >= threshold, 1.0 / big, small / threshold / threshold)
+        return branch / (1.0 + ratio**2)
     cut = threshold * (float(np.max(s)) if s.size else 0.0)
     safe = np.where(s > cut, s, 1.0)
     return np.where(s > cut, 1.0 / safe, 0.0)
@@ -114,6 +119,11 @@ def robust_inverse(
     condition : float
         ``s_max / s_min`` of ``matrix`` (``inf`` when singular).
     """
+    scale = float(np.max(np.abs(matrix))) if matrix.size else 0.0
+    if scale > 1e150 and method is not InverseMethod.PSEUDO:
+        # avoid overflow in the SVD and in s²: g_ε(s) = g_{ε/c}(s/c)/c for M = c·(M/c)
+        inverse, condition = robust_inverse(matrix / scale, threshold / scale, method)
+        return inverse / scale, condition
     u, s, vt = np.linalg.svd(matrix)
     gain = singular_value_gain(s, threshold, method)
     inverse = (vt.T * gain) @ u.T
@@ -133,6 +143,8 @@ def robust_inverse_2x2(
     tuple of float
         ``(i11, i12, i21, i22, condition)``.
     """
+    if max(abs(m11), abs(m12), abs(m21), abs(m22)) > 1e150 or threshold < 1e-150:
+        return _via_svd_2x2(m11, m12, m21, m22, threshold, method)  # squares would overflow
     det = m11 * m22 - m12 * m21
     s11 = m11 * m11 + m12 * m12
     s22 = m21 * m21 + m22 * m22
@@ -146,11 +158,11 @@ def robust_inverse_2x2(
     s_min = math.sqrt(lam_min)
     cond = condition_number(s_max, s_min)
     eps2 = threshold * threshold
-    if method is InverseMethod.CUTOFF and lam_min >= eps2:
+    if method is InverseMethod.CUTOFF and lam_min >= eps2 and det != 0.0:
         inv_det = 1.0 / det
         return m22 * inv_det, -m12 * inv_det, -m21 * inv_det, m11 * inv_det, cond
     if method is InverseMethod.PSEUDO:
-        return _pseudo_inverse_2x2(m11, m12, m21, m22, threshold, cond)
+        return _via_svd_2x2(m11, m12, m21, m22, threshold, method)
     # h(S) for the symmetric S = Q diag(λmax, λmin) Qᵀ, then M⁺ = Mᵀ h(S).
     if method is InverseMethod.CUTOFF:
         h_max = 1.0 / max(lam_max, eps2)
@@ -181,17 +193,12 @@ def robust_inverse_2x2(
     )
 
 
-def _pseudo_inverse_2x2(
-    m11: float, m12: float, m21: float, m22: float, rcond: float, cond: float
+def _via_svd_2x2(
+    m11: float, m12: float, m21: float, m22: float, threshold: float, method: InverseMethod
 ) -> tuple[float, float, float, float, float]:
-    inverse, _ = robust_inverse(np.array([[m11, m12], [m21, m22]]), rcond, InverseMethod.PSEUDO)
-    return (
-        float(inverse[0, 0]),
-        float(inverse[0, 1]),
-        float(inverse[1, 0]),
-        float(inverse[1, 1]),
-        cond,
-    )
+    inverse, cond = robust_inverse(np.array([[m11, m12], [m21, m22]]), threshold, method)
+    (i11, i12), (i21, i22) = inverse.tolist()
+    return i11, i12, i21, i22, cond
 
 
 @dataclass(frozen=True)

@@ -103,7 +103,7 @@ def test_plain_float_2x2_inverse_equals_the_svd_inverse(method):
             assert cond2 == pytest.approx(cond, rel=1e-6)
 
 
-finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
+finite = st.floats(allow_nan=False, allow_infinity=False) | st.floats(min_value=-1e3, max_value=1e3)
 
 
 @settings(max_examples=300, deadline=None)
