@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import importlib.metadata
+import io
 import json
 import math
 import platform
@@ -37,12 +38,13 @@ def read_result(path: Path) -> np.ndarray:
     """Read a CSV written by :func:`write_result` back into a structured array."""
     with Path(path).open(newline="") as handle:
         names = next(csv.reader(handle))
-        data = np.loadtxt(handle, delimiter=",", ndmin=2)
-    if data.size == 0:
-        data = np.empty((0, len(names)))
+        rest = handle.read()
     dtype = np.dtype([(n, np.float64) for n in names])
+    if not rest.strip():  # a run that failed before its first row
+        return np.empty(0, dtype=dtype)
+    data = np.loadtxt(io.StringIO(rest), delimiter=",", ndmin=2)
     out = np.empty(len(data), dtype=dtype)
-    out.view(np.float64).reshape(len(data), -1)[:] = data
+    out.view(np.float64).reshape(len(data), len(names))[:] = data
     return out
 
 

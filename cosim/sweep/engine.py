@@ -169,8 +169,8 @@ def run_campaign(
     limit : int, optional
         Execute at most this many pending runs (the rest stay pending for a later call).
     flush_every, flush_seconds : int, float
-        Rewrite the table after this many new rows or seconds (each row is durable in the
-        journal as soon as it finishes anyway).
+        Rewrite the table after this many new rows (or 10% of the table, if more) or seconds;
+        each row is durable in the journal as soon as it finishes anyway.
 
     Returns
     -------
@@ -204,7 +204,9 @@ def run_campaign(
                 if outcome.status != "ok":
                     bar.set_postfix_str(f"last {outcome.status}: run {spec.index}", refresh=False)
             now = time.perf_counter()
-            if store.unflushed >= flush_every or now - last_flush >= flush_seconds:
+            # rewriting the table costs O(rows): for big tables rewrite after 10% more rows
+            every = max(flush_every, len(store.rows) // 10)
+            if store.unflushed >= every or now - last_flush >= flush_seconds:
                 store.flush()
                 last_flush = now
     finally:

@@ -4,8 +4,9 @@ Layout on disk for a table ``T`` (``T = results/sweeps/NAME.parquet`` or ``.csv`
 
 - ``T`` — the table (Parquet with the campaign metadata in its schema metadata, or CSV);
 - ``T.journal.jsonl`` — rows finished since the table was last written, one JSON object per
-  line, flushed and ``fsync``-ed as each run finishes: a run that finished is on disk even if
-  the process is killed the next instant;
+  line, written to the operating system as each run finishes (a run that finished survives a
+  kill of the process the next instant) and ``fsync``-ed at least every second (so a crash of
+  the machine itself loses at most the last second of rows);
 - ``T.meta.json`` — campaign metadata (definition, versions, counts) in readable form.
 
 :meth:`ResultStore.flush` rewrites ``T`` atomically (temporary file + ``os.replace``) from the
@@ -19,6 +20,7 @@ import csv
 import json
 import math
 import os
+import time
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -163,13 +165,21 @@ class ResultStore:
         Table path; ``.csv`` selects CSV, anything else Parquet.
     metadata : Mapping, optional
         Campaign metadata written with the table.
+    sync_interval : float
+        Most seconds between ``fsync`` calls on the journal (each costs milliseconds; every row
+        reaches the operating system at once regardless).
 
     Notes
     -----
     One process writes a given table at a time (the campaign's client); workers never write.
     """
 
-    def __init__(self, path: str | Path, metadata: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        metadata: Mapping[str, Any] | None = None,
+        sync_interval: float = 1.0,
+    ) -> None:
         self.path = Path(path)
         self.format = "csv" if self.path.suffix == ".csv" else "parquet"
         self.journal_path = self.path.with_name(self.path.name + ".journal.jsonl")
@@ -178,6 +188,8 @@ class ResultStore:
         self.rows: dict[str, dict[str, Any]] = {}
         self._journal: Any = None
         self._unflushed = 0
+        self.sync_interval = sync_interval
+        self._last_sync = 0.0
 
     def load(self) -> dict[str, dict[str, Any]]:
         """Read the table and the journal; later rows win. Returns rows by run key."""
@@ -206,7 +218,7 @@ class ResultStore:
         self.rows = {}
 
     def append(self, row: Mapping[str, Any]) -> None:
-        """Record one finished run durably (journal line, flushed and fsync-ed)."""
+        """Record one finished run durably (journal line written through to the OS)."""
         row = dict(row)
         if self._journal is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -214,7 +226,10 @@ class ResultStore:
         line = json.dumps(row, allow_nan=True)
         self._journal.write(line + "\n")
         self._journal.flush()
-        os.fsync(self._journal.fileno())
+        now = time.monotonic()
+        if now - self._last_sync >= self.sync_interval:
+            os.fsync(self._journal.fileno())
+            self._last_sync = now
         self.rows[str(row["run_key"])] = row
         self._unflushed += 1
 
@@ -239,16 +254,16 @@ class ResultStore:
         meta_tmp = self.metadata_path.with_name(self.metadata_path.name + ".tmp")
         meta_tmp.write_text(json.dumps(self.metadata, indent=2, default=str) + "\n")
         os.replace(meta_tmp, self.metadata_path)
-        if self._journal is not None:
-            self._journal.close()
-            self._journal = None
+        self.close()
         if rows:
             self.journal_path.unlink(missing_ok=True)
         self._unflushed = 0
 
     def close(self) -> None:
-        """Close the journal file (rows already appended stay on disk)."""
+        """Sync and close the journal file (rows already appended stay on disk)."""
         if self._journal is not None:
+            self._journal.flush()
+            os.fsync(self._journal.fileno())
             self._journal.close()
             self._journal = None
 

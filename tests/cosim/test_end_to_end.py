@@ -258,3 +258,36 @@ def test_a_parameter_the_fmu_rejects_is_one_line_and_a_failed_record(
     record = run_scenario(scenario, tmp_path / "kept", keep_failures=True)
     assert record.extra["failed"] is True
     assert len(record.outcome.result) == 0
+
+
+def test_demo_runs_scenarios_in_workers_and_writes_the_report(
+    plant_fmu, controller_fmu, tmp_path, capsys
+):
+    import shutil
+
+    from cosim.cli import main
+
+    dist = tmp_path / "dist"
+    dist.mkdir()
+    shutil.copy(plant_fmu, dist / "TwoLinkRobot.fmu")
+    shutil.copy(controller_fmu, dist / "NeuroController.fmu")
+    args = [
+        "demo",
+        "--dist",
+        str(dist),
+        "--out",
+        str(tmp_path / "r"),
+        "--reports",
+        str(tmp_path / "reports"),
+        "--only",
+        "neuro_d",
+        "--only",
+        "pd_matched",
+    ]
+    assert main(args) == 0  # a diverged run and a rejected parameter are results
+    out = capsys.readouterr().out
+    assert "neuro_d: stopped at" in out
+    index = (tmp_path / "reports" / "paper" / "index.md").read_text()
+    assert "neuro_d" in index
+    assert "pd_matched" in index
+    assert (tmp_path / "r" / "neuro_d.csv").is_file()

@@ -24,6 +24,13 @@ def test_csv_round_trip_is_exact(tmp_path):
     np.testing.assert_array_equal(back.view(float), data.view(float))
 
 
+def test_an_empty_result_round_trips(tmp_path):
+    empty = np.empty(0, dtype=[("time", float), ("a.x", float)])
+    back = read_result(write_result(tmp_path / "e.csv", empty))
+    assert back.dtype.names == ("time", "a.x")
+    assert len(back) == 0
+
+
 def _write_scenario(tmp_path: Path, fmus: dict[str, Path], extra: str = "") -> Path:
     path = tmp_path / "loop.toml"
     path.write_text(
