@@ -260,6 +260,7 @@ def test_a_parameter_the_fmu_rejects_is_one_line_and_a_failed_record(
     assert len(record.outcome.result) == 0
 
 
+@pytest.mark.slow
 def test_demo_runs_scenarios_in_workers_and_writes_the_report(
     plant_fmu, controller_fmu, tmp_path, capsys
 ):
