@@ -54,36 +54,41 @@ class InverseMethod(StrEnum):
     PSEUDO = "pseudo"
 
 
-def singular_value_gain(s: np.ndarray, threshold: float, method: InverseMethod) -> np.ndarray:
-    """Gain ``g(s)`` applied to each singular value by :func:`robust_inverse`.
+def singular_value_gain(
+    s: np.ndarray, threshold: float, method: InverseMethod, scale: float = 1.0
+) -> np.ndarray:
+    """Gain ``g(σ)`` applied to each singular value ``σ = scale·s`` by :func:`robust_inverse`.
 
     Parameters
     ----------
     s : numpy.ndarray
-        Singular values (≥ 0).
+        Singular values (≥ 0) of the matrix divided by ``scale``.
     threshold : float
-        ε of the chosen method (> 0).
+        ε of the chosen method (> 0), in the units of σ (relative to σ_max for ``PSEUDO``).
     method : InverseMethod
         See :class:`InverseMethod`.
+    scale : float
+        ``scale > 0`` with ``σ = scale·s`` (lets matrices near the float limits be handled
+        without overflow: σ itself is never formed where it could overflow).
 
     Returns
     -------
     numpy.ndarray
-        ``g(s)``, finite and ≥ 0 for finite ``s``.
+        ``g(σ)`` (``cutoff``: ``σ/max(σ, ε)²``; ``damped``: ``σ/(σ² + ε²)``; ``pseudo``: ``1/σ``
+        above the cut-off), finite and ≥ 0.
     """
-    if method is InverseMethod.CUTOFF:
-        floor = np.maximum(s, threshold)
-        return s / floor / floor  # not s/floor²: floor² may underflow
-    if method is InverseMethod.DAMPED:
-        big = np.maximum(s, threshold)  # s/(s² + ε²) written without under/overflow
-        small = np.minimum(s, threshold)
-        ratio = small / big
-        with np.errstate(over="ignore"):  # only in the branch np.where discards
-            branch = np.where(s >= threshold, 1.0 / big, small / threshold / threshold)
-        return branch / (1.0 + ratio**2)
-    cut = threshold * (float(np.max(s)) if s.size else 0.0)
-    safe = np.where(s > cut, s, 1.0)
-    return np.where(s > cut, 1.0 / safe, 0.0)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        sigma = scale * s  # may overflow to inf: used in comparisons only
+        inv_sigma = (1.0 / scale) / s  # 1/σ, used only where σ is not small
+        if method is InverseMethod.PSEUDO:
+            cut = threshold * (float(np.max(s)) if s.size else 0.0)
+            return np.where(s > cut, inv_sigma, 0.0)
+        large = sigma >= threshold
+        rel = np.where(large, threshold * inv_sigma, sigma / threshold)  # ≤ 1
+        below = sigma / threshold / threshold  # σ/ε², used only where σ < ε
+        if method is InverseMethod.CUTOFF:
+            return np.where(large, inv_sigma, below)
+        return np.where(large, inv_sigma, below) / (1.0 + rel * rel)
 
 
 def condition_number(s_max: float, s_min: float) -> float:
@@ -120,12 +125,10 @@ def robust_inverse(
         ``s_max / s_min`` of ``matrix`` (``inf`` when singular).
     """
     scale = float(np.max(np.abs(matrix))) if matrix.size else 0.0
-    if scale > 1e150 and method is not InverseMethod.PSEUDO:
-        # avoid overflow in the SVD and in s²: g_ε(s) = g_{ε/c}(s/c)/c for M = c·(M/c)
-        inverse, condition = robust_inverse(matrix / scale, threshold / scale, method)
-        return inverse / scale, condition
-    u, s, vt = np.linalg.svd(matrix)
-    gain = singular_value_gain(s, threshold, method)
+    if scale == 0.0:
+        return np.zeros_like(matrix, dtype=float), math.inf
+    u, s, vt = np.linalg.svd(matrix / scale)  # entries ≤ 1: the SVD cannot overflow
+    gain = singular_value_gain(s, threshold, method, scale)
     inverse = (vt.T * gain) @ u.T
     return inverse, condition_number(float(s[0]), float(s[-1]))
 
