@@ -268,7 +268,7 @@ def dask_client(
     # worker no queued bystander is blamed (and counted towards KilledWorker); the statistical
     # profiler (a thread sampling every 10 ms) is of no use for FMU runs
     settings = {
-        "distributed.scheduler.worker-saturation": float(os.environ.get("SAT", "1.0")),
+        "distributed.scheduler.worker-saturation": 1.0,
         "distributed.worker.profile.enabled": False,
     }
     with dask.config.set(settings):
