@@ -268,6 +268,7 @@ def local_optimal_constrained(
     u1: np.ndarray,
     a0: np.ndarray,
     b0: np.ndarray,
+    input_map: np.ndarray | None = None,
 ) -> QPResult:
     """Constrained local optimal law (77), solved by daqp every step.
 
@@ -288,6 +289,9 @@ def local_optimal_constrained(
         U1 of (40).
     a0, b0 : numpy.ndarray
         ``(m, n)`` and ``(m,)``.
+    input_map : numpy.ndarray, optional
+        ``B`` of the variant ``A0 (U1 + B U) ≤ B0``; with ``B = [W2φ]⁻¹`` the constraint acts on
+        the applied ``γ(u)`` of (39) instead of the printed ``U1 + U``. None = as printed.
 
     Returns
     -------
@@ -299,7 +303,8 @@ def local_optimal_constrained(
 
     h = np.array(2.0 * r4, order="C")
     f = np.ascontiguousarray(2.0 * (weight @ delta_star))
-    a = np.array(a0, dtype=float, order="C")  # daqp needs writable buffers
+    a = np.array(a0 if input_map is None else a0 @ input_map, dtype=float, order="C")
+    # (np.array copies: daqp needs writable buffers)
     bupper = np.ascontiguousarray(b0 - a0 @ u1, dtype=float)
     blower = np.full_like(bupper, -1e30)
     sense = np.zeros(bupper.shape[0], dtype=np.int32)

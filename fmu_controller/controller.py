@@ -283,6 +283,7 @@ def _compensation(
     m: Measurement,
     delta_star: np.ndarray,
     u1: np.ndarray,
+    w2phi_inverse: np.ndarray,
 ) -> tuple[np.ndarray, int]:
     """U2 of the configured compensator and the QP exit flag (0 = no QP)."""
     comp = config.compensator
@@ -294,7 +295,13 @@ def _compensation(
         if config.n_constraints == 0:
             return local_optimal_unconstrained(delta_star, config.local_optimal_gain), 0
         qp = local_optimal_constrained(
-            delta_star, config.local_optimal_weight, config.r4, u1, config.a0, config.b0
+            delta_star,
+            config.local_optimal_weight,
+            config.r4,
+            u1,
+            config.a0,
+            config.b0,
+            w2phi_inverse if config.qp_on_input else None,
         )
         return qp.u2, qp.exitflag
     if comp is Compensator.EXACT or comp is Compensator.APPROXIMATE:
@@ -369,7 +376,7 @@ def compute_control(
         command = pd_control(position_error, velocity_error, config.kp, config.kd)
     else:
         u1 = lin.u1
-        u2, exitflag = _compensation(config, state, m, delta_star, u1)
+        u2, exitflag = _compensation(config, state, m, delta_star, u1, lin.w2phi_inverse)
         command = u1 + lin.w2phi_inverse @ u2
     u = apply_input_limits(command, idc.input_bound, config.torque_limit)
     return ControlResult(
@@ -484,6 +491,7 @@ def _compute_control_two_channel(
                     np.array([u1a, u1b]),
                     config.a0,
                     config.b0,
+                    np.array([[i11, i12], [i21, i22]]) if config.qp_on_input else None,
                 )
                 u2a, u2b = qp.u2.tolist()
                 exitflag = qp.exitflag

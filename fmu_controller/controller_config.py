@@ -167,6 +167,9 @@ class ControllerConfig:
         or a negative value, as the FMU passes it) = the LQ gain ``K = R4⁻¹P4``.
     a0, b0 : numpy.ndarray
         Constraints ``A0 (U1 + U2) ≤ B0`` of (77), shapes (m, n), (m,); m = 0 = unconstrained.
+    qp_on_input : bool
+        False (default): (77) as printed, on ``U1 + U2``. True: on the applied
+        ``γ(u) = U1 + [W2φ]⁻¹U2`` of (39), ``A0 (U1 + [W2φ]⁻¹U2) ≤ B0`` (e.g. torque bounds).
     torque_limit : float
         Actuator limit |u_i| ≤ torque_limit applied last (inf = none).
     lambda_outer : numpy.ndarray
@@ -207,6 +210,7 @@ class ControllerConfig:
     inverse_method: InverseMethod = InverseMethod.CUTOFF
     inverse_threshold: float = 1e-3
     identifier_uses_dx: bool = False
+    qp_on_input: bool = False
 
     # Derived design quantities (not parameters).
     p3: np.ndarray = field(init=False, repr=False)
@@ -248,9 +252,10 @@ class ControllerConfig:
         if not isinstance(self.sliding_p3_inverse, bool | np.bool_):
             raise ConfigurationError("sliding_p3_inverse", "must be a bool")
         set_(self, "sliding_p3_inverse", bool(self.sliding_p3_inverse))
-        if not isinstance(self.identifier_uses_dx, bool | np.bool_):
-            raise ConfigurationError("identifier_uses_dx", "must be a bool")
-        set_(self, "identifier_uses_dx", bool(self.identifier_uses_dx))
+        for flag in ("identifier_uses_dx", "qp_on_input"):
+            if not isinstance(getattr(self, flag), bool | np.bool_):
+                raise ConfigurationError(flag, "must be a bool")
+            set_(self, flag, bool(getattr(self, flag)))
         for name in ("boundary_layer", "disturbance_bound", "difference_interval"):
             set_(self, name, _scalar(name, getattr(self, name), positive=False))
         set_(

@@ -258,6 +258,18 @@ def test_constrained_local_optimal_respects_77_and_equals_the_unconstrained_law_
     assert np.any(np.isclose(lhs, b0, atol=1e-6))  # the constraints were active
 
 
+def test_constraint_on_the_applied_input_bounds_gamma_u():
+    """qp_on_input: A0(U1 + [W2φ]⁻¹U2) ≤ B0, i.e. the applied γ(u) of (39) respects the bounds."""
+    a0 = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    b0 = np.full(4, 0.3)
+    cfg = controller(Compensator.LOCAL_OPTIMAL, a0=a0, b0=b0, qp_on_input=True)
+    res = simulate(cfg, X0, 1.0, X_REF)
+    assert np.all(res["u"] @ a0.T <= b0 + 1e-6)
+    assert np.any(np.isclose(res["u"] @ a0.T, b0, atol=1e-6))
+    free = simulate(controller(Compensator.LOCAL_OPTIMAL), X0, 1.0, X_REF)
+    assert np.max(np.abs(free["u"])) > 0.3  # the bound is binding
+
+
 def test_paper_lambda4_of_91_is_reported_as_infeasible():
     with pytest.raises(InfeasibleDesignError):
         controller(Compensator.LOCAL_OPTIMAL, lambda4=4.5 * np.eye(2))
@@ -434,6 +446,8 @@ def test_hostile_state_dicts_are_rejected(mutate):
         ("inverse_method", "magic"),
         ("inverse_threshold", 0.0),
         ("sliding_p3_inverse", "yes"),
+        ("qp_on_input", 1),
+        ("identifier_uses_dx", "no"),
         ("identifier", None),
     ],
 )
@@ -486,6 +500,7 @@ def test_two_channel_fast_path_equals_the_numpy_path(comp, level):
         {"boundary_layer": 0.05, "torque_limit": 3.0},
         {"difference_interval": 2.5e-3, "inverse_method": "damped", "inverse_threshold": 0.5},
         {"a0": np.array([[1.0, 0.0], [0.0, -1.0]]), "b0": np.array([0.5, 0.5])},
+        {"a0": np.array([[1.0, 1.0]]), "b0": np.array([0.2]), "qp_on_input": True},
     ]
     for changes in variants:
         ident_cfg = dataclasses.replace(
