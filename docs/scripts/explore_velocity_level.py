@@ -152,11 +152,11 @@ def run(
     )
 
 
-def position_level(t_end: float = 5.0, dt: float = 0.01) -> None:
+def position_level(t_end: float = 5.0, dt: float = 0.01, torque_limit: float = math.inf) -> None:
     """The paper's configuration as printed (x = θ), 10 ms communication step by default."""
     for comp in Compensator:
-        cfg = ControllerConfig.paper(comp)
-        label = f"position/paper {comp.name} dt={dt * 1e3:g}ms"
+        cfg = ControllerConfig.paper(comp, torque_limit=torque_limit)
+        label = f"position/paper {comp.name} dt={dt * 1e3:g}ms limit={torque_limit:g}"
         print(run(label, cfg, dt, t_end, t_settle=0.0).line(), flush=True)
 
 
@@ -296,10 +296,11 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--dt", type=float, default=None, help="control period (s)")
     parser.add_argument("--t-change", type=float, default=480.0, help="robot change (explore)")
     parser.add_argument("--t-settle", type=float, default=100.0, help="start of the RMS window")
+    parser.add_argument("--torque-limit", type=float, default=math.inf, help="position only")
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")
     if args.what == "position":
-        position_level(args.t_end or 5.0, args.dt or 0.01)
+        position_level(args.t_end or 5.0, args.dt or 0.01, args.torque_limit)
     elif args.what == "velocity":
         velocity_defaults(args.t_end or 600.0, args.dt or 1e-3)
     elif args.what == "explore":
