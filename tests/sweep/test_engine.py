@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from sweep_helpers import invocations, logged_run
 
 from cosim.sweep import CampaignError, ResultStore, main, run_campaign
@@ -147,12 +148,15 @@ def test_cli_reports_an_invalid_campaign_in_one_line(tmp_path: Path, capsys) -> 
     assert isinstance(CampaignError("a", "b"), ValueError)
 
 
-def test_a_killed_campaign_resumes_without_repeating_finished_runs(tmp_path: Path) -> None:
+@pytest.mark.parametrize("where", [["--serial"], ["--workers", "1"]], ids=["serial", "dask"])
+def test_a_killed_campaign_resumes_without_repeating_finished_runs(
+    tmp_path: Path, where: list[str]
+) -> None:
     """SIGKILL the campaign process mid-way (no cleanup at all), then run it again."""
     path = write_cli_campaign(tmp_path, 0.3)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), *sys.path])}
     journal = tmp_path / "cli.parquet.journal.jsonl"
-    command = [sys.executable, "-m", "cosim.sweep", str(path), "--serial", "--no-plots"]
+    command = [sys.executable, "-m", "cosim.sweep", str(path), *where, "--no-plots"]
     process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
