@@ -189,8 +189,9 @@ def plot_campaign(
     Returns
     -------
     list of Path
-        Files written: ``heatmap.*`` for a 2-D grid (besides the group axis), ``curves.*`` for
-        a 1-D one, ``distribution.*`` when there are random axes.
+        Files written: ``heatmap.*`` for a grid of 2 or more axes besides the group axis (over
+        the last two, each cell the median over the other axes and the samples), ``curves.*``
+        for a 1-D one, ``distribution.*`` when there are random axes.
     """
     import matplotlib
 
@@ -201,8 +202,8 @@ def plot_campaign(
     axes = [a for a in campaign.grid if a.name != campaign.group_axis]
     written: list[Path] = []
     figures = []
-    if len(axes) == 2:
-        figures.append(("heatmap", _heatmaps(campaign, rows, axes)))
+    if len(axes) >= 2:  # the last two grid axes; cells aggregate over any others
+        figures.append(("heatmap", _heatmaps(campaign, rows, axes[-2:])))
     elif len(axes) == 1:
         figures.append(("curves", _curves(campaign, rows, axes[0])))
     if campaign.random:
