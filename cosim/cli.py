@@ -326,6 +326,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(str(error), 1)
     except KeyboardInterrupt:
         return _fail("interrupted; results written so far are kept", 130)
+    except Exception as error:  # one line; NEUROFMU_DEBUG=1 shows the traceback
+        import os
+
+        if os.environ.get("NEUROFMU_DEBUG"):
+            raise
+        first = str(error).splitlines()[0] if str(error) else ""
+        return _fail(f"{type(error).__name__}: {first} (NEUROFMU_DEBUG=1 for details)", 1)
 
 
 if __name__ == "__main__":
