@@ -259,6 +259,15 @@ def _matrix(rows: list[list[float]]) -> str:
     return "[" + ", ".join("[" + ", ".join(f"{v:.3g}" for v in row) + "]" for row in rows) + "]"
 
 
+def _status(meta: Mapping[str, Any]) -> str:
+    """How a run ended, in a few words."""
+    if meta.get("failed"):
+        return f"failed at initialization ({meta.get('reason', '')})"
+    if meta.get("diverged"):
+        return f"diverged at t = {_fmt(meta.get('diverged_at'))} s"
+    return "completed"
+
+
 def _summary(runs: Mapping[str, Mapping[str, Any]], groups: Mapping[str, list[str]]) -> list[str]:
     """One bullet per neurocontrol run with its verdict, plus the frozen/matched comparisons."""
     out = []
@@ -269,28 +278,26 @@ def _summary(runs: Mapping[str, Mapping[str, Any]], groups: Mapping[str, list[st
             base = rep.get("baseline")
             if base in runs:
                 out.append(f"- `{name}` ({rep.get('title', name)}): {_verdict(meta, runs[base])}")
+            if "matched_pd" in meta:
+                out.append(f"- `{name}` ({rep.get('title', name)}): {_extra(meta)}")
             other = rep.get("compare_with")
-            if other in runs:
-                cells = []
-                for j in (1, 2):
-                    a = _number(runs[other], f"rms_theta{j}_after")
-                    b = _number(meta, f"rms_theta{j}_after")
-                    cells.append(f"θ{j}: {_fmt(a)} (`{other}`) vs {_fmt(b)} (`{name}`)")
-                note = rep.get("note", f"`{other}` against `{name}`")
-                out.append(f"- {note}: RMS after the change " + "; ".join(cells) + " rad")
-            elif meta.get("kind") == "matched_pd" or "matched_pd" in meta:
-                status = (
-                    f"failed: {meta.get('reason', '')}"
-                    if meta.get("failed")
-                    else f"diverged at t = {_fmt(meta.get('diverged_at'))} s "
-                    f"({meta.get('reason', '')})"
-                    if meta.get("diverged")
-                    else "RMS after the change "
-                    + ", ".join(
-                        f"θ{j}: {_fmt(_number(meta, f'rms_theta{j}_after'))}" for j in (1, 2)
-                    )
-                    + " rad"
+            if other not in runs:
+                continue
+            note = rep.get("note", f"`{other}` against `{name}`")
+            pairs = [
+                (_number(runs[other], f"rms_theta{j}_after"), _number(meta, f"rms_theta{j}_after"))
+                for j in (1, 2)
+            ]
+            if any(math.isnan(v) for pair in pairs for v in pair):
+                out.append(
+                    f"- {note}: no comparison after the change (`{other}` "
+                    f"{_status(runs[other])}, `{name}` {_status(meta)})"
                 )
-                out.append(f"- `{name}` ({rep.get('title', name)}): {_extra(meta)} {status}")
+                continue
+            cells = [
+                f"θ{j}: {_fmt(a)} (`{other}`) vs {_fmt(b)} (`{name}`)"
+                for j, (a, b) in enumerate(pairs, start=1)
+            ]
+            out.append(f"- {note}: RMS after the change " + "; ".join(cells) + " rad")
     out.append("")
     return out
