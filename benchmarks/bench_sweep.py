@@ -77,6 +77,7 @@ def main() -> None:
             startup[workers] = time.perf_counter() - start
         best = {"bare": math.inf, "serial": math.inf, 1: math.inf, 2: math.inf}
         per_run_on_worker: dict[int, float] = {}
+        cpu_on_worker: dict[int, float] = {}
         for round_ in range(ROUNDS):  # interleaved rounds, best of each: the machine is shared
             start = time.perf_counter()
             for spec in specs:
@@ -100,7 +101,9 @@ def main() -> None:
                 if result.wall_time_s < best[workers]:
                     best[workers] = result.wall_time_s
                     runs = [row["wall_time_s"] for row in result.rows]
+                    cpus = [row["cpu_time_s"] for row in result.rows]
                     per_run_on_worker[workers] = sum(runs) / len(runs)
+                    cpu_on_worker[workers] = sum(cpus) / len(cpus)
                 if round_ == 0:
                     startup[f"first{workers}"] = result.wall_time_s
 
@@ -119,7 +122,8 @@ def main() -> None:
         print(
             f"Dask, {workers} worker{'s' if workers > 1 else ' '}             "
             f"{RUNS / wall:6.2f} runs/s   {wall:6.2f} s  (cluster start {start_s:.2f} s, "
-            f"mean run on a worker {per_run_on_worker[workers]:.2f} s)"
+            f"mean run on a worker {per_run_on_worker[workers]:.2f} s wall, "
+            f"{cpu_on_worker[workers]:.2f} s CPU)"
         )
     print(f"scaling efficiency 2 workers: {(t1 / t2) / 2:.2f}  (target >= 0.8)")
     print(

@@ -34,7 +34,8 @@ def make_row(spec: RunSpec, outcome: RunOutcome) -> dict[str, Any]:
 
     Columns: ``run_key, run_index, scenario, sample``, one column per axis (its dotted name),
     one per metric (prefixed ``metric.`` only if it clashes with another column), then
-    ``status, message, wall_time_s, worker, parameters`` (all the run's overrides, JSON).
+    ``status, message, wall_time_s, cpu_time_s, worker, parameters`` (the run's overrides as
+    JSON).
     """
     row: dict[str, Any] = {
         "run_key": spec.key,
@@ -52,6 +53,7 @@ def make_row(spec: RunSpec, outcome: RunOutcome) -> dict[str, Any]:
         status=outcome.status,
         message=outcome.message,
         wall_time_s=outcome.wall_time_s,
+        cpu_time_s=outcome.cpu_time_s,
         worker=outcome.worker,
         parameters=canonical_json(spec.parameters),
     )

@@ -61,6 +61,9 @@ class RunOutcome:
         Metrics (empty on error).
     wall_time_s : float
         Wall time of the run function on the worker.
+    cpu_time_s : float
+        CPU time of the worker process during the run (all its threads): the run's cost
+        independent of how busy the machine was.
     worker : str
         ``host:pid`` of the process that ran it.
     """
@@ -71,6 +74,7 @@ class RunOutcome:
     metrics: Mapping[str, Any] = field(default_factory=dict)
     wall_time_s: float = math.nan
     worker: str = ""
+    cpu_time_s: float = math.nan
 
 
 def _one_line(text: str, limit: int = 500) -> str:
@@ -109,7 +113,7 @@ def execute_run(runner: Runner, spec: RunSpec) -> RunOutcome:
         With the metrics converted to plain Python values.
     """
     worker = f"{socket.gethostname()}:{os.getpid()}"
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     try:
         raw = runner(spec.scenario, dict(spec.parameters))
         metrics = {str(k): _plain(v) for k, v in dict(raw).items()}
@@ -117,8 +121,8 @@ def execute_run(runner: Runner, spec: RunSpec) -> RunOutcome:
     except Exception as exc:  # a failed run is a row, not the end of the campaign
         metrics, status = {}, "error"
         message = _one_line(f"{type(exc).__name__}: {exc}")
-    wall = time.perf_counter() - start
-    return RunOutcome(spec.key, status, message, metrics, wall, worker)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    return RunOutcome(spec.key, status, message, metrics, wall, worker, cpu)
 
 
 class Executor(Protocol):

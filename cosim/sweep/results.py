@@ -30,7 +30,7 @@ __all__ = ["LEADING_COLUMNS", "TRAILING_COLUMNS", "ResultStore", "read_table"]
 #: Columns every row has, first in the table.
 LEADING_COLUMNS = ("run_key", "run_index", "scenario", "sample")
 #: Columns every row has, last in the table.
-TRAILING_COLUMNS = ("status", "message", "wall_time_s", "worker", "parameters")
+TRAILING_COLUMNS = ("status", "message", "wall_time_s", "cpu_time_s", "worker", "parameters")
 
 _METADATA_KEY = b"neurofmu.campaign"
 #: Columns that are text in every row (read from CSV as written, even when they look numeric).

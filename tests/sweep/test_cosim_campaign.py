@@ -17,7 +17,7 @@ from cosim.sweep.runs import expand_runs
 from cosim.sweep.scenario_runner import ScenarioRunner, toml_literal
 
 # timing, and where the run happened to find a warm master, differ between executions
-VOLATILE = frozenset({"wall_time_s", "worker", "metric.wall_time_s", "us_per_step"})
+VOLATILE = frozenset({"wall_time_s", "cpu_time_s", "worker", "metric.wall_time_s", "us_per_step"})
 VOLATILE_PLACEMENT = VOLATILE | {"reused_instances"}
 
 

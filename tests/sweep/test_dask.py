@@ -10,7 +10,7 @@ from sweep_helpers import comparable, invocations, logged_run
 from cosim.sweep import DaskExecutor, ResultStore, main, run_campaign
 from cosim.sweep.campaign import parse_campaign
 
-TIMING = frozenset({"wall_time_s", "worker"})
+TIMING = frozenset({"wall_time_s", "cpu_time_s", "worker"})
 
 
 def campaign(
