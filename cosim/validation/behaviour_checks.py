@@ -15,6 +15,7 @@ from fmpy.fmi1 import FMICallException
 
 from .checks import CheckContext, Outcome, register
 from .harness import (
+    STATUS_NAMES,
     CheckFailure,
     FmuUnderTest,
     Instance,
@@ -167,7 +168,7 @@ def state_serialize(ctx: CheckContext) -> Outcome:
 
 
 def _try_non_finite(fut: FmuUnderTest, index: int, value: float) -> tuple[str, str]:
-    """Feed one non-finite input value; return (where it was rejected or "accepted", detail)."""
+    """Feed one non-finite input value; return ("call (status)" or "accepted", detail)."""
     instance, _ = _started(fut)
     instance.run(1)
     values = fut.drive.at(instance.time)
@@ -186,7 +187,7 @@ def _try_non_finite(fut: FmuUnderTest, index: int, value: float) -> tuple[str, s
                     f"{fut.drive.names[index]}={value}: {describe_call_error(error, fut.log)} "
                     "(fatal: expected fmi2Error and a usable process)"
                 ) from error
-            where = call
+            where = f"{call} ({STATUS_NAMES[status_of(error)]})"
             detail = describe_call_error(error, fut.log)
             break
     if where == "accepted":
