@@ -377,16 +377,28 @@ class ControllerConfig:
 
     @classmethod
     def velocity_level(
-        cls, compensator: Compensator | int | str = Compensator.LOCAL_OPTIMAL, **changes: object
+        cls,
+        compensator: Compensator | int | str = Compensator.LOCAL_OPTIMAL,
+        control_period: float = 1e-3,
+        **changes: object,
     ) -> ControllerConfig:
         """Good velocity-level defaults per compensator (x = θ̇), measured in docs/controller.md.
 
-        See :data:`VELOCITY_DEFAULTS` for the values and the documentation for how they were
-        found.
+        The values (:data:`VELOCITY_DEFAULTS`) were tuned for a 1 ms control period. For a
+        coarser ``control_period`` T the sampled-data loop gain of (C), (D) and NONE, which is
+        proportional to T/‖W2φ‖, is kept by scaling their W2⁰ (and r) by T/1 ms — an empirical
+        rule that keeps them bounded up to 10 ms (with less accuracy, see the documentation).
+        Keyword ``changes`` override any field.
         """
         compensator = _enum("compensator", Compensator, compensator)
+        period = _scalar("control_period", control_period, positive=True)
         settings = dict(VELOCITY_DEFAULTS[compensator])
-        identifier_changes = settings.pop("identifier")
+        identifier_changes = dict(settings.pop("identifier"))  # type: ignore[arg-type]
+        scaled = (Compensator.SLIDING, Compensator.LOCAL_OPTIMAL, Compensator.NONE)
+        if compensator in scaled and period > 1e-3:
+            factor = period / 1e-3
+            identifier_changes["w2_0"] = factor * identifier_changes["w2_0"]
+            identifier_changes["r"] = factor * identifier_changes["r"]
         with warnings.catch_warnings():  # the paper's W2⁰ warns; the replaced one may not
             warnings.simplefilter("ignore", SingularWeightWarning)
             base = IdentifierConfig.paper()
