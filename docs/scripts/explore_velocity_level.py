@@ -163,7 +163,7 @@ def position_level(t_end: float = 5.0, dt: float = 0.01, torque_limit: float = m
 def velocity_defaults(t_end: float = 600.0, dt: float = 1e-3) -> None:
     """The chosen ``ControllerConfig.velocity_level`` defaults, each compensator and PD."""
     for comp in Compensator:
-        cfg = ControllerConfig.velocity_level(comp)
+        cfg = ControllerConfig.velocity_level(comp, control_period=dt)
         print(
             run(f"velocity/default {comp.name} dt={dt * 1e3:g}ms", cfg, dt, t_end).line(),
             flush=True,

@@ -567,3 +567,15 @@ def test_velocity_level_defaults_track_the_changed_robot_far_better_than_pd():
     ):
         rms = robot_rms_after_change(ControllerConfig.velocity_level(comp))
         assert rms < 0.2 * pd, comp.name
+
+
+def test_velocity_level_scales_w2_0_with_the_control_period():
+    base = ControllerConfig.velocity_level(Compensator.SLIDING)
+    coarse = ControllerConfig.velocity_level(Compensator.SLIDING, control_period=5e-3)
+    assert np.allclose(coarse.identifier.w2_0, 5.0 * base.identifier.w2_0)
+    assert coarse.identifier.r == pytest.approx(5.0 * base.identifier.r)
+    exact = ControllerConfig.velocity_level(Compensator.EXACT, control_period=5e-3)
+    assert np.allclose(exact.identifier.w2_0, 60.0 * np.eye(2))  # (A)/(B) are not scaled
+    with pytest.raises(ConfigurationError) as info:
+        ControllerConfig.velocity_level(Compensator.SLIDING, control_period=0.0)
+    assert info.value.field == "control_period"
