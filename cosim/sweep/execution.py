@@ -20,7 +20,7 @@ import os
 import socket
 import time
 import uuid
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -289,15 +289,3 @@ def dask_client(
     finally:
         client.close()
         cluster.close()
-
-
-def make_executor(
-    serial: bool, client: Any | None = None, window: int | None = None
-) -> SerialExecutor | DaskExecutor:
-    """Serial executor, or a Dask executor on ``client``."""
-    if serial or client is None:
-        return SerialExecutor()
-    return DaskExecutor(client, window)
-
-
-RunFunction = Callable[[str, Mapping[str, Any]], Mapping[str, Any]]

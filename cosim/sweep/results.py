@@ -21,11 +21,11 @@ import json
 import math
 import os
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["LEADING_COLUMNS", "TRAILING_COLUMNS", "ResultStore", "read_table"]
+__all__ = ["LEADING_COLUMNS", "TRAILING_COLUMNS", "ResultStore", "read_metadata", "read_table"]
 
 #: Columns every row has, first in the table.
 LEADING_COLUMNS = ("run_key", "run_index", "scenario", "sample")
@@ -272,8 +272,3 @@ def _sort_key(row: Mapping[str, Any]) -> tuple[float, str]:
     index = row.get("run_index")
     number = float(index) if isinstance(index, int | float) and math.isfinite(index) else math.inf
     return (number, str(row.get("run_key")))
-
-
-def rows_for(keys: Iterable[str], rows: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """The rows of ``keys`` that exist, in the order of ``keys``."""
-    return [dict(rows[k]) for k in keys if k in rows]

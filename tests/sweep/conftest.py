@@ -22,3 +22,13 @@ def client(dask_client: Any) -> Any:
     """The session client, with both workers up (a previous test may have killed one)."""
     dask_client.wait_for_workers(2, timeout=60)
     return dask_client
+
+
+@pytest.fixture
+def own_client() -> Iterator[Any]:
+    """A client on a new 2-worker local cluster, for tests that kill workers on purpose."""
+    from cosim.sweep.execution import dask_client as make_client
+
+    with make_client(workers=2) as client:
+        client.wait_for_workers(2, timeout=60)
+        yield client

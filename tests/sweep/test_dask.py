@@ -54,7 +54,8 @@ def test_two_workers_give_exactly_the_serial_rows(tmp_path: Path, client: Any) -
     )
 
 
-def test_a_worker_killed_mid_campaign_loses_no_row(tmp_path: Path, client: Any) -> None:
+def test_a_worker_killed_mid_campaign_loses_no_row(tmp_path: Path, own_client: Any) -> None:
+    client = own_client
     log, marker = tmp_path / "log", tmp_path / "crashed"
     base = {
         "sleep": 0.1,
@@ -87,8 +88,9 @@ def test_a_worker_killed_mid_campaign_loses_no_row(tmp_path: Path, client: Any) 
 
 
 def test_a_run_that_always_kills_its_worker_becomes_an_error_row(
-    tmp_path: Path, client: Any
+    tmp_path: Path, own_client: Any
 ) -> None:
+    client = own_client
     grid = {"plant.D": [0.0, 1.0], "test.always_crash": [False, True]}
     result = run_campaign(
         campaign(tmp_path, "poison", {"sleep": 0.05}, grid, samples=1),
