@@ -178,3 +178,15 @@ def test_a_killed_campaign_resumes_without_repeating_finished_runs(
     # every run started once, except the one in flight when the process was killed
     assert len(started) in (6, 7)
     assert sorted(set(started)) == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+
+
+def test_cli_limit_leaves_runs_pending_and_dry_run_lists_them(tmp_path: Path, capsys) -> None:
+    path = write_cli_campaign(tmp_path, 0.0)
+    argv = [str(path), "--serial", "--no-progress", "--no-plots"]
+    assert main([*argv, "--limit", "2"]) == 1  # runs remain pending
+    capsys.readouterr()
+    assert main([str(path), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[2] for line in lines[:6]] == ["ok", "ok"] + ["pending"] * 4
+    assert lines[-1].startswith("6 runs, 2 in ")
+    assert main(argv) == 0
