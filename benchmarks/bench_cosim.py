@@ -13,9 +13,9 @@ cannot be timed over a long horizon. Measured in one run:
   (:func:`fmu_controller.controller.controller_step`) and the plant's Python twin
   (:func:`plant_models.dynamics.advance`) directly -- what a researcher would write.
 
-Usage: ``python -m benchmarks cosim`` (20 s of simulated time, 20,000 steps per master);
-``python benchmarks/bench_cosim.py --stop-time 1000`` for the issue's 1000-s horizon (several
-minutes on a 2-core machine).
+Usage: ``python -m benchmarks cosim`` (20 s of simulated time, 20,000 steps per master, best
+of 3 interleaved rounds, about a minute); ``python benchmarks/bench_cosim.py --stop-time 1000
+--repeats 1`` for the issue's 1000-s horizon (about 8 minutes on a 2-core machine).
 """
 
 from __future__ import annotations
@@ -146,6 +146,9 @@ def main(argv: list[str] | None = None) -> None:
     """Print µs per communication step of the three masters and their ratios."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stop-time", type=float, default=DEFAULT_STOP_TIME)
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="interleaved rounds; the best of each is kept"
+    )
     args = parser.parse_args(argv if argv is not None else [])
     import build_fmu
     from cosim.scenario import load_scenario
@@ -156,10 +159,18 @@ def main(argv: list[str] | None = None) -> None:
         scenario = load_scenario("velocity", dist=folder / "dist", stop_time=args.stop_time)
         h = scenario.simulation.step_size
         steps = round(args.stop_time / h)
-        print(f"velocity-level scenario, h = {h * 1e3:g} ms, {args.stop_time:g} s = {steps} steps")
-        ours, bare = _ours(scenario, args.stop_time)
-        ssp = _fmpy_ssp(scenario, args.stop_time, folder)
-        loop = _monolithic(_core_config(scenario), args.stop_time, h)
+        print(
+            f"velocity-level scenario, h = {h * 1e3:g} ms, {args.stop_time:g} s = {steps} steps,"
+            f" best of {max(1, args.repeats)} interleaved rounds"
+        )
+        ours = ssp = loop = float("inf")
+        config = _core_config(scenario)
+        for _ in range(max(1, args.repeats)):  # interleaved, so load changes hit all three
+            mine, shares = _ours(scenario, args.stop_time)
+            if mine < ours:
+                ours, bare = mine, shares
+            ssp = min(ssp, _fmpy_ssp(scenario, args.stop_time, folder))
+            loop = min(loop, _monolithic(config, args.stop_time, h))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     print(f"  ours (cosim.master, Gauss-Seidel)   {ours:8.1f} µs/step")
