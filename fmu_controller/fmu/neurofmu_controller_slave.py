@@ -235,6 +235,20 @@ def _interface(n: int, m: int) -> list[_Group]:
         _Group(
             "inverse_threshold", "real", "parameter", (), "ε of the robust inverse of W2φ (39)-(40)"
         ),
+        _Group(
+            "qp_on_input",
+            "boolean",
+            "parameter",
+            (),
+            "false: constraints of (77) on U1 + U2 as printed; true: on the applied γ(u) of (39)",
+        ),
+        _Group(
+            "identifier_uses_dx",
+            "boolean",
+            "parameter",
+            (),
+            "true: the identifier's learning error uses x + τ·dx inside a step (first-order hold)",
+        ),
         # structure (build options)
         _Group("n", "integer", "constant", (), "dimension of x (structural, build option)"),
         _Group(
@@ -283,6 +297,8 @@ _FIELDS: dict[str, tuple[str, str]] = {
     "lambda_outer": ("controller", "lambda_outer"),
     "inverse_method": ("controller", "inverse_method"),
     "inverse_threshold": ("controller", "inverse_threshold"),
+    "qp_on_input": ("controller", "qp_on_input"),
+    "identifier_uses_dx": ("controller", "identifier_uses_dx"),
 }
 _PARAMETER_OF_FIELD = {(obj, f): p for p, (obj, f) in _FIELDS.items()}
 _ENUMS = {"mode": "Mode", "compensator": "Compensator", "level": "ControlLevel"}
