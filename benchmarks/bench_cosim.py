@@ -151,6 +151,8 @@ def main(argv: list[str] | None = None) -> None:
     )
     args = parser.parse_args(argv if argv is not None else [])
     import build_fmu
+    import fmu_controller.controller  # noqa: F401 - import the cores now, not mid-run
+    import plant_models.dynamics  # noqa: F401
     from cosim.scenario import load_scenario
 
     folder = Path(tempfile.mkdtemp(prefix="bench-cosim-"))
