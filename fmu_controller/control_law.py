@@ -133,6 +133,10 @@ def robust_inverse(
     return inverse, condition_number(float(s[0]), float(s[-1]))
 
 
+# Enum members as module constants: an attribute look-up on an Enum class costs ~70 ns.
+_CUTOFF, _PSEUDO = InverseMethod.CUTOFF, InverseMethod.PSEUDO
+
+
 def robust_inverse_2x2(
     m11: float, m12: float, m21: float, m22: float, threshold: float, method: InverseMethod
 ) -> tuple[float, float, float, float, float]:
@@ -159,15 +163,15 @@ def robust_inverse_2x2(
     lam_min = det * det / lam_max if lam_max > 0.0 else 0.0
     s_max = math.sqrt(lam_max)
     s_min = math.sqrt(lam_min)
-    cond = condition_number(s_max, s_min)
+    cond = s_max / s_min if s_min > 0.0 else math.inf  # condition_number, inlined
     eps2 = threshold * threshold
-    if method is InverseMethod.CUTOFF and lam_min >= eps2 and det != 0.0:
+    if method is _CUTOFF and lam_min >= eps2 and det != 0.0:
         inv_det = 1.0 / det
         return m22 * inv_det, -m12 * inv_det, -m21 * inv_det, m11 * inv_det, cond
-    if method is InverseMethod.PSEUDO:
+    if method is _PSEUDO:
         return _via_svd_2x2(m11, m12, m21, m22, threshold, method)
     # h(S) for the symmetric S = Q diag(λmax, λmin) Qᵀ, then M⁺ = Mᵀ h(S).
-    if method is InverseMethod.CUTOFF:
+    if method is _CUTOFF:
         h_max = 1.0 / max(lam_max, eps2)
         h_min = 1.0 / max(lam_min, eps2)
     else:

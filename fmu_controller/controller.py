@@ -262,10 +262,10 @@ def _references(
     return m.x_ref, m.dx_ref, m.x - m.x_ref, m.dx - m.dx_ref
 
 
-def _estimated_derivative(
-    config: ControllerConfig, state: ControllerState, x: np.ndarray
-) -> np.ndarray | None:
-    """``(x_t − x_{t−τ})/τ`` of (46) from the history, or None before the first sample."""
+def _delayed_difference(
+    config: ControllerConfig, state: ControllerState
+) -> tuple[np.ndarray, float] | None:
+    """``(x_{t−τ}, τ_used)`` for (46) from the history, or None before the first sample."""
     if not state.history_t:
         return None
     tau = config.difference_interval
@@ -274,6 +274,17 @@ def _estimated_derivative(
     tau_used = state.time - t_used
     if not tau_used > 0.0:
         return None
+    return x_past, tau_used
+
+
+def _estimated_derivative(
+    config: ControllerConfig, state: ControllerState, x: np.ndarray
+) -> np.ndarray | None:
+    """``(x_t − x_{t−τ})/τ`` of (46) from the history, or None before the first sample."""
+    past = _delayed_difference(config, state)
+    if past is None:
+        return None
+    x_past, tau_used = past
     return (x - x_past) / tau_used
 
 
@@ -340,15 +351,24 @@ def compute_control(
     measurement : Measurement
         Signals at time t.
     fast_path : bool
-        For n = 2, use the plain-float kernel :func:`_compute_control_two_channel` (the same
-        mathematics; a test holds it equal to this NumPy path to rounding).
+        For n = 2, use the plain-float kernel :func:`_two_channel` (the same mathematics; a test
+        holds it equal to this NumPy path to rounding).
 
     Returns
     -------
     ControlResult
     """
-    if fast_path and config.n == 2:
-        return _compute_control_two_channel(config, state, measurement)
+    if fast_path and config.two_channel is not None:
+        r = _two_channel(config, state, _flat_measurement(measurement), 0.0, False)
+        return ControlResult(
+            u=np.array(r[0:2]),
+            u1=np.array(r[2:4]),
+            u2=np.array(r[4:6]),
+            delta_star=np.array(r[6:8]),
+            position_error=np.array(r[8:10]),
+            w2phi_condition=r[10],
+            qp_exitflag=r[11],
+        )
     m = measurement
     idc = config.identifier
     ist = state.identifier
@@ -402,87 +422,107 @@ def _logistic(z: float) -> float:
     return e / (1.0 + e)
 
 
-@lru_cache(maxsize=32)
-def _two_channel_constants(config: ControllerConfig) -> tuple:
-    """The configuration as plain floats (cached per configuration object)."""
-    idc = config.identifier
-    p = idc.activation
-    return (
-        tuple(idc.a_matrix.ravel().tolist()),
-        (*p.a.tolist(), *p.b.tolist(), *p.c.tolist()),
-        tuple(config.kp.ravel().tolist()),
-        tuple(config.kd.ravel().tolist()),
-        tuple(config.lambda_outer.ravel().tolist()),
-        tuple(config.sliding_gain_matrix.ravel().tolist()),
-        tuple(config.local_optimal_gain.ravel().tolist()),
-        min(idc.input_bound, config.torque_limit),
-        idc.input_bound,
-    )
+def _flat_measurement(m: Measurement) -> list[float]:
+    """The measurement as 14 floats in :data:`FLAT_INPUTS` order (n = 2)."""
+    return [
+        *m.x.tolist(),
+        *m.dx.tolist(),
+        *m.x_ref.tolist(),
+        *m.dx_ref.tolist(),
+        *m.u_excitation.tolist(),
+        *m.q.tolist(),
+        *m.q_ref.tolist(),
+    ]
 
 
-def _compute_control_two_channel(
-    config: ControllerConfig, state: ControllerState, m: Measurement
-) -> ControlResult:
-    """:func:`compute_control` for n = 2 on plain floats (same equations, same order)."""
+# Enum members as module constants: an attribute look-up on an Enum class costs ~70 ns.
+_PD, _EXACT, _APPROXIMATE = Compensator.PD, Compensator.EXACT, Compensator.APPROXIMATE
+_SLIDING, _LOCAL_OPTIMAL = Compensator.SLIDING, Compensator.LOCAL_OPTIMAL
+
+
+def _two_channel(
+    config: ControllerConfig, state: ControllerState, v: list[float], dt: float, advance: bool
+) -> tuple:
+    """One sample for n = 2 on plain floats: :func:`compute_control`, then (``advance``) the
+    identifier step of :func:`controller_step` — the same equations in the same order.
+
+    The identifier part is the identifier's own float kernel
+    (:func:`fmu_controller.identifier._advance_floats`), given the σ(x), φ(x) evaluated here
+    for (39)–(40) (series-parallel form only: the caller checks it).
+
+    Parameters
+    ----------
+    v : list of float
+        The measurement in :data:`FLAT_INPUTS` order.
+
+    Returns
+    -------
+    tuple
+        ``advance`` False: ``(u (2), U1 (2), U2 (2), Δ* (2), θ − θ* (2), cond(W2φ), QP flag)``.
+        ``advance`` True: ``(new ControllerState, values, scalars)``: ``values`` one array
+        ``(x̂ (2), W1 (4), W2 (4), u (2), U1 (2), U2 (2), Δ* (2))`` whose first twelve entries
+        the new state's arrays are views of, ``scalars`` the floats
+        ``(identification error, tracking error, position error, dead zone, w2 distance,
+        cond(W2φ), QP flag)`` of :class:`ControllerOutput`.
+    """
     (
         (a11, a12, a21, a22),
         (act_a1, act_a2, act_b1, act_b2, act_c1, act_c2),
-        kp, kd, lam, gs, gk, bound, input_bound,
-    ) = _two_channel_constants(config)  # fmt: skip
-    x1, x2 = m.x.tolist()
-    r1, r2 = m.x_ref.tolist()
-    dr1, dr2 = m.dx_ref.tolist()
-    if config.level is ControlLevel.VELOCITY:
-        q1, q2 = m.q.tolist()
-        qr1, qr2 = m.q_ref.tolist()
-        e1, e2 = q1 - qr1, q2 - qr2
-        de1, de2 = x1 - r1, x2 - r2
+        kp, kd, lam, gs, gk, bound, input_bound, identifier_constants,
+        velocity, series_parallel, identify, comp, threshold, method, eps, constrained, uses_dx,
+    ) = config.two_channel  # fmt: skip
+    x1, x2, d1, d2, r1, r2, dr1, dr2 = v[0:8]
+    if velocity:
+        e1 = v[10] - v[12]  # θ − θ*
+        e2 = v[11] - v[13]
+        de1 = x1 - r1
+        de2 = x2 - r2
         xs1 = r1 - (lam[0] * e1 + lam[1] * e2)  # v* = θ̇* − Λ(θ − θ*)
         xs2 = r2 - (lam[2] * e1 + lam[3] * e2)
         ph1 = dr1 - (lam[0] * de1 + lam[1] * de2)  # ϕ = θ̈* − Λ(θ̇ − θ̇*)
         ph2 = dr2 - (lam[2] * de1 + lam[3] * de2)
     else:
-        d1, d2 = m.dx.tolist()
-        e1, e2 = x1 - r1, x2 - r2
-        de1, de2 = d1 - dr1, d2 - dr2
+        e1 = x1 - r1
+        e2 = x2 - r2
+        de1 = d1 - dr1
+        de2 = d2 - dr2
         xs1, xs2, ph1, ph2 = r1, r2, dr1, dr2
-    ds1, ds2 = x1 - xs1, x2 - xs2  # Δ* (37)
+    ds1 = x1 - xs1  # Δ* (37)
+    ds2 = x2 - xs2
     ist = state.identifier
     xh1, xh2 = ist.x_hat.tolist()
     (w11, w12), (w21, w22) = ist.w1.tolist()
     (v11, v12), (v21, v22) = ist.w2.tolist()
-    z1, z2 = (x1, x2) if config.identifier.series_parallel else (xh1, xh2)
-    lg1 = act_a1 * _logistic(act_b1 * z1)
-    lg2 = act_a2 * _logistic(act_b2 * z2)
-    s1, s2 = lg1 - act_c1, lg2 - act_c2  # σ (4)
-    f1, f2 = lg1 + act_c1, lg2 + act_c2  # φ (5)
+    if series_parallel:
+        lg1 = act_a1 * _logistic(act_b1 * x1)
+        lg2 = act_a2 * _logistic(act_b2 * x2)
+    else:
+        lg1 = act_a1 * _logistic(act_b1 * xh1)
+        lg2 = act_a2 * _logistic(act_b2 * xh2)
+    s1 = lg1 - act_c1  # σ (4)
+    s2 = lg2 - act_c2
+    f1 = lg1 + act_c1  # φ (5)
+    f2 = lg2 + act_c2
     i11, i12, i21, i22, cond = robust_inverse_2x2(
-        v11 * f1, v12 * f2, v21 * f1, v22 * f2, config.inverse_threshold, config.inverse_method
+        v11 * f1, v12 * f2, v21 * f1, v22 * f2, threshold, method
     )
     exitflag = 0
     u1a = u1b = u2a = u2b = 0.0
-    comp = config.compensator
-    if config.mode is Mode.IDENTIFY:
-        c1, c2 = m.u_excitation.tolist()
-    elif comp is Compensator.PD:
+    if identify:
+        c1 = v[8]
+        c2 = v[9]
+    elif comp is _PD:
         c1 = -(kp[0] * e1 + kp[1] * e2) - (kd[0] * de1 + kd[1] * de2)  # (87)
         c2 = -(kp[2] * e1 + kp[3] * e2) - (kd[2] * de1 + kd[3] * de2)
     else:
         b1 = ph1 - (a11 * xs1 + a12 * xs2) - (w11 * s1 + w12 * s2)  # (40)
         b2 = ph2 - (a21 * xs1 + a22 * xs2) - (w21 * s1 + w22 * s2)
-        u1a, u1b = i11 * b1 + i12 * b2, i21 * b1 + i22 * b2
-        if comp is Compensator.SLIDING:  # (61), Remark 7
-            eps = config.boundary_layer
-            if eps > 0.0:
-                t1 = min(max(ds1 / eps, -1.0), 1.0)
-                t2 = min(max(ds2 / eps, -1.0), 1.0)
-            else:
-                t1 = (ds1 > 0.0) - (ds1 < 0.0)
-                t2 = (ds2 > 0.0) - (ds2 < 0.0)
-            u2a, u2b = -(gs[0] * t1 + gs[1] * t2), -(gs[2] * t1 + gs[3] * t2)
-        elif comp is Compensator.LOCAL_OPTIMAL:
-            if config.n_constraints == 0:  # (78) with K
-                u2a, u2b = -(gk[0] * ds1 + gk[1] * ds2), -(gk[2] * ds1 + gk[3] * ds2)
+        u1a = i11 * b1 + i12 * b2
+        u1b = i21 * b1 + i22 * b2
+        if comp is _LOCAL_OPTIMAL:
+            if not constrained:  # (78) with K
+                u2a = -(gk[0] * ds1 + gk[1] * ds2)
+                u2b = -(gk[2] * ds1 + gk[3] * ds2)
             else:  # (77)
                 qp = local_optimal_constrained(
                     np.array([ds1, ds2]),
@@ -495,19 +535,35 @@ def _compute_control_two_channel(
                 )
                 u2a, u2b = qp.u2.tolist()
                 exitflag = qp.exitflag
-        elif comp is Compensator.EXACT or comp is Compensator.APPROXIMATE:  # (43), (47)
+        elif comp is _SLIDING:  # (61), Remark 7
+            if eps > 0.0:
+                t1 = min(max(ds1 / eps, -1.0), 1.0)
+                t2 = min(max(ds2 / eps, -1.0), 1.0)
+            else:
+                t1 = (ds1 > 0.0) - (ds1 < 0.0)
+                t2 = (ds2 > 0.0) - (ds2 < 0.0)
+            u2a = -(gs[0] * t1 + gs[1] * t2)
+            u2b = -(gs[2] * t1 + gs[3] * t2)
+        elif comp is _EXACT or comp is _APPROXIMATE:  # (43), (47)
             p1, p2 = state.u_prev.tolist()
             p1 = min(max(p1, -input_bound), input_bound)  # γ(u_prev) (3)
             p2 = min(max(p2, -input_bound), input_bound)
-            g1, g2 = f1 * p1, f2 * p2
+            g1 = f1 * p1
+            g2 = f2 * p2
             dh1 = a11 * xh1 + a12 * xh2 + w11 * s1 + w12 * s2 + v11 * g1 + v12 * g2
             dh2 = a21 * xh1 + a22 * xh2 + w21 * s1 + w22 * s2 + v21 * g1 + v22 * g2
-            if comp is Compensator.EXACT:
-                dx1, dx2 = m.dx.tolist()
+            if comp is _EXACT:
+                dx1, dx2 = d1, d2
             else:
-                estimate = _estimated_derivative(config, state, m.x)
-                dx1, dx2 = (dh1, dh2) if estimate is None else estimate.tolist()
-            o1, o2 = x1 - xh1, x2 - xh2
+                past = _delayed_difference(config, state)
+                if past is None:
+                    dx1, dx2 = dh1, dh2
+                else:
+                    (px1, px2), tau_used = past[0].tolist(), past[1]
+                    dx1 = (x1 - px1) / tau_used  # (46)
+                    dx2 = (x2 - px2) / tau_used
+            o1 = x1 - xh1
+            o2 = x2 - xh2
             u2a = a11 * o1 + a12 * o2 - (dx1 - dh1)
             u2b = a21 * o1 + a22 * o2 - (dx2 - dh2)
         c1 = u1a + (i11 * u2a + i12 * u2b)  # (39)
@@ -515,14 +571,42 @@ def _compute_control_two_channel(
     if bound < math.inf:
         c1 = min(max(c1, -bound), bound)
         c2 = min(max(c2, -bound), bound)
-    return ControlResult(
-        u=np.array([c1, c2]),
-        u1=np.array([u1a, u1b]),
-        u2=np.array([u2a, u2b]),
-        delta_star=np.array([ds1, ds2]),
-        position_error=np.array([e1, e2]),
-        w2phi_condition=cond,
-        qp_exitflag=exitflag,
+    if not advance:
+        return c1, c2, u1a, u1b, u2a, u2b, ds1, ds2, e1, e2, cond, exitflag
+    # the identifier over [t, t + dt] with u held (series-parallel: σ(x), φ(x) as above)
+    xh1, xh2, w11, w12, w21, w22, v11, v12, v21, v22, dead_zone, error = ident._advance_floats(
+        identifier_constants,
+        xh1, xh2, w11, w12, w21, w22, v11, v12, v21, v22,
+        x1, x2, c1, c2, d1 if uses_dx else 0.0, d2 if uses_dx else 0.0,
+        s1, s2, f1, f2,
+        dt,
+    )  # fmt: skip
+    if comp is _APPROXIMATE:
+        history_t, history_x = _next_history(config, state, v[0:2], dt)
+    else:
+        history_t, history_x = [], []
+    values = np.array(
+        (xh1, xh2, w11, w12, w21, w22, v11, v12, v21, v22, c1, c2, u1a, u1b, u2a, u2b, ds1, ds2)
+    )
+    w1 = values[2:6]
+    w2 = values[6:10]
+    w1.shape = w2.shape = (2, 2)
+    new_state = ControllerState(
+        IdentifierState(values[0:2], w1, w2), values[10:12], state.time + dt, history_t, history_x
+    )
+    c11, c12, c21, c22 = identifier_constants[18:22]  # W2⁰
+    return (
+        new_state,
+        values,
+        (
+            error,  # ‖x̂(t) − x(t)‖
+            math.hypot(ds1, ds2),
+            math.hypot(e1, e2),
+            dead_zone,  # (17) at t
+            math.hypot(v11 - c11, v12 - c12, v21 - c21, v22 - c22),
+            cond,
+            exitflag,
+        ),
     )
 
 
@@ -533,7 +617,7 @@ def _next_history(
     if config.compensator is not Compensator.APPROXIMATE:
         return [], []
     times = [*state.history_t, state.time]
-    samples = [*state.history_x, x.copy()]
+    samples = [*state.history_x, np.array(x, dtype=float)]  # a copy
     next_query = state.time + dt - config.difference_interval
     keep = len(times) - 1
     if config.difference_interval > 0.0:
@@ -614,6 +698,20 @@ def controller_step(
     ValueError
         For non-finite measurements or a bad ``dt`` (from the identifier).
     """
+    if fast_path and config.two_channel is not None and config.identifier.series_parallel:
+        new_state, values, r = _two_channel(config, state, _flat_measurement(measurement), dt, True)
+        return new_state, ControllerOutput(
+            new_state.u_prev,
+            values[12:14],
+            values[14:16],
+            new_state.identifier.x_hat,
+            *r[:5],
+            r[5],
+            new_state.identifier.w1,
+            new_state.identifier.w2,
+            values[16:18],
+            r[6],
+        )
     control = compute_control(config, state, measurement, fast_path=fast_path)
     new_ident, info = ident.advance(
         config.identifier,

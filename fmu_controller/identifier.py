@@ -355,6 +355,7 @@ def _two_channel_constants(config: IdentifierConfig) -> tuple:
         config.input_bound,
         config.substeps,
         config.learning,
+        (config.r * _INSIDE_BALL) ** 2 * _INSIDE_BALL,  # squared distance surely inside the ball
     )
 
 
@@ -374,84 +375,194 @@ def _advance_two_channel(
     dt: float,
 ) -> tuple[IdentifierState, StepInfo]:
     """:func:`advance` for n = 2, series-parallel, on plain floats (see the module docstring)."""
+    constants = _two_channel_constants(config)
+    act_a1, act_a2, act_b1, act_b2, act_c1, act_c2 = constants[12:18]
+    x1, x2 = _two_floats(x)
+    u1, u2 = _two_floats(u)
+    r1, r2 = (0.0, 0.0) if dx is None else _two_floats(dx)  # Δ(τ) = x̂(τ) − (x + τ ẋ)
+    logistic1 = act_a1 * _logistic(act_b1 * x1)
+    logistic2 = act_a2 * _logistic(act_b2 * x2)
+    (p11, p12), (p21, p22) = state.w1.tolist()
+    (q11, q12), (q21, q22) = state.w2.tolist()
+    result = _advance_floats(
+        constants,
+        *state.x_hat.tolist(), p11, p12, p21, p22, q11, q12, q21, q22,
+        x1, x2, u1, u2, r1, r2,
+        logistic1 - act_c1, logistic2 - act_c2,  # σ(x), (4)
+        logistic1 + act_c1, logistic2 + act_c2,  # φ(x), (5)
+        dt,
+    )  # fmt: skip
+    values = np.array(result[:10])
+    x_hat, w1, w2 = values[0:2], values[2:6], values[6:10]
+    w1.shape = w2.shape = (2, 2)
+    return IdentifierState(x_hat, w1, w2), StepInfo(result[10], result[11])
+
+
+def _advance_floats(
+    constants: tuple,
+    xh1: float,
+    xh2: float,
+    p11: float,
+    p12: float,
+    p21: float,
+    p22: float,
+    q11: float,
+    q12: float,
+    q21: float,
+    q22: float,
+    x1: float,
+    x2: float,
+    u1: float,
+    u2: float,
+    r1: float,
+    r2: float,
+    s1: float,
+    s2: float,
+    f1: float,
+    f2: float,
+    dt: float,
+) -> tuple:
+    """The n = 2 series-parallel kernel of :func:`advance` on plain floats.
+
+    The one float implementation of the RK4 integration of (84) + (15) with the dead zone (17)
+    and the projection (16), shared by :func:`advance` and the controller's n = 2 step
+    (:mod:`fmu_controller.controller`), which passes the σ(x), φ(x) it has already evaluated.
+
+    Parameters
+    ----------
+    constants : tuple
+        :func:`_two_channel_constants` of the configuration.
+    xh1 ... q22 : float
+        x̂, W1, W2 (row-major) at t.
+    x1, x2, u1, u2, r1, r2 : float
+        Measured x, the input before the saturation γ (3), the measured ẋ (0 without it).
+    s1, s2, f1, f2 : float
+        σ(x) (4) and the diagonal of φ(x) (5).
+    dt : float
+        Step length.
+
+    Returns
+    -------
+    tuple
+        ``(x̂1, x̂2, W1 (4), W2 (4), dead_zone_active, identification_error)`` at t + dt (the
+        last two at t, see :class:`StepInfo`).
+
+    Raises
+    ------
+    ValueError
+        For non-finite x, u, ẋ or dt not finite and > 0.
+    NumericalDivergenceError
+        When the new state is not finite.
+    """
     (
         a11, a12, a21, a22,
         k11, k12, k21, k22,
         l11, l12, l21, l22,
-        act_a1, act_a2, act_b1, act_b2, act_c1, act_c2,
+        _a1, _a2, _b1, _b2, _c1, _c2,
         c11, c12, c21, c22,
-        r, threshold, bound, substeps, learning,
-    ) = _two_channel_constants(config)  # fmt: skip
-    x1, x2 = _two_floats(x)
-    u1, u2 = _two_floats(u)
-    r1, r2 = (0.0, 0.0) if dx is None else _two_floats(dx)  # Δ(τ) = x̂(τ) − (x + τ ẋ)
+        r, threshold, bound, substeps, learning, inside2,
+    ) = constants  # fmt: skip
     if not (math.isfinite(x1 + x2 + u1 + u2 + r1 + r2) and math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"x, u and dx must be finite and dt finite and > 0, got dt = {dt}")
-    xh1, xh2 = state.x_hat.tolist()
-    (p11, p12), (p21, p22) = state.w1.tolist()
-    (q11, q12), (q21, q22) = state.w2.tolist()
-
-    g1 = min(max(u1, -bound), bound)  # γ(u), (3)
-    g2 = min(max(u2, -bound), bound)
-    logistic1 = act_a1 * _logistic(act_b1 * x1)
-    logistic2 = act_a2 * _logistic(act_b2 * x2)
-    s1, s2 = logistic1 - act_c1, logistic2 - act_c2  # σ(x), (4)
-    v1, v2 = (logistic1 + act_c1) * g1, (logistic2 + act_c2) * g2  # φ(x) γ(u), (5)
-    ss, vv = s1 * s1 + s2 * s2, v1 * v1 + v2 * v2
-    m11, m12 = ss * k11 + vv * l11, ss * k12 + vv * l12  # M = ‖σ‖² K1P + ‖v‖² K2P
-    m21, m22 = ss * k21 + vv * l21, ss * k22 + vv * l22
-
-    e1, e2 = xh1 - x1, xh2 - x2
-    info = StepInfo(e1 * e1 + e2 * e2 <= threshold, math.sqrt(e1 * e1 + e2 * e2))
-    inside2 = (r * _INSIDE_BALL) ** 2 * _INSIDE_BALL  # squared distance surely inside the ball
+    # (one assignment per statement below: cheaper in CPython than tuple assignments)
+    v1 = f1 * min(max(u1, -bound), bound)  # φ(x) γ(u), (3)
+    v2 = f2 * min(max(u2, -bound), bound)
+    ss = s1 * s1 + s2 * s2
+    vv = v1 * v1 + v2 * v2
+    m11 = ss * k11 + vv * l11  # M = ‖σ‖² K1P + ‖v‖² K2P
+    m12 = ss * k12 + vv * l12
+    m21 = ss * k21 + vv * l21
+    m22 = ss * k22 + vv * l22
+    e1 = xh1 - x1
+    e2 = xh2 - x2
+    error2 = e1 * e1 + e2 * e2
+    dead_zone = error2 <= threshold
+    error = math.sqrt(error2)
     h = dt / substeps
-    half, sixth = 0.5 * h, h / 6.0
+    half = 0.5 * h
+    sixth = h / 6.0
     for i in range(substeps):
         tau = i * h
-        e1, e2 = xh1 - x1 - tau * r1, xh2 - x2 - tau * r2
+        e1 = xh1 - x1 - tau * r1
+        e2 = xh2 - x2 - tau * r2
         learn = learning and e1 * e1 + e2 * e2 > threshold
-        n11, n12, n21, n22 = (m11, m12, m21, m22) if learn else (0.0, 0.0, 0.0, 0.0)
+        if learn:
+            n11, n12, n21, n22 = m11, m12, m21, m22
+        else:
+            n11 = n12 = n21 = n22 = 0.0
         y1 = p11 * s1 + p12 * s2 + q11 * v1 + q12 * v2
         y2 = p21 * s1 + p22 * s2 + q21 * v1 + q22 * v2
         # stage 1: (x̂, y); the stage errors E are accumulated for the weight updates
-        f1, f2 = a11 * xh1 + a12 * xh2 + y1, a21 * xh1 + a22 * xh2 + y2
-        d1, d2 = -(n11 * e1 + n12 * e2), -(n21 * e1 + n22 * e2)
-        E1, E2 = e1, e2
-        sum1, sum2 = f1, f2
+        d1 = a11 * xh1 + a12 * xh2 + y1
+        d2 = a21 * xh1 + a22 * xh2 + y2
+        z1 = -(n11 * e1 + n12 * e2)
+        z2 = -(n21 * e1 + n22 * e2)
+        E1 = e1
+        E2 = e2
+        sum1 = d1
+        sum2 = d2
         # stages 2 and 3 at t + τ + h/2
-        ref1, ref2 = x1 + (tau + half) * r1, x2 + (tau + half) * r2
-        X1, X2, Y1, Y2 = xh1 + half * f1, xh2 + half * f2, y1 + half * d1, y2 + half * d2
-        e1, e2 = X1 - ref1, X2 - ref2
-        f1, f2 = a11 * X1 + a12 * X2 + Y1, a21 * X1 + a22 * X2 + Y2
-        d1, d2 = -(n11 * e1 + n12 * e2), -(n21 * e1 + n22 * e2)
-        E1, E2, sum1, sum2 = E1 + 2.0 * e1, E2 + 2.0 * e2, sum1 + 2.0 * f1, sum2 + 2.0 * f2
-        X1, X2, Y1, Y2 = xh1 + half * f1, xh2 + half * f2, y1 + half * d1, y2 + half * d2
-        e1, e2 = X1 - ref1, X2 - ref2
-        f1, f2 = a11 * X1 + a12 * X2 + Y1, a21 * X1 + a22 * X2 + Y2
-        d1, d2 = -(n11 * e1 + n12 * e2), -(n21 * e1 + n22 * e2)
-        E1, E2, sum1, sum2 = E1 + 2.0 * e1, E2 + 2.0 * e2, sum1 + 2.0 * f1, sum2 + 2.0 * f2
+        ref1 = x1 + (tau + half) * r1
+        ref2 = x2 + (tau + half) * r2
+        X1 = xh1 + half * d1
+        X2 = xh2 + half * d2
+        Y1 = y1 + half * z1
+        Y2 = y2 + half * z2
+        e1 = X1 - ref1
+        e2 = X2 - ref2
+        d1 = a11 * X1 + a12 * X2 + Y1
+        d2 = a21 * X1 + a22 * X2 + Y2
+        z1 = -(n11 * e1 + n12 * e2)
+        z2 = -(n21 * e1 + n22 * e2)
+        E1 += 2.0 * e1
+        E2 += 2.0 * e2
+        sum1 += 2.0 * d1
+        sum2 += 2.0 * d2
+        X1 = xh1 + half * d1
+        X2 = xh2 + half * d2
+        Y1 = y1 + half * z1
+        Y2 = y2 + half * z2
+        e1 = X1 - ref1
+        e2 = X2 - ref2
+        d1 = a11 * X1 + a12 * X2 + Y1
+        d2 = a21 * X1 + a22 * X2 + Y2
+        z1 = -(n11 * e1 + n12 * e2)
+        z2 = -(n21 * e1 + n22 * e2)
+        E1 += 2.0 * e1
+        E2 += 2.0 * e2
+        sum1 += 2.0 * d1
+        sum2 += 2.0 * d2
         # stage 4 at t + τ + h
-        X1, X2, Y1, Y2 = xh1 + h * f1, xh2 + h * f2, y1 + h * d1, y2 + h * d2
-        e1, e2 = X1 - x1 - (tau + h) * r1, X2 - x2 - (tau + h) * r2
-        E1, E2 = sixth * (E1 + e1), sixth * (E2 + e2)
+        X1 = xh1 + h * d1
+        X2 = xh2 + h * d2
+        Y1 = y1 + h * z1
+        Y2 = y2 + h * z2
         xh1 += sixth * (sum1 + a11 * X1 + a12 * X2 + Y1)
         xh2 += sixth * (sum2 + a21 * X1 + a22 * X2 + Y2)
         if learn:  # rank-one weight updates W1 -= K1P E σᵀ, W2 -= K2P E vᵀ (15)
-            z1, z2 = k11 * E1 + k12 * E2, k21 * E1 + k22 * E2
-            p11, p12, p21, p22 = p11 - z1 * s1, p12 - z1 * s2, p21 - z2 * s1, p22 - z2 * s2
-            z1, z2 = l11 * E1 + l12 * E2, l21 * E1 + l22 * E2
-            q11, q12, q21, q22 = q11 - z1 * v1, q12 - z1 * v2, q21 - z2 * v1, q22 - z2 * v2
-        o11, o12, o21, o22 = q11 - c11, q12 - c12, q21 - c21, q22 - c22
+            E1 = sixth * (E1 + (X1 - x1 - (tau + h) * r1))
+            E2 = sixth * (E2 + (X2 - x2 - (tau + h) * r2))
+            z1 = k11 * E1 + k12 * E2
+            z2 = k21 * E1 + k22 * E2
+            p11 -= z1 * s1
+            p12 -= z1 * s2
+            p21 -= z2 * s1
+            p22 -= z2 * s2
+            z1 = l11 * E1 + l12 * E2
+            z2 = l21 * E1 + l22 * E2
+            q11 -= z1 * v1
+            q12 -= z1 * v2
+            q21 -= z2 * v1
+            q22 -= z2 * v2
+        o11 = q11 - c11
+        o12 = q12 - c12
+        o21 = q21 - c21
+        o22 = q22 - c22
         if o11 * o11 + o12 * o12 + o21 * o21 + o22 * o22 > inside2:  # outside: project (16)
             q11, q12, q21, q22 = _project_two_channel(q11, q12, q21, q22, c11, c12, c21, c22, r)
     if not math.isfinite(xh1 + xh2 + p11 + p12 + p21 + p22 + q11 + q12 + q21 + q22):
         raise _diverged()
-    x_hat, w1, w2 = np.empty(2), np.empty((2, 2)), np.empty((2, 2))
-    x_hat[0], x_hat[1] = xh1, xh2
-    w1[0, 0], w1[0, 1], w1[1, 0], w1[1, 1] = p11, p12, p21, p22
-    w2[0, 0], w2[0, 1], w2[1, 0], w2[1, 1] = q11, q12, q21, q22
-    new_state = IdentifierState(x_hat, w1, w2)
-    return new_state, info
+    return xh1, xh2, p11, p12, p21, p22, q11, q12, q21, q22, dead_zone, error
 
 
 def _project_two_channel(
