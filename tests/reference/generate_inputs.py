@@ -12,10 +12,12 @@ TwoLinkRobot, 0–3 s
     τ1 = 6 + 3 sin 2t N·m (about the gravity torque of the stretched arm), τ2 = 1.5 cos 3t N·m
     plus a 1 N·m step at t = 1.5 s (a repeated time row: the cross-check way to write a jump).
 NeuroController, 0–3 s (open loop: the measurements do not respond to the control)
-    a measured motion θ1 = 0.5 sin t, θ2 = 0.3 sin 1.5t rad with its exact derivatives, the
-    reference θ1* = 0.6 sin 0.8t, θ2* = 0.4 cos t rad with derivatives, an excitation
-    u_e = (sin 2t, cos 3t) N·m, and q = x, q* = x* (used at velocity level only). All
-    parameters are at their start values.
+    the reference θ1* = 0.6 sin 0.8t, θ2* = 0.4 cos t rad with its derivatives, a measured
+    motion that tracks it with an error of 0.1 rad, θ1 = θ1* + 0.1 sin 3t, θ2 = θ2* + 0.1 cos 2t,
+    with its exact derivatives, an excitation u_e = (sin 2t, cos 3t) N·m (unused in control
+    mode), and q = x, q* = x* (used at velocity level only). All parameters are at their start
+    values. With this error the identification error crosses the dead-zone threshold (17) back
+    and forth and both weights learn, while u and x̂ stay moderate (|u| < 140 N·m, |x̂| < 1.3).
 """
 
 from __future__ import annotations
@@ -60,10 +62,11 @@ def plant() -> None:
 def controller() -> None:
     """``NeuroController/NeuroController_in.csv`` and ``_ref.opt``."""
     t = np.round(np.arange(0.0, 3.0 + 1e-9, 0.01), 10)
-    x = (0.5 * np.sin(t), 0.3 * np.sin(1.5 * t))
-    dx = (0.5 * np.cos(t), 0.45 * np.cos(1.5 * t))
     x_ref = (0.6 * np.sin(0.8 * t), 0.4 * np.cos(t))
     dx_ref = (0.48 * np.cos(0.8 * t), -0.4 * np.sin(t))
+    a = 0.1  # tracking-error amplitude (rad)
+    x = (x_ref[0] + a * np.sin(3.0 * t), x_ref[1] + a * np.cos(2.0 * t))
+    dx = (dx_ref[0] + 3.0 * a * np.cos(3.0 * t), dx_ref[1] - 2.0 * a * np.sin(2.0 * t))
     columns = {"time": t}
     for name, pair in (
         ("x", x),
