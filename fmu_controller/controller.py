@@ -58,6 +58,8 @@ from fmu_controller.identifier import IdentifierState
 from fmu_controller.identifier_config import IdentifierConfig
 
 __all__ = [
+    "FLAT_INPUTS",
+    "FLAT_OUTPUTS",
     "VELOCITY_DEFAULTS",
     "Compensator",
     "ControlLevel",
@@ -69,6 +71,8 @@ __all__ = [
     "Mode",
     "compute_control",
     "controller_step",
+    "controller_step_flat",
+    "flat_outputs",
     "initial_output",
 ]
 
@@ -524,21 +528,24 @@ def _two_channel(
                 u2a = -(gk[0] * ds1 + gk[1] * ds2)
                 u2b = -(gk[2] * ds1 + gk[3] * ds2)
             else:  # (77)
-                qp = local_optimal_constrained(
-                    np.array([ds1, ds2]),
-                    config.local_optimal_weight,
-                    config.r4,
-                    np.array([u1a, u1b]),
-                    config.a0,
-                    config.b0,
-                    np.array([[i11, i12], [i21, i22]]) if config.qp_on_input else None,
-                )
+                with np.errstate(all="ignore"):  # a non-finite QP falls back, see (77)
+                    qp = local_optimal_constrained(
+                        np.array([ds1, ds2]),
+                        config.local_optimal_weight,
+                        config.r4,
+                        np.array([u1a, u1b]),
+                        config.a0,
+                        config.b0,
+                        np.array([[i11, i12], [i21, i22]]) if config.qp_on_input else None,
+                    )
                 u2a, u2b = qp.u2.tolist()
                 exitflag = qp.exitflag
         elif comp is _SLIDING:  # (61), Remark 7
             if eps > 0.0:
-                t1 = min(max(ds1 / eps, -1.0), 1.0)
-                t2 = min(max(ds2 / eps, -1.0), 1.0)
+                t1 = ds1 / eps  # sat(Δ*/ε), = min(max(t, −1), 1)
+                t2 = ds2 / eps
+                t1 = -1.0 if t1 < -1.0 else 1.0 if t1 > 1.0 else t1
+                t2 = -1.0 if t2 < -1.0 else 1.0 if t2 > 1.0 else t2
             else:
                 t1 = (ds1 > 0.0) - (ds1 < 0.0)
                 t2 = (ds2 > 0.0) - (ds2 < 0.0)
@@ -546,8 +553,9 @@ def _two_channel(
             u2b = -(gs[2] * t1 + gs[3] * t2)
         elif comp is _EXACT or comp is _APPROXIMATE:  # (43), (47)
             p1, p2 = state.u_prev.tolist()
-            p1 = min(max(p1, -input_bound), input_bound)  # γ(u_prev) (3)
-            p2 = min(max(p2, -input_bound), input_bound)
+            b = input_bound  # γ(u_prev) (3), = min(max(p, −b), b) (see the identifier kernel)
+            p1 = -b if p1 < -b else b if p1 > b else p1
+            p2 = -b if p2 < -b else b if p2 > b else p2
             g1 = f1 * p1
             g2 = f2 * p2
             dh1 = a11 * xh1 + a12 * xh2 + w11 * s1 + w12 * s2 + v11 * g1 + v12 * g2
@@ -569,8 +577,8 @@ def _two_channel(
         c1 = u1a + (i11 * u2a + i12 * u2b)  # (39)
         c2 = u1b + (i21 * u2a + i22 * u2b)
     if bound < math.inf:
-        c1 = min(max(c1, -bound), bound)
-        c2 = min(max(c2, -bound), bound)
+        c1 = -bound if c1 < -bound else bound if c1 > bound else c1  # = min(max(c, −b), b)
+        c2 = -bound if c2 < -bound else bound if c2 > bound else c2
     if not advance:
         return c1, c2, u1a, u1b, u2a, u2b, ds1, ds2, e1, e2, cond, exitflag
     # the identifier over [t, t + dt] with u held (series-parallel: σ(x), φ(x) as above)
@@ -616,6 +624,8 @@ def _next_history(
     """History after appending ``(t, x)``, pruned to what the next sample needs for (46)."""
     if config.compensator is not Compensator.APPROXIMATE:
         return [], []
+    if config.difference_interval == 0.0:  # (46) over one sample: only (t, x) is needed
+        return [state.time], [np.array(x, dtype=float)]
     times = [*state.history_t, state.time]
     samples = [*state.history_x, np.array(x, dtype=float)]  # a copy
     next_query = state.time + dt - config.difference_interval
@@ -725,6 +735,78 @@ def controller_step(
     history_t, history_x = _next_history(config, state, measurement.x, dt)
     new_state = ControllerState(new_ident, control.u, state.time + dt, history_t, history_x)
     return new_state, _output(config, control, new_ident, info)
+
+
+#: Field order of :func:`controller_step_flat`'s inputs (the :class:`Measurement` fields).
+FLAT_INPUTS = ("x", "dx", "x_ref", "dx_ref", "u_excitation", "q", "q_ref")
+#: Order of :func:`flat_outputs` (vectors of n, matrices row-major, ``dead_zone_active`` a bool).
+FLAT_OUTPUTS = (
+    "u",
+    "x_hat",
+    "u1",
+    "u2",
+    "identification_error",
+    "tracking_error",
+    "dead_zone_active",
+    "w2_distance",
+    "w2phi_condition",
+    "w1",
+    "w2",
+)
+
+
+def flat_outputs(output: ControllerOutput) -> list:
+    """The values of ``output`` as one flat list in :data:`FLAT_OUTPUTS` order."""
+    return [
+        *output.u.tolist(),
+        *output.x_hat.tolist(),
+        *output.u1.tolist(),
+        *output.u2.tolist(),
+        float(output.identification_error),
+        float(output.tracking_error),
+        bool(output.dead_zone_active),
+        float(output.w2_distance),
+        float(output.w2phi_condition),
+        *output.w1.ravel().tolist(),
+        *output.w2.ravel().tolist(),
+    ]
+
+
+def controller_step_flat(
+    config: ControllerConfig, state: ControllerState, inputs: list[float], dt: float
+) -> tuple[ControllerState, list]:
+    """:func:`controller_step` on flat lists (the FMU's values), without intermediate objects.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+    state : ControllerState
+        State at t (not modified).
+    inputs : list of float
+        The :class:`Measurement` fields in :data:`FLAT_INPUTS` order, n values each.
+    dt : float
+        Sample length (> 0).
+
+    Returns
+    -------
+    (ControllerState, list)
+        The state at t + dt and :func:`flat_outputs` of the step's :class:`ControllerOutput`
+        (for n = 2 in series-parallel form computed directly by the float kernel; the same
+        numbers).
+
+    Raises
+    ------
+    ValueError, NumericalDivergenceError
+        As :func:`controller_step`.
+    """
+    if config.two_channel is not None and config.identifier.series_parallel:
+        new_state, values, r = _two_channel(config, state, inputs, dt, True)
+        v = values.tolist()
+        return new_state, [*v[10:12], *v[0:2], *v[12:16], r[0], r[1], r[3], r[4], r[5], *v[2:10]]
+    with np.errstate(all="ignore"):  # overflow shows up as a non-finite output
+        measurement = Measurement(*np.array(inputs, dtype=float).reshape(len(FLAT_INPUTS), -1))
+        new_state, output = controller_step(config, state, measurement, dt)
+    return new_state, flat_outputs(output)
 
 
 def initial_output(

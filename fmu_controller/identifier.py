@@ -465,8 +465,10 @@ def _advance_floats(
     if not (math.isfinite(x1 + x2 + u1 + u2 + r1 + r2) and math.isfinite(dt) and dt > 0.0):
         raise ValueError(f"x, u and dx must be finite and dt finite and > 0, got dt = {dt}")
     # (one assignment per statement below: cheaper in CPython than tuple assignments)
-    v1 = f1 * min(max(u1, -bound), bound)  # φ(x) γ(u), (3)
-    v2 = f2 * min(max(u2, -bound), bound)
+    # φ(x) γ(u) (3); the conditional expressions equal min(max(u, −b), b), NaN included,
+    # and cost less than the two built-in calls
+    v1 = f1 * (-bound if u1 < -bound else bound if u1 > bound else u1)
+    v2 = f2 * (-bound if u2 < -bound else bound if u2 > bound else u2)
     ss = s1 * s1 + s2 * s2
     vv = v1 * v1 + v2 * v2
     m11 = ss * k11 + vv * l11  # M = ‖σ‖² K1P + ‖v‖² K2P

@@ -547,6 +547,10 @@ class NeuroController(Fmi2Slave):
                 values = [0.0] * group.size
             for name, value in zip(group.element_names(), values, strict=True):
                 self._register(group, name, value)
+        outputs = tuple(g.name for g in self._groups if g.causality == "output")
+        inputs = tuple(g.name for g in self._groups if g.causality == "input")
+        if outputs != _controller.FLAT_OUTPUTS or inputs != _INPUTS:  # the core's flat order
+            raise RuntimeError("FMU variable order differs from the core's flat order")
         self._input_span = (self._slices["x"][0], self._slices["q_ref"][1])
         self._output_span = (self._slices["u"][0], self._slices["w2"][1])
         # position of w2phi_condition (may be inf) in the flat outputs; dead_zone_active is
@@ -738,8 +742,8 @@ class NeuroController(Fmi2Slave):
                 key.extend(self._values[start:stop])
         return tuple(key)
 
-    def _read_measurement(self) -> Any:
-        """The core ``Measurement`` of the current inputs, or None (logged) if not finite."""
+    def _read_inputs(self) -> list[float] | None:
+        """The current inputs in ``_INPUTS`` order, or None (logged) if one is not finite."""
         start, stop = self._input_span
         values = self._values[start:stop]
         if not all(map(math.isfinite, values)):
@@ -748,6 +752,13 @@ class NeuroController(Fmi2Slave):
             self._log_error(
                 f"input {self.vars[bad[0]].name} is not finite ({shown}); step rejected"
             )
+            return None
+        return values
+
+    def _read_measurement(self) -> Any:
+        """The core ``Measurement`` of the current inputs, or None (logged) if not finite."""
+        values = self._read_inputs()
+        if values is None:
             return None
         rows = np.array(values).reshape(len(_INPUTS), self._n)
         return _controller.Measurement(*rows)  # field order of _INPUTS
@@ -788,7 +799,7 @@ class NeuroController(Fmi2Slave):
             state = _initial_state(self._config, measurement)
             output = _controller.initial_output(self._config, state, measurement)
             self._state = state
-            self._publish(output, state)
+            self._publish(_controller.flat_outputs(output))
             self._log_event(
                 f"initialized: n = {self._n}, compensator = {self._config.compensator.name}, "
                 f"mode = {_enum_name(self._config.mode)}, level = {self._config.level.name}, "
@@ -832,14 +843,14 @@ class NeuroController(Fmi2Slave):
             if not (step_size > 0.0 and math.isfinite(step_size)):
                 self._log_error(f"doStep rejected: communication step size {step_size} <= 0")
                 return False
-            measurement = self._read_measurement()
-            if measurement is None:
+            inputs = self._read_inputs()
+            if inputs is None:
                 return False
-            with np.errstate(all="ignore"):  # overflow shows up as a non-finite output
-                state, output = _controller.controller_step(
-                    self._config, self._state, measurement, step_size
-                )
-            if not self._publish(output, state):
+            # flat values in, flat values out: no Measurement/ControllerOutput objects
+            state, flat = _controller.controller_step_flat(
+                self._config, self._state, inputs, step_size
+            )
+            if not self._publish(flat):
                 return False
             self._state = state
             self._time = current_time + step_size
@@ -848,13 +859,13 @@ class NeuroController(Fmi2Slave):
             self._log_error(f"doStep failed at t = {current_time}: {type(exc).__name__}: {exc}")
             return False
 
-    def _publish(self, output: Any, state: Any) -> bool:
-        """Write the core output to the FMU outputs; refuse (logged) non-finite values.
+    def _publish(self, flat: list) -> bool:
+        """Write the core's flat outputs (``flat_outputs`` order = value-reference order of the
+        outputs) to the FMU outputs; refuse (logged) non-finite values.
 
         ``w2phi_condition`` may be ``inf`` (a singular W2φ, handled by the robust inverse);
         every other output must be finite.
         """
-        flat = _flat_outputs(output)
         condition = self._condition_index
         if not (
             all(map(math.isfinite, flat[:condition]))
@@ -953,7 +964,7 @@ class NeuroController(Fmi2Slave):
 # Helpers (module level so that the class stays a facade)
 # ------------------------------------------------------------------------------------------
 
-_INPUTS = ("x", "dx", "x_ref", "dx_ref", "u_excitation", "q", "q_ref")
+_INPUTS = _controller.FLAT_INPUTS  # the value-reference order of the inputs
 
 
 _RETAINED_NAMESPACES: list[dict] = []
@@ -1024,23 +1035,6 @@ def _output_values(output: Any) -> dict[str, list]:
         "w1": vec(output.w1),
         "w2": vec(output.w2),
     }
-
-
-def _flat_outputs(output: Any) -> list:
-    """The outputs of a core ``ControllerOutput`` in value-reference order (``u`` … ``w2``)."""
-    return [
-        *output.u.tolist(),
-        *output.x_hat.tolist(),
-        *output.u1.tolist(),
-        *output.u2.tolist(),
-        float(output.identification_error),
-        float(output.tracking_error),
-        bool(output.dead_zone_active),
-        float(output.w2_distance),
-        float(output.w2phi_condition),
-        *output.w1.ravel().tolist(),
-        *output.w2.ravel().tolist(),
-    ]
 
 
 def _has_nonfinite(group: _Group, flat: list, slices: dict, offset: int) -> bool:

@@ -29,6 +29,8 @@ from fmu_controller.controller import (
     Mode,
     compute_control,
     controller_step,
+    controller_step_flat,
+    flat_outputs,
     initial_output,
 )
 from fmu_controller.errors import ConfigurationError, InfeasibleDesignError
@@ -521,6 +523,81 @@ def test_two_channel_fast_path_equals_the_numpy_path(comp, level):
             assert fast.w2phi_condition == pytest.approx(slow.w2phi_condition, rel=1e-8)
             assert fast.qp_exitflag == slow.qp_exitflag
             state, _ = controller_step(cfg, state, m, DT)
+
+
+_FUSED_VARIANTS = [
+    {},
+    {"mode": Mode.IDENTIFY, "identifier_uses_dx": True},
+    {"boundary_layer": 0.05, "torque_limit": 3.0, "identifier_uses_dx": True},
+    {"difference_interval": 2.5e-3, "inverse_method": "damped", "inverse_threshold": 0.5},
+    {"a0": np.array([[1.0, 0.0], [0.0, -1.0]]), "b0": np.array([0.5, 0.5])},
+]
+
+
+@pytest.mark.parametrize("comp", list(Compensator))
+@pytest.mark.parametrize("level", list(ControlLevel))
+def test_fused_two_channel_step_equals_the_numpy_step(comp, level):
+    """controller_step for n = 2 (control and identifier fused on plain floats) gives the
+    outputs and state of the NumPy composition compute_control + identifier.advance."""
+    rng = np.random.default_rng(100 + int(comp) * 10 + int(level))
+    for changes in _FUSED_VARIANTS:
+        ident_cfg = dataclasses.replace(
+            identifier(learning=True),
+            input_bound=float(rng.choice([math.inf, 2.0])),
+            substeps=int(rng.integers(1, 3)),
+            eta=float(rng.choice([0.01, 10.0])),  # 10: inside the dead zone (17)
+        )
+        cfg = controller(comp, ident_cfg, level=level, **changes)
+        state = ControllerState.initial(cfg, rng.normal(size=2))
+        for _ in range(8):
+            m = Measurement(*(rng.normal(size=2) for _ in range(7)))
+            fast_state, fast = controller_step(cfg, state, m, DT)
+            slow_state, slow = controller_step(cfg, state, m, DT, fast_path=False)
+            for name in ("u", "u1", "u2", "x_hat", "w1", "w2", "delta_star"):
+                assert np.allclose(
+                    getattr(fast, name), getattr(slow, name), rtol=1e-10, atol=1e-10
+                ), name
+            for name in ("identification_error", "tracking_error", "position_error"):
+                assert getattr(fast, name) == pytest.approx(getattr(slow, name), rel=1e-10)
+            assert fast.w2_distance == pytest.approx(slow.w2_distance, rel=1e-10, abs=1e-12)
+            assert fast.w2phi_condition == pytest.approx(slow.w2phi_condition, rel=1e-8)
+            assert fast.dead_zone_active == slow.dead_zone_active
+            assert fast.qp_exitflag == slow.qp_exitflag
+            assert fast_state.time == slow_state.time
+            assert fast_state.history_t == slow_state.history_t
+            for a, b in zip(fast_state.history_x, slow_state.history_x, strict=True):
+                assert np.array_equal(a, b)
+            assert np.array_equal(fast_state.u_prev, fast.u)
+            state = fast_state
+
+
+@pytest.mark.parametrize("comp", list(Compensator))
+@pytest.mark.parametrize("series_parallel", [True, False])
+def test_flat_step_equals_controller_step(comp, series_parallel):
+    """controller_step_flat (the FMU's entry point) returns exactly flat_outputs of
+    controller_step and the same state, for the fused n = 2 step and the general path."""
+    rng = np.random.default_rng(300 + int(comp))
+    ident_cfg = dataclasses.replace(identifier(learning=True), series_parallel=series_parallel)
+    for level in ControlLevel:
+        cfg = controller(comp, ident_cfg, level=level, torque_limit=5.0)
+        state = ControllerState.initial(cfg, rng.normal(size=2))
+        for _ in range(5):
+            values = rng.normal(size=(7, 2))
+            state_ref, out = controller_step(cfg, state, Measurement(*values), DT)
+            state_flat, flat = controller_step_flat(cfg, state, values.ravel().tolist(), DT)
+            assert flat == flat_outputs(out)
+            assert state_flat.to_dict() == state_ref.to_dict()
+            state = state_ref
+
+
+def test_flat_step_rejects_what_controller_step_rejects():
+    cfg = controller(Compensator.EXACT)
+    state = ControllerState.initial(cfg, np.zeros(2))
+    bad = [math.nan] + [0.0] * 13
+    with pytest.raises(ValueError, match="finite"):
+        controller_step_flat(cfg, state, bad, DT)
+    with pytest.raises(ValueError, match="dt"):
+        controller_step_flat(cfg, state, [0.0] * 14, 0.0)
 
 
 # ----------------------------------------------------------------------------- on the robot twin
