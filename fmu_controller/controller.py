@@ -273,8 +273,10 @@ def _delayed_difference(
     if not state.history_t:
         return None
     tau = config.difference_interval
-    t_query = state.history_t[-1] if tau == 0.0 else state.time - tau
-    x_past, t_used = delayed_sample(state.history_t, state.history_x, t_query)
+    if tau == 0.0:  # one sample back: delayed_sample at the last sample time is that sample
+        x_past, t_used = state.history_x[-1], state.history_t[-1]
+    else:
+        x_past, t_used = delayed_sample(state.history_t, state.history_x, state.time - tau)
     tau_used = state.time - t_used
     if not tau_used > 0.0:
         return None
@@ -589,13 +591,14 @@ def _two_channel(
         s1, s2, f1, f2,
         dt,
     )  # fmt: skip
-    if comp is _APPROXIMATE:
-        history_t, history_x = _next_history(config, state, v[0:2], dt)
-    else:
-        history_t, history_x = [], []
     values = np.array(
         (xh1, xh2, w11, w12, w21, w22, v11, v12, v21, v22, c1, c2, u1a, u1b, u2a, u2b, ds1, ds2)
+        + ((x1, x2) if comp is _APPROXIMATE else ())
     )
+    if comp is _APPROXIMATE:  # the new sample of (46) is a view of the same buffer
+        history_t, history_x = _next_history(config, state, values[18:20], dt, owned=True)
+    else:
+        history_t, history_x = [], []
     w1 = values[2:6]
     w2 = values[6:10]
     w1.shape = w2.shape = (2, 2)
@@ -619,15 +622,25 @@ def _two_channel(
 
 
 def _next_history(
-    config: ControllerConfig, state: ControllerState, x: np.ndarray, dt: float
+    config: ControllerConfig,
+    state: ControllerState,
+    x: np.ndarray,
+    dt: float,
+    *,
+    owned: bool = False,
 ) -> tuple[list[float], list[np.ndarray]]:
-    """History after appending ``(t, x)``, pruned to what the next sample needs for (46)."""
-    if config.compensator is not Compensator.APPROXIMATE:
+    """History after appending ``(t, x)``, pruned to what the next sample needs for (46).
+
+    ``x`` is copied unless ``owned`` (an array nobody else holds).
+    """
+    if config.compensator is not _APPROXIMATE:
         return [], []
+    if not owned:
+        x = np.array(x, dtype=float)
     if config.difference_interval == 0.0:  # (46) over one sample: only (t, x) is needed
-        return [state.time], [np.array(x, dtype=float)]
+        return [state.time], [x]
     times = [*state.history_t, state.time]
-    samples = [*state.history_x, np.array(x, dtype=float)]  # a copy
+    samples = [*state.history_x, x]
     next_query = state.time + dt - config.difference_interval
     keep = len(times) - 1
     if config.difference_interval > 0.0:
@@ -710,17 +723,24 @@ def controller_step(
     """
     if fast_path and config.two_channel is not None and config.identifier.series_parallel:
         new_state, values, r = _two_channel(config, state, _flat_measurement(measurement), dt, True)
-        return new_state, ControllerOutput(
-            new_state.u_prev,
-            values[12:14],
-            values[14:16],
-            new_state.identifier.x_hat,
-            *r[:5],
-            r[5],
-            new_state.identifier.w1,
-            new_state.identifier.w2,
-            values[16:18],
-            r[6],
+        return (
+            new_state,
+            ControllerOutput(  # positional (cheaper), in field order:
+                new_state.u_prev,  # u
+                values[12:14],  # u1
+                values[14:16],  # u2
+                new_state.identifier.x_hat,
+                r[0],  # identification_error
+                r[1],  # tracking_error
+                r[2],  # position_error
+                r[3],  # dead_zone_active
+                r[4],  # w2_distance
+                r[5],  # w2phi_condition
+                new_state.identifier.w1,
+                new_state.identifier.w2,
+                values[16:18],  # delta_star
+                r[6],  # qp_exitflag
+            ),
         )
     control = compute_control(config, state, measurement, fast_path=fast_path)
     new_ident, info = ident.advance(
