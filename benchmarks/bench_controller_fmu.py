@@ -4,11 +4,13 @@ Measured in the same run, for comparison:
 
 - a do-nothing pythonfmu FMU with the same inputs and outputs (the floor of any pythonfmu
   ``doStep`` through fmpy: ctypes call, GIL, pythonfmu's C++ and Python dispatch);
-- the core's :func:`fmu_controller.controller.controller_step` called directly from Python.
+- the core's :func:`fmu_controller.controller.controller_step_flat` (the facade's call)
+  called directly from Python.
 
 So ``doStep − baseline`` is what the controller adds on top of fmpy/pythonfmu's own call
 overhead (the issue's target is < 10 µs), and ``doStep − baseline − core`` is the facade's share.
-Run with ``python -m benchmarks controller_fmu``.
+Times are process CPU time (``time.process_time``; the FMU runs inside this process), so that
+other jobs on the shared machine do not count. Run with ``python -m benchmarks controller_fmu``.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ STEPS = 1000
 WARMUP = 200
 REPEATS = 7
 H = 0.01
+_clock = time.process_time  # CPU time of this process (fmpy, pythonfmu and the FMU run in it)
 COMPENSATORS = ("PD", "EXACT", "APPROXIMATE", "SLIDING", "LOCAL_OPTIMAL", "NONE")
 # torque_limit keeps every compensator finite under the prescribed open-loop measurements
 PARAMETERS = {"torque_limit": 20.0}
@@ -120,59 +123,57 @@ def _measure(inst: _Instance, in_refs: list[int], out_refs: list[int]) -> tuple[
         t += H
     for _ in range(REPEATS):
         slave.setReal(in_refs, samples[0])
-        start = time.perf_counter()
+        start = _clock()
         for _ in range(STEPS):
             slave.doStep(t, H)
             t += H
-        do_step.append((time.perf_counter() - start) / STEPS * 1e6)
-        start = time.perf_counter()
+        do_step.append((_clock() - start) / STEPS * 1e6)
+        start = _clock()
         for k in range(STEPS):
             slave.setReal(in_refs, samples[k])
             slave.doStep(t, H)
             slave.getReal(out_refs)
             t += H
-        full.append((time.perf_counter() - start) / STEPS * 1e6)
+        full.append((_clock() - start) / STEPS * 1e6)
     return min(do_step), min(full)
 
 
 def _core_step_us(compensator: str) -> float:
-    """µs per direct call of the core's controller_step (no FMI), on the same trajectory as the
-    FMU's doStep loop: inputs held at their t = 0 values, the state evolving step by step."""
-    import numpy as np
-
+    """µs per direct call of the core's ``controller_step_flat`` (what the facade calls, no FMI),
+    on the same trajectory as the FMU's doStep loop: inputs held at their t = 0 values, the
+    state evolving step by step."""
     from fmu_controller.controller import (
         Compensator,
         ControllerConfig,
         ControllerState,
-        Measurement,
-        controller_step,
+        controller_step_flat,
     )
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         config = ControllerConfig.paper(Compensator[compensator], **PARAMETERS)
-    values = np.array(_inputs(0.0)).reshape(5, 2)
-    measurement = Measurement(*values)
-    state = ControllerState.initial(config, measurement.x)
+    inputs = _inputs(0.0) + [0.0] * 4  # q, q_ref (position level: unused)
+    state = ControllerState.initial(config, inputs[0:2])
     for _ in range(WARMUP):
-        state, _out = controller_step(config, state, measurement, H)
+        state, _out = controller_step_flat(config, state, inputs, H)
     times = []
     for _ in range(REPEATS):
-        start = time.perf_counter()
+        start = _clock()
         for _ in range(STEPS):
-            state, _out = controller_step(config, state, measurement, H)
-        times.append((time.perf_counter() - start) / STEPS * 1e6)
+            state, _out = controller_step_flat(config, state, inputs, H)
+        times.append((_clock() - start) / STEPS * 1e6)
     return min(times)
 
 
 def _facade_in_process_us(compensator: str) -> tuple[float, float]:
-    """(µs per ``NeuroController.do_step`` called directly, µs per core step), alternating runs.
+    """(µs per ``NeuroController.do_step`` called directly, µs per ``controller_step_flat``),
+    alternating runs.
 
     The facade class is instantiated in this process (no FMI), its own core state stepping in
-    lockstep with a copy driven by ``controller_step`` directly, so the difference is the
+    lockstep with a copy driven by ``controller_step_flat`` directly, so the difference is the
     facade's own cost, free of the noise between separate measurements.
     """
-    from fmu_controller.controller import controller_step
+    from fmu_controller.controller import controller_step_flat
     from fmu_controller.fmu.neurofmu_controller_slave import NeuroController
 
     slave = NeuroController(instance_name="bench", resources=None)
@@ -183,17 +184,17 @@ def _facade_in_process_us(compensator: str) -> tuple[float, float]:
     slave.set_real([vr[n] for n in inputs], _inputs(0.0))
     slave.enter_initialization_mode()
     slave.exit_initialization_mode()
-    config, state, measurement = slave._config, slave._state, slave._read_measurement()
+    config, state, inputs = slave._config, slave._state, slave._read_inputs()
     facade, core = [], []
     for _ in range(REPEATS):
-        start = time.perf_counter()
+        start = _clock()
         for _ in range(STEPS):
             slave.do_step(0.0, H)
-        facade.append((time.perf_counter() - start) / STEPS * 1e6)
-        start = time.perf_counter()
+        facade.append((_clock() - start) / STEPS * 1e6)
+        start = _clock()
         for _ in range(STEPS):
-            state, _out = controller_step(config, state, measurement, H)
-        core.append((time.perf_counter() - start) / STEPS * 1e6)
+            state, _out = controller_step_flat(config, state, inputs, H)
+        core.append((_clock() - start) / STEPS * 1e6)
     return min(facade), min(core)
 
 
@@ -218,8 +219,8 @@ def main() -> None:
         )
         null.free()
         print(
-            f"controller FMU doStep through fmpy, n = 2: µs per step, best of {REPEATS} runs of "
-            f"{STEPS} steps (the least disturbed by other load)"
+            f"controller FMU doStep through fmpy, n = 2: CPU µs per step, best of {REPEATS} "
+            f"runs of {STEPS} steps (the least disturbed by other load)"
         )
         print(f"{'':14s} {'doStep':>9s} {'x base':>7s} {'-base':>8s} {'core':>8s} "
               f"{'facade':>8s} {'set+step+get':>13s} {'x base':>7s}")  # fmt: skip
@@ -246,9 +247,9 @@ def main() -> None:
                 f"{full / base_full:7.2f}"
             )
         print("x base: ratio to the do-nothing FMU; -base: controller cost on top of fmpy and "
-              "pythonfmu overhead; core: controller_step called directly; "
+              "pythonfmu overhead; core: controller_step_flat called directly; "
               "facade: the rest")  # fmt: skip
-        print("\nfacade in-process (NeuroController.do_step without FMI vs controller_step, "
+        print("\nfacade in-process (NeuroController.do_step without FMI vs controller_step_flat, "
               "same trajectory, alternating runs)")  # fmt: skip
         print(f"{'':14s} {'do_step':>9s} {'core':>8s} {'facade':>8s} {'x core':>7s}")
         for compensator in COMPENSATORS:

@@ -69,6 +69,7 @@ __all__ = [
     "ControllerState",
     "Measurement",
     "Mode",
+    "PackedState",
     "compute_control",
     "controller_step",
     "controller_step_flat",
@@ -192,6 +193,55 @@ class ControllerState:
         if any(b <= a for a, b in itertools.pairwise(history_t)):
             raise ValueError("history_t: must be strictly increasing")
         return cls(identifier, u_prev, time, history_t, history_x)
+
+
+@dataclass(slots=True)
+class PackedState:
+    """A :class:`ControllerState` for n = 2 held as plain floats (no NumPy arrays).
+
+    :func:`controller_step_flat` returns it on its fused n = 2 path (the FMU keeps its state
+    this way between steps); every function taking a ``ControllerState`` accepts it, and
+    :meth:`unpack` gives the equivalent ``ControllerState`` (same numbers exactly).
+
+    Attributes
+    ----------
+    floats : tuple of float
+        x̂ (2), W1 (4, row-major), W2 (4, row-major), u_prev (2).
+    time, history_t, history_x
+        As in :class:`ControllerState`.
+    """
+
+    floats: tuple
+    time: float
+    history_t: list[float]
+    history_x: list[np.ndarray]
+
+    def unpack(self) -> ControllerState:
+        """The equivalent :class:`ControllerState` (independent arrays)."""
+        f = self.floats
+        return ControllerState(
+            IdentifierState(
+                np.array(f[0:2]), np.array(f[2:6]).reshape(2, 2), np.array(f[6:10]).reshape(2, 2)
+            ),
+            np.array(f[10:12]),
+            self.time,
+            list(self.history_t),
+            [x.copy() for x in self.history_x],
+        )
+
+    def copy(self) -> PackedState:
+        """Deep copy."""
+        return PackedState(
+            self.floats, self.time, list(self.history_t), [x.copy() for x in self.history_x]
+        )
+
+    def to_dict(self) -> dict[str, object]:
+        """:meth:`ControllerState.to_dict` of :meth:`unpack` (restored as a ControllerState)."""
+        return self.unpack().to_dict()
+
+
+def _unpacked(state: ControllerState | PackedState) -> ControllerState:
+    return state.unpack() if type(state) is PackedState else state  # type: ignore[return-value]
 
 
 @dataclass(slots=True)
@@ -375,6 +425,7 @@ def compute_control(
             w2phi_condition=r[10],
             qp_exitflag=r[11],
         )
+    state = _unpacked(state)
     m = measurement
     idc = config.identifier
     ist = state.identifier
@@ -446,8 +497,15 @@ _PD, _EXACT, _APPROXIMATE = Compensator.PD, Compensator.EXACT, Compensator.APPRO
 _SLIDING, _LOCAL_OPTIMAL = Compensator.SLIDING, Compensator.LOCAL_OPTIMAL
 
 
+_FLAT = "flat"  # ``advance`` value of _two_channel: step, and return flat_outputs
+
+
 def _two_channel(
-    config: ControllerConfig, state: ControllerState, v: list[float], dt: float, advance: bool
+    config: ControllerConfig,
+    state: ControllerState,
+    v: list[float],
+    dt: float,
+    advance: bool | str,
 ) -> tuple:
     """One sample for n = 2 on plain floats: :func:`compute_control`, then (``advance``) the
     identifier step of :func:`controller_step` — the same equations in the same order.
@@ -470,6 +528,7 @@ def _two_channel(
         the new state's arrays are views of, ``scalars`` the floats
         ``(identification error, tracking error, position error, dead zone, w2 distance,
         cond(W2φ), QP flag)`` of :class:`ControllerOutput`.
+        ``advance`` ``_FLAT``: ``(new ControllerState, flat_outputs list)``.
     """
     (
         (a11, a12, a21, a22),
@@ -495,10 +554,14 @@ def _two_channel(
         xs1, xs2, ph1, ph2 = r1, r2, dr1, dr2
     ds1 = x1 - xs1  # Δ* (37)
     ds2 = x2 - xs2
-    ist = state.identifier
-    xh1, xh2 = ist.x_hat.tolist()
-    (w11, w12), (w21, w22) = ist.w1.tolist()
-    (v11, v12), (v21, v22) = ist.w2.tolist()
+    packed = state.floats if type(state) is PackedState else None
+    if packed is None:
+        ist = state.identifier
+        xh1, xh2 = ist.x_hat.tolist()
+        (w11, w12), (w21, w22) = ist.w1.tolist()
+        (v11, v12), (v21, v22) = ist.w2.tolist()
+    else:
+        xh1, xh2, w11, w12, w21, w22, v11, v12, v21, v22 = packed[0:10]
     if series_parallel:
         lg1 = act_a1 * _logistic(act_b1 * x1)
         lg2 = act_a2 * _logistic(act_b2 * x2)
@@ -554,7 +617,7 @@ def _two_channel(
             u2a = -(gs[0] * t1 + gs[1] * t2)
             u2b = -(gs[2] * t1 + gs[3] * t2)
         elif comp is _EXACT or comp is _APPROXIMATE:  # (43), (47)
-            p1, p2 = state.u_prev.tolist()
+            p1, p2 = state.u_prev.tolist() if packed is None else packed[10:12]
             b = input_bound  # γ(u_prev) (3), = min(max(p, −b), b) (see the identifier kernel)
             p1 = -b if p1 < -b else b if p1 > b else p1
             p2 = -b if p2 < -b else b if p2 > b else p2
@@ -591,6 +654,23 @@ def _two_channel(
         s1, s2, f1, f2,
         dt,
     )  # fmt: skip
+    c11, c12, c21, c22 = identifier_constants[18:22]  # W2⁰
+    if advance is _FLAT:  # state as PackedState, outputs in flat_outputs order
+        if comp is _APPROXIMATE:
+            sample = np.array((x1, x2))
+            history_t, history_x = _next_history(config, state, sample, dt, owned=True)
+        else:
+            history_t, history_x = [], []
+        floats = (xh1, xh2, w11, w12, w21, w22, v11, v12, v21, v22, c1, c2)
+        return PackedState(floats, state.time + dt, history_t, history_x), [
+            c1, c2, xh1, xh2, u1a, u1b, u2a, u2b,
+            error,
+            math.hypot(ds1, ds2),
+            dead_zone,
+            math.hypot(v11 - c11, v12 - c12, v21 - c21, v22 - c22),
+            cond,
+            w11, w12, w21, w22, v11, v12, v21, v22,
+        ]  # fmt: skip
     values = np.array(
         (xh1, xh2, w11, w12, w21, w22, v11, v12, v21, v22, c1, c2, u1a, u1b, u2a, u2b, ds1, ds2)
         + ((x1, x2) if comp is _APPROXIMATE else ())
@@ -605,7 +685,6 @@ def _two_channel(
     new_state = ControllerState(
         IdentifierState(values[0:2], w1, w2), values[10:12], state.time + dt, history_t, history_x
     )
-    c11, c12, c21, c22 = identifier_constants[18:22]  # W2⁰
     return (
         new_state,
         values,
@@ -742,6 +821,7 @@ def controller_step(
                 r[6],  # qp_exitflag
             ),
         )
+    state = _unpacked(state)
     control = compute_control(config, state, measurement, fast_path=fast_path)
     new_ident, info = ident.advance(
         config.identifier,
@@ -809,10 +889,10 @@ def controller_step_flat(
 
     Returns
     -------
-    (ControllerState, list)
-        The state at t + dt and :func:`flat_outputs` of the step's :class:`ControllerOutput`
-        (for n = 2 in series-parallel form computed directly by the float kernel; the same
-        numbers).
+    (ControllerState or PackedState, list)
+        The state at t + dt and :func:`flat_outputs` of the step's :class:`ControllerOutput`.
+        For n = 2 in series-parallel form both come straight from the float kernel (the same
+        numbers) and the state is a :class:`PackedState` (no arrays are built per step).
 
     Raises
     ------
@@ -820,9 +900,7 @@ def controller_step_flat(
         As :func:`controller_step`.
     """
     if config.two_channel is not None and config.identifier.series_parallel:
-        new_state, values, r = _two_channel(config, state, inputs, dt, True)
-        v = values.tolist()
-        return new_state, [*v[10:12], *v[0:2], *v[12:16], r[0], r[1], r[3], r[4], r[5], *v[2:10]]
+        return _two_channel(config, state, inputs, dt, _FLAT)
     with np.errstate(all="ignore"):  # overflow shows up as a non-finite output
         measurement = Measurement(*np.array(inputs, dtype=float).reshape(len(FLAT_INPUTS), -1))
         new_state, output = controller_step(config, state, measurement, dt)
@@ -834,6 +912,7 @@ def initial_output(
 ) -> ControllerOutput:
     """Outputs valid before the first step (after FMU initialization): u from
     :func:`compute_control`, the identifier's current x̂ and weights."""
+    state = _unpacked(state)
     control = compute_control(config, state, measurement)
     delta = state.identifier.x_hat - measurement.x
     info = ident.StepInfo(

@@ -506,6 +506,8 @@ class NeuroController(Fmi2Slave):
         self._n = 0
         self._m = 0
         self._groups: list[_Group] = []
+        self._real_refs: frozenset[int] = frozenset()  # value references of all Reals
+        self._input_refs: frozenset[int] = frozenset()  # ... of the (Real) inputs
         try:
             _forget_duplicate_path(self.resources)
             info = self._read_build_info()
@@ -552,6 +554,8 @@ class NeuroController(Fmi2Slave):
         if outputs != _controller.FLAT_OUTPUTS or inputs != _INPUTS:  # the core's flat order
             raise RuntimeError("FMU variable order differs from the core's flat order")
         self._input_span = (self._slices["x"][0], self._slices["q_ref"][1])
+        self._real_refs = frozenset(vr for vr, kind in enumerate(self._kind) if kind == "real")
+        self._input_refs = frozenset(range(*self._input_span))
         self._output_span = (self._slices["u"][0], self._slices["w2"][1])
         # position of w2phi_condition (may be inf) in the flat outputs; dead_zone_active is
         # a bool just before it and is finite by construction
@@ -697,6 +701,9 @@ class NeuroController(Fmi2Slave):
             self._log_error(f"set: {type(exc).__name__}: {exc}")
 
     def get_real(self, vrs: list[int]) -> list[float]:
+        if self._real_refs.issuperset(vrs):  # bulk path: every reference a Real
+            values = self._values
+            return [values[vr] for vr in vrs]
         return self._get(vrs, "real", math.nan)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
@@ -710,6 +717,11 @@ class NeuroController(Fmi2Slave):
         return [""] * len(vrs)
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        if len(vrs) == len(values) and self._input_refs.issuperset(vrs):  # bulk path: inputs
+            stored = self._values
+            for vr, value in zip(vrs, values, strict=True):
+                stored[vr] = value
+            return
         self._set(vrs, values, "real")
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
@@ -867,10 +879,13 @@ class NeuroController(Fmi2Slave):
         every other output must be finite.
         """
         condition = self._condition_index
-        if not (
-            all(map(math.isfinite, flat[:condition]))
-            and not math.isnan(flat[condition])
-            and all(map(math.isfinite, flat[condition + 1 :]))
+        if (
+            not all(map(math.isfinite, flat))
+            and not (  # one pass in the usual all-finite case
+                all(map(math.isfinite, flat[:condition]))
+                and not math.isnan(flat[condition])
+                and all(map(math.isfinite, flat[condition + 1 :]))
+            )
         ):
             bad = [
                 g.name

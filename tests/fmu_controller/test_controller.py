@@ -27,6 +27,7 @@ from fmu_controller.controller import (
     ControlLevel,
     Measurement,
     Mode,
+    PackedState,
     compute_control,
     controller_step,
     controller_step_flat,
@@ -588,6 +589,40 @@ def test_flat_step_equals_controller_step(comp, series_parallel):
             assert flat == flat_outputs(out)
             assert state_flat.to_dict() == state_ref.to_dict()
             state = state_ref
+
+
+@pytest.mark.parametrize("comp", list(Compensator))
+def test_packed_state_is_the_same_state(comp):
+    """The PackedState of controller_step_flat unpacks to the ControllerState of controller_step,
+    round-trips through to_dict/from_dict, and every step function accepts it unchanged."""
+    rng = np.random.default_rng(400 + int(comp))
+    cfg = controller(comp, identifier(learning=True), difference_interval=2.5e-3)
+    state = ControllerState.initial(cfg, rng.normal(size=2))
+    for _ in range(4):
+        values = rng.normal(size=(7, 2))
+        m = Measurement(*values)
+        ref_state, ref = controller_step(cfg, state, m, DT)
+        packed, flat = controller_step_flat(cfg, state, values.ravel().tolist(), DT)
+        assert flat == flat_outputs(ref)
+        assert isinstance(packed, PackedState)
+        assert packed.to_dict() == ref_state.to_dict() == packed.unpack().to_dict()
+        assert packed.copy().to_dict() == ref_state.to_dict()
+        restored = ControllerState.from_dict(json.loads(json.dumps(packed.to_dict())), 2)
+        assert restored.to_dict() == ref_state.to_dict()
+        nxt = Measurement(*rng.normal(size=(7, 2)))
+        for fast_path in (True, False):
+            a_state, a = controller_step(cfg, packed, nxt, DT, fast_path=fast_path)
+            b_state, b = controller_step(cfg, ref_state, nxt, DT, fast_path=fast_path)
+            assert a_state.to_dict() == b_state.to_dict()
+            assert flat_outputs(a) == flat_outputs(b)
+            assert np.array_equal(
+                compute_control(cfg, packed, nxt, fast_path=fast_path).u,
+                compute_control(cfg, ref_state, nxt, fast_path=fast_path).u,
+            )
+        assert flat_outputs(initial_output(cfg, packed, nxt)) == flat_outputs(
+            initial_output(cfg, ref_state, nxt)
+        )
+        state = packed
 
 
 def test_flat_step_rejects_what_controller_step_rejects():
