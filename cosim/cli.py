@@ -28,6 +28,9 @@ DEMO_SCENARIOS = (
     "neuro_d",
     "velocity",
     "velocity_frozen",
+    "velocity_b",
+    "velocity_c",
+    "velocity_d",
     "pd_velocity",
     "pd_matched_velocity",
 )
@@ -144,32 +147,14 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_validate(args: argparse.Namespace) -> int:
-    try:
-        from cosim.validation import main as validation_main
-    except ImportError:
-        validation_main = None
-    if validation_main is not None:
-        return int(validation_main(list(args.rest)))
-    from fmpy.validation import validate_fmu
-
-    status = 0
-    for fmu in args.rest:
-        if not Path(fmu).is_file():
-            status = _fail(f"{fmu}: no such file", 1)
-            continue
-        problems = validate_fmu(fmu)
-        print(f"{fmu}: " + ("no problems" if not problems else "; ".join(problems)))
-        status = status or (1 if problems else 0)
-    return status
+#: Sub-commands with a command line of their own: ``neurofmu NAME ARGS`` is ``NAME.main(ARGS)``.
+_DELEGATED = {"validate": "cosim.validation", "sweep": "cosim.sweep"}
 
 
-def _cmd_sweep(args: argparse.Namespace) -> int:
-    try:
-        from cosim.sweep import main as sweep_main
-    except ImportError:
-        return _fail("sweep is not available yet (a later issue)", 1)
-    return int(sweep_main(list(args.rest)))
+def _cmd_delegated(args: argparse.Namespace) -> int:
+    import importlib
+
+    return int(importlib.import_module(_DELEGATED[args.command]).main(list(args.rest)))
 
 
 def _run_one(job: tuple[str, str, str]) -> tuple[str, dict, float]:
@@ -299,11 +284,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="validate FMUs", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER)
-    p.set_defaults(func=_cmd_validate)
+    p.set_defaults(func=_cmd_delegated, command="validate")
 
     p = sub.add_parser("sweep", help="parameter sweeps (campaign files)", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER)
-    p.set_defaults(func=_cmd_sweep)
+    p.set_defaults(func=_cmd_delegated, command="sweep")
 
     p = sub.add_parser("demo", help="build if needed, run the paper's experiment, write the report")
     p.add_argument("--dist", type=Path, default=Path("dist"))
@@ -317,7 +302,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``neurofmu`` console script; returns the exit code."""
-    args = build_parser().parse_args(list(argv) if argv is not None else None)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in _DELEGATED:  # their own options, -h included, reach them untouched
+        args = argparse.Namespace(func=_cmd_delegated, command=argv[0], rest=argv[1:])
+    else:
+        args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
     except ScenarioError as error:
