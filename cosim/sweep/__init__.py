@@ -8,7 +8,7 @@ Library API::
         result = run_campaign(campaign, runner, executor=DaskExecutor(client))
 
 ``neurofmu sweep CAMPAIGN.toml`` (and ``python -m cosim.sweep``) is :func:`main`; see
-``docs/sweep.md``.
+``docs/sweeps.md``.
 """
 
 from cosim.sweep.campaign import (
