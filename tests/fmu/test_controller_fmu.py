@@ -811,3 +811,61 @@ def test_without_a_compiler_the_fmu_falls_back_to_discard(
         c.set({"x[1]": math.nan})
         assert c.step(0.01) == 2  # pythonfmu's own mapping of do_step() -> False
         assert "input x[1] is not finite" in c.errors()[0]
+
+
+def test_identifier_uses_dx_and_qp_on_input_default_false(unpacked: Unpacked):
+    with controller(unpacked) as c:
+        assert c.get(["identifier_uses_dx", "qp_on_input"]) == [False, False]
+
+
+def test_identifier_uses_dx_changes_only_the_learning_error(unpacked: Unpacked):
+    """identifier_uses_dx = true compares x̂ with x + τ·dx inside a step (first-order hold):
+    with learning off the weights stay W⁰ and x̂ (2)/(84) does not depend on dx, so x̂ is the
+    same; with learning on, the learning error (15) differs, hence the weights after the step."""
+    inputs = {**initial_inputs(), "dx[1]": 3.0, "dx[2]": -2.0}
+    results = {}
+    for learning in (False, True):
+        for uses_dx in (False, True):
+            with controller(unpacked) as c:
+                parameters = {
+                    "identifier_uses_dx": uses_dx,
+                    "learning": learning,
+                    "compensator": PD,
+                }
+                assert c.initialize(parameters, inputs) == 0, c.errors()
+                assert c.step(0.01) == 0, c.errors()
+                results[learning, uses_dx] = (c.vector("x_hat"), c.outputs)
+    np.testing.assert_array_equal(results[False, False][0], results[False, True][0])
+    assert results[True, False][1] != results[True, True][1]
+
+
+def test_qp_on_input_constrains_the_applied_input(unpacked_n3: Unpacked):
+    """qp_on_input = true: (77) on the applied γ(u) = U1 + [W2φ]⁻¹U2 of (39); without
+    saturation and torque limit u = γ(u), so A0 u ≤ B0 holds for the FMU's output u. As
+    printed (false) the constraint is on U1 + U2 instead, which here lets u exceed B0."""
+    a0 = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    b0 = np.array([0.2, 0.2])
+
+    def inputs(t: float) -> dict[str, float]:
+        out = {f"x[{i}]": 0.3 * math.sin(t + i) for i in (1, 2, 3)}
+        out.update({f"x_ref[{i}]": 1.0 for i in (1, 2, 3)})
+        return out
+
+    worst = {}
+    for on_input in (False, True):
+        values = {
+            "compensator": LOCAL_OPTIMAL,
+            "qp_on_input": on_input,
+            **matrix_values("a0", a0),
+            **matrix_values("b0", b0),
+        }
+        with controller(unpacked_n3) as c:
+            c.initialize(values, inputs(0.0))
+            excess = []
+            for k in range(20):
+                c.set(inputs(0.01 * k))
+                assert c.step(0.01) == 0, c.errors()
+                excess.append(float(np.max(a0 @ c.vector("u", 3) - b0)))
+            worst[on_input] = max(excess)
+    assert worst[True] <= 1e-9
+    assert worst[False] > 1e-3
