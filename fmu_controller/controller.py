@@ -676,7 +676,10 @@ def _two_channel(
         + ((x1, x2) if comp is _APPROXIMATE else ())
     )
     if comp is _APPROXIMATE:  # the new sample of (46) is a view of the same buffer
-        history_t, history_x = _next_history(config, state, values[18:20], dt, owned=True)
+        if config.difference_interval == 0.0:  # _next_history's one-sample case, inlined
+            history_t, history_x = [state.time], [values[18:20]]
+        else:
+            history_t, history_x = _next_history(config, state, values[18:20], dt, owned=True)
     else:
         history_t, history_x = [], []
     w1 = values[2:6]
