@@ -671,10 +671,12 @@ def _two_channel(
             cond,
             w11, w12, w21, w22, v11, v12, v21, v22,
         ]  # fmt: skip
-    values = np.array(
-        (xh1, xh2, w11, w12, w21, w22, v11, v12, v21, v22, c1, c2, u1a, u1b, u2a, u2b, ds1, ds2)
-        + ((x1, x2) if comp is _APPROXIMATE else ())
-    )
+    floats = (
+        xh1, xh2, w11, w12, w21, w22, v11, v12, v21, v22, c1, c2, u1a, u1b, u2a, u2b, ds1, ds2
+    )  # fmt: skip
+    if comp is _APPROXIMATE:
+        floats += (x1, x2)
+    values = np.fromiter(floats, float, len(floats))  # (np.array of a tuple costs ≈ 15 % more)
     if comp is _APPROXIMATE:  # the new sample of (46) is a view of the same buffer
         if config.difference_interval == 0.0:  # _next_history's one-sample case, inlined
             history_t, history_x = [state.time], [values[18:20]]

@@ -392,7 +392,7 @@ def _advance_two_channel(
         logistic1 + act_c1, logistic2 + act_c2,  # φ(x), (5)
         dt,
     )  # fmt: skip
-    values = np.array(result[:10])
+    values = np.fromiter(result[:10], float, 10)  # x̂, W1, W2: views of one buffer
     x_hat, w1, w2 = values[0:2], values[2:6], values[6:10]
     w1.shape = w2.shape = (2, 2)
     return IdentifierState(x_hat, w1, w2), StepInfo(result[10], result[11])
