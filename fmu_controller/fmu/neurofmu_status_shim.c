@@ -12,6 +12,13 @@
  *     are seen), and messages reach the host's logger only as the host asked
  *     (loggingOn of fmi2Instantiate, categories of fmi2SetDebugLogging).
  *
+ *   - runs pythonfmu's own exit-time teardown (its exported finalizePythonInterpreter) from an
+ *     atexit handler, before pythonfmu's C++ static destructors: pythonfmu 0.7.0 destroys its
+ *     static std::shared_ptr<PyState> twice at process exit (the static destructor, then the
+ *     finalizePythonInterpreter ELF destructor on the stale pointer), a write into freed heap
+ *     memory that glibc later reports as "free(): corrupted unsorted chunks" or "corrupted
+ *     double-linked list" (docs/fmu.md, "Heap corruption at exit").
+ *
  * It contains no model logic. Built by fmu_controller/build.py with the system C compiler.
  */
 #define _GNU_SOURCE /* dladdr */
@@ -99,6 +106,8 @@ typedef struct {
 
 static Inner inner;
 static int inner_loaded = 0;
+static void (*inner_finalize)(void) = NULL; /* pythonfmu's finalizePythonInterpreter */
+static int exit_guard = 0;                  /* 1: finalize_inner_at_exit is registered */
 static char inner_error[4608] = "";
 static pthread_once_t inner_once = PTHREAD_ONCE_INIT;
 
@@ -110,6 +119,41 @@ static pthread_once_t inner_once = PTHREAD_ONCE_INIT;
             return;                                                                    \
         }                                                                              \
     } while (0)
+
+/* pythonfmu 0.7.0 keeps its interpreter state in a namespace-scope
+ * std::shared_ptr<PyState> pyState and also exports finalizePythonInterpreter (pyState = nullptr),
+ * listed as an ELF destructor. On dlclose the ELF destructor runs first and the static
+ * destructor then finds an empty pointer. At process exit the order is reversed: exit() runs the
+ * C++ static destructors (registered with __cxa_atexit when the library was loaded), which free
+ * the shared_ptr's control block but leave the pointer in place, and only then does _dl_fini
+ * call finalizePythonInterpreter, which decrements the use count inside the freed block (and,
+ * if the stale count reads 1, calls the destructor a second time). glibc keeps the freed block's
+ * list links there, so the process aborts at exit whenever later exit-time frees walk that list
+ * (valgrind: "Invalid read of size 4 at finalizePythonInterpreter ... inside a block of size 128
+ * free'd ... by __run_exit_handlers"). The library is never unloaded in practice (its C++
+ * unique symbols make it non-deletable, and this shim never dlcloses it), so every process that
+ * loaded it takes the exit path.
+ *
+ * Fix: an atexit handler registered after the library was loaded runs before its static
+ * destructors (exit handlers run last-registered first) and calls finalizePythonInterpreter
+ * itself, the intended single teardown (it joins pythonfmu's interpreter thread and, in a host
+ * where pythonfmu started Python, finalizes it). The static destructor and the ELF destructor
+ * then both find an empty pointer. The shim pins itself (RTLD_NODELETE) so that the handler runs
+ * at process exit only, never when a host such as fmpy dlcloses the shim after fmi2FreeInstance
+ * (pythonfmu would otherwise tear down its state while it stays loaded). */
+static void finalize_inner_at_exit(void) {
+    if (inner_finalize) inner_finalize();
+}
+
+static void guard_exit(void *handle, const char *self) {
+    *(void **)(&inner_finalize) = dlsym(handle, "finalizePythonInterpreter");
+    if (!inner_finalize) return; /* another pythonfmu build: nothing to guard */
+    if (!dlopen(self, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE)) return;
+    if (atexit(finalize_inner_at_exit) == 0) exit_guard = 1;
+}
+
+/* Whether the exit guard is active (for the tests; not an FMI function). */
+EXPORT int neurofmu_shim_exit_guard(void) { return exit_guard; }
 
 static void load_inner(void) {
     Dl_info info;
@@ -137,6 +181,7 @@ static void load_inner(void) {
     BIND(SetRealInputDerivatives); BIND(GetRealOutputDerivatives); BIND(DoStep);
     BIND(CancelStep); BIND(GetStatus); BIND(GetRealStatus); BIND(GetIntegerStatus);
     BIND(GetBooleanStatus); BIND(GetStringStatus);
+    guard_exit(handle, info.dli_fname);
     inner_loaded = 1;
 }
 
