@@ -94,8 +94,10 @@ def _compile_status_shim(staging: Path) -> bytes | None:
 
     The shim becomes the FMU's binary and forwards to pythonfmu's library, turning calls that
     logged an fmi2Error message into an fmi2Error status (pythonfmu alone can only return
-    fmi2OK, fmi2Discard or fmi2Fatal). Compiled from a relative path without debug information
-    and stripped, so the bytes do not depend on the build folder.
+    fmi2OK, fmi2Discard or fmi2Fatal), and tears pythonfmu's interpreter state down once at
+    process exit (pythonfmu 0.7.0 destroys it twice: docs/fmu.md, "Heap corruption at exit").
+    Compiled from a relative path without debug information and stripped, so the bytes do not
+    depend on the build folder.
     """
     if not sys.platform.startswith("linux"):
         return None
@@ -103,7 +105,8 @@ def _compile_status_shim(staging: Path) -> bytes | None:
     if compiler is None:
         warnings.warn(
             "no C compiler: NeuroController.fmu is built without its status shim, so errors "
-            "are reported as fmi2Discard (doStep) or only in the log (docs/fmu.md)",
+            "are reported as fmi2Discard (doStep) or only in the log, and pythonfmu's "
+            "exit-time double destruction can abort the host process at exit (docs/fmu.md)",
             RuntimeWarning,
             stacklevel=3,
         )
