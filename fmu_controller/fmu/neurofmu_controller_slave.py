@@ -36,7 +36,7 @@ from typing import Any, ClassVar
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
-from pythonfmu import Fmi2Slave
+from pythonfmu import DefaultExperiment, Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, ScalarVariable
 
@@ -482,6 +482,8 @@ class NeuroController(Fmi2Slave):
         "(Rodriguez & Yu 2012): dynamic neural identifier (2)/(84), learning law (15)-(17), "
         "control law (39)-(40), compensators (43), (47), (61), (77)-(78), PD (87)"
     )
+    # The paper's position-level loop needs a sampling period of at most 5 ms (docs/cosim.md).
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.005)
     log_categories: ClassVar[dict[str, str]] = {
         LOG_ERROR: "Errors: invalid inputs, parameters, designs or FMU states.",
         LOG_WARNING: "Warnings: questionable but accepted configurations.",
