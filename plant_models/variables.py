@@ -82,7 +82,8 @@ _PARAMETER_INFO: dict[str, tuple[str | None, str]] = {
     "torque_limit": ("N.m", "actuator limit |tau_i| <= torque_limit; 0 or inf = no limit"),
     "noise_std": (
         None,
-        "std of Gaussian noise added to theta, dtheta, ddtheta (in their SI units)",
+        "std of Gaussian noise added to theta, dtheta, ddtheta; unit: that of each output "
+        "(rad, rad/s, rad/s2)",
     ),
     "noise_seed": (None, "seed of the sensor-noise generator (SplitMix64)"),
 }

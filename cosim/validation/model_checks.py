@@ -1,7 +1,9 @@
 """Checks of the model description and the binary: fmpy's validation plus our own rules.
 
 Our rules (issue 8): every input and parameter has a start value; every Real has a unit or is
-documented as dimensionless (the word "dimensionless" in its description); a default experiment
+documented as dimensionless (the word "dimensionless" in its description) or documents a unit that
+depends on the configuration ("unit: ..." in its description: FMI units are static, but a generic
+controller's state may be an angle or a rate depending on a parameter); a default experiment
 exists and is consistent; the capability flags are consistent with each other (whether they are
 consistent with what the FMU *does* is proved by the behaviour checks).
 """
@@ -56,6 +58,7 @@ FMI2_COSIMULATION = [
     "fmi2GetStringStatus",
 ]
 _DIMENSIONLESS = re.compile(r"\bdimensionless\b", re.IGNORECASE)
+_DOCUMENTED_UNIT = re.compile(r"\bunits?:\s*\S", re.IGNORECASE)
 
 
 def _listing(names: list[str], limit: int = 8) -> str:
@@ -118,10 +121,11 @@ def start_values(ctx: CheckContext) -> Outcome:
 
 @register("units", "model", "every Real has a unit or is documented as dimensionless")
 def units(ctx: CheckContext) -> Outcome:
-    """A unit on the variable or its declared type; else "dimensionless" in its description."""
+    """A unit on the variable or its declared type; else "dimensionless" or "unit: ..." in its
+    description (a unit that depends on the configuration, documented for the reader)."""
     reals = [v for v in ctx.md.modelVariables if v.type in ("Real", "Float64", "Float32")]
     missing = []
-    dimensionless = 0
+    dimensionless = documented = 0
     for v in reals:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
         if unit:
@@ -129,15 +133,19 @@ def units(ctx: CheckContext) -> Outcome:
         if v.description and _DIMENSIONLESS.search(v.description):
             dimensionless += 1
             continue
+        if v.description and _DOCUMENTED_UNIT.search(v.description):
+            documented += 1
+            continue
         missing.append(v.name)
     if missing:
         raise CheckFailure(
             f"{len(missing)} of {len(reals)} Reals have neither a unit nor a description "
-            f"saying 'dimensionless': {_listing(missing)}",
+            f"saying 'dimensionless' or 'unit: ...': {_listing(missing)}",
             missing=missing,
         )
     return Outcome.ok(
-        f"all {len(reals)} Reals have a unit ({dimensionless} documented dimensionless)"
+        f"all {len(reals)} Reals have a unit ({dimensionless} documented dimensionless, "
+        f"{documented} with a configuration-dependent unit in the description)"
     )
 
 

@@ -135,40 +135,105 @@ _COMPENSATOR_DOC = (
 def _interface(n: int, m: int) -> list[_Group]:
     """Every variable of the FMU, in value-reference order (inputs, outputs, parameters)."""
     v, mat = (n,), (n, n)
-    x_doc = "(position level: joint angle θ [rad]; velocity level: joint rate θ̇ [rad/s])"
+    # Units that depend on the control level are documented as "unit: ..." in the description
+    # (FMI units are static; `neurofmu validate` accepts a documented unit, docs/validate.md).
+    x_unit = "unit: that of x, rad (position level) or rad/s (velocity level)"
+    x_doc = f"(position level: joint angle θ; velocity level: joint rate θ̇); {x_unit}"
+    dx_unit = "unit: that of dx/dt, rad/s (position level) or rad/s² (velocity level)"
+    w2_unit = "unit: (unit of dx/dt)/(N·m)"
     return [
         # inputs
         _Group("x", "real", "input", v, f"measured plant state x {x_doc}"),
-        _Group("dx", "real", "input", v, "measured derivative dx/dt (exact compensator (43))"),
+        _Group(
+            "dx",
+            "real",
+            "input",
+            v,
+            f"measured derivative dx/dt (exact compensator (43)); {dx_unit}",
+        ),
         _Group("x_ref", "real", "input", v, f"reference x* of (36) {x_doc}"),
-        _Group("dx_ref", "real", "input", v, "reference derivative ϕ(x*, t) = dx*/dt of (36)"),
+        _Group(
+            "dx_ref",
+            "real",
+            "input",
+            v,
+            f"reference derivative ϕ(x*, t) = dx*/dt of (36); {dx_unit}",
+        ),
         _Group("u_excitation", "real", "input", v, "control applied in identify mode", "N.m"),
         _Group("q", "real", "input", v, "measured joint angle θ (velocity level only)", "rad"),
         _Group("q_ref", "real", "input", v, "joint angle reference θ* (velocity level)", "rad"),
         # outputs
         _Group("u", "real", "output", v, "control u(t), held over [t, t+h] (39)", "N.m"),
-        _Group("x_hat", "real", "output", v, "neural state x̂ at the end of the step (2)/(84)"),
+        _Group(
+            "x_hat",
+            "real",
+            "output",
+            v,
+            f"neural state x̂ at the end of the step (2)/(84); {x_unit}",
+        ),
         _Group("u1", "real", "output", v, "direct part U1 of the control (40)", "N.m"),
-        _Group("u2", "real", "output", v, "compensation U2 in (39) (units of dx/dt)"),
-        _Group("identification_error", "real", "output", (), "‖Δ‖ = ‖x̂ − x‖ after the step"),
-        _Group("tracking_error", "real", "output", (), "‖Δ*‖ = ‖x − x*‖ at t (41)"),
+        _Group("u2", "real", "output", v, f"compensation U2 in (39); {dx_unit}"),
+        _Group(
+            "identification_error", "real", "output", (), f"‖Δ‖ = ‖x̂ − x‖ after the step; {x_unit}"
+        ),
+        _Group("tracking_error", "real", "output", (), f"‖Δ*‖ = ‖x − x*‖ at t (41); {x_unit}"),
         _Group("dead_zone_active", "boolean", "output", (), "learning stopped by dead zone (17)"),
-        _Group("w2_distance", "real", "output", (), "‖W2 − W2⁰‖_F, ≤ r by projection (16)"),
-        _Group("w2phi_condition", "real", "output", (), "condition number of W2φ (inf = singular)"),
-        _Group("w1", "real", "output", mat, "weight W1 at the end of the step (15)"),
-        _Group("w2", "real", "output", mat, "weight W2 at the end of the step (15)-(16)"),
+        _Group(
+            "w2_distance", "real", "output", (), f"‖W2 − W2⁰‖_F, ≤ r by projection (16); {w2_unit}"
+        ),
+        _Group(
+            "w2phi_condition",
+            "real",
+            "output",
+            (),
+            "condition number of W2φ (inf = singular), dimensionless",
+        ),
+        _Group("w1", "real", "output", mat, f"weight W1 at the end of the step (15); {dx_unit}"),
+        _Group(
+            "w2", "real", "output", mat, f"weight W2 at the end of the step (15)-(16); {w2_unit}"
+        ),
         # identifier parameters (2), (15)-(17)
         _Group("A", "real", "parameter", mat, "Hurwitz matrix A of (2)", "1/s"),
-        _Group("act_a", "real", "parameter", v, "activation gain a_i > 0 of (4)-(5)"),
-        _Group("act_b", "real", "parameter", v, "activation slope b_i > 0 of (4)-(5)"),
-        _Group("act_c", "real", "parameter", v, "activation offset c_i > 0 of (4)-(5)"),
-        _Group("K1P", "real", "parameter", mat, "learning rate K1·P of (15) (Remark 5)"),
-        _Group("K2P", "real", "parameter", mat, "learning rate K2·P of (15) (Remark 5)"),
-        _Group("eta", "real", "parameter", (), "η ≥ 0: dead zone ‖Δ‖² ≤ η/λmin(Q0) (17)"),
-        _Group("Q0", "real", "parameter", mat, "Q0 = Q0ᵀ > 0 of (12), (17)"),
-        _Group("r", "real", "parameter", (), "projection radius ‖W2 − W2⁰‖_F ≤ r (16)"),
-        _Group("W1_0", "real", "parameter", mat, "initial weight W1⁰ (Remark 4)"),
-        _Group("W2_0", "real", "parameter", mat, "initial weight and projection centre W2⁰"),
+        _Group(
+            "act_a", "real", "parameter", v, "activation gain a_i > 0 of (4)-(5), dimensionless"
+        ),
+        _Group(
+            "act_b",
+            "real",
+            "parameter",
+            v,
+            "activation slope b_i > 0 of (4)-(5); unit: 1/(unit of x)",
+        ),
+        _Group(
+            "act_c", "real", "parameter", v, "activation offset c_i > 0 of (4)-(5), dimensionless"
+        ),
+        _Group(
+            "K1P",
+            "real",
+            "parameter",
+            mat,
+            "learning rate K1·P of (15) (Remark 5); unit: (unit of dx/dt)/(s·unit of x)",
+        ),
+        _Group(
+            "K2P",
+            "real",
+            "parameter",
+            mat,
+            "learning rate K2·P of (15) (Remark 5); unit: (unit of dx/dt)/(s·unit of x·(N·m)²)",
+        ),
+        _Group(
+            "eta",
+            "real",
+            "parameter",
+            (),
+            "η ≥ 0: dead zone ‖Δ‖² ≤ η/λmin(Q0) (17); unit: (unit of x)²",
+        ),
+        _Group("Q0", "real", "parameter", mat, "weight Q0 = Q0ᵀ > 0 of (12), (17), dimensionless"),
+        _Group("r", "real", "parameter", (), f"projection radius ‖W2 − W2⁰‖_F ≤ r (16); {w2_unit}"),
+        _Group("W1_0", "real", "parameter", mat, f"initial weight W1⁰ (Remark 4); {dx_unit}"),
+        _Group(
+            "W2_0", "real", "parameter", mat, f"initial weight and projection centre W2⁰; {w2_unit}"
+        ),
         _Group(
             "input_bound", "real", "parameter", (), "saturation bound of γ (3), inf = none", "N.m"
         ),
@@ -185,9 +250,9 @@ def _interface(n: int, m: int) -> list[_Group]:
         _Group("mode", "integer", "parameter", (), "0 = identify (u = u_excitation), 1 = control"),
         _Group("compensator", "integer", "parameter", (), _COMPENSATOR_DOC),
         _Group("level", "integer", "parameter", (), "0 = position level, 1 = velocity level"),
-        _Group("kp", "real", "parameter", mat, "PD proportional gain (87)"),
-        _Group("kd", "real", "parameter", mat, "PD derivative gain (87)"),
-        _Group("k_sliding", "real", "parameter", (), "sliding-mode gain k of (61)"),
+        _Group("kp", "real", "parameter", mat, "PD proportional gain (87); unit: N·m/rad"),
+        _Group("kd", "real", "parameter", mat, "PD derivative gain (87); unit: N·m·s/rad"),
+        _Group("k_sliding", "real", "parameter", (), f"sliding-mode gain k of (61); {dx_unit}"),
         _Group(
             "sliding_p3_inverse",
             "boolean",
@@ -200,27 +265,39 @@ def _interface(n: int, m: int) -> list[_Group]:
             "real",
             "parameter",
             (),
-            "d̄ of (35) for the gain check k > λmax(P3)·d̄ (64), 0 = not checked",
+            f"d̄ of (35) for the gain check k > λmax(P3)·d̄ (64), 0 = not checked; {dx_unit}",
         ),
         _Group(
             "boundary_layer",
             "real",
             "parameter",
             (),
-            "boundary layer ε of sat(Δ*/ε) (Remark 7), 0 = sgn",
+            f"boundary layer ε of sat(Δ*/ε) (Remark 7), 0 = sgn; {x_unit}",
         ),
         _Group("difference_interval", "real", "parameter", (), "τ of the difference (46)", "s"),
-        _Group("q4", "real", "parameter", mat, "Q4 of (70)"),
-        _Group("r4", "real", "parameter", mat, "R4 of Ψ (72)"),
+        _Group("q4", "real", "parameter", mat, "weight Q4 of (70), dimensionless"),
+        _Group("r4", "real", "parameter", mat, "weight R4 of Ψ (72), dimensionless"),
         _Group(
             "k_local_optimal",
             "real",
             "parameter",
             (),
-            "direct gain of U2 = −k Δ* (78)/(92); negative or NaN = LQ gain R4⁻¹P4",
+            "direct gain of U2 = −k Δ* (78)/(92); negative or NaN = LQ gain R4⁻¹P4; unit: 1/s",
         ),
-        _Group("a0", "real", "parameter", (m, n), "constraint matrix A0 of (77)"),
-        _Group("b0", "real", "parameter", (m,), "constraint bound B0 of (77)"),
+        _Group(
+            "a0",
+            "real",
+            "parameter",
+            (m, n),
+            "constraint matrix A0 of (77), dimensionless",
+        ),
+        _Group(
+            "b0",
+            "real",
+            "parameter",
+            (m,),
+            "constraint bound B0 of (77); unit: N·m (that of U1 + U)",
+        ),
         _Group("torque_limit", "real", "parameter", (), "actuator limit on |u|, inf = none", "N.m"),
         _Group(
             "lambda_outer", "real", "parameter", mat, "outer-loop gain Λ (velocity level)", "1/s"
@@ -233,7 +310,11 @@ def _interface(n: int, m: int) -> list[_Group]:
             "robust inverse of W2φ in (39)-(40): 0 = cutoff, 1 = damped, 2 = pseudo (88)",
         ),
         _Group(
-            "inverse_threshold", "real", "parameter", (), "ε of the robust inverse of W2φ (39)-(40)"
+            "inverse_threshold",
+            "real",
+            "parameter",
+            (),
+            f"ε of the robust inverse of W2φ (39)-(40); {w2_unit}",
         ),
         _Group(
             "qp_on_input",
