@@ -746,6 +746,14 @@ class Master:
         detail = f": {last[-1].split('] ', 1)[-1]}" if last else ""
         return f"{sname}.{call} returned {label}{detail}"
 
+    def _loop_setup(
+        self, n_steps: int, show: bool, description: str
+    ) -> tuple[np.ndarray, np.ndarray, Any, int]:
+        """Shared set-up of the stepping loops: signals, bound-check buffer, bar, bar chunk."""
+        sig = self.signal_view
+        bar = _progress(n_steps, show, description)
+        return sig, np.empty_like(sig), bar, max(1, min(n_steps // 100, 10000))
+
     def _gauss_seidel(
         self,
         t0: float,
@@ -757,8 +765,6 @@ class Master:
         description: str,
         ssp_compatible: bool,
     ) -> tuple[int, str, float, int]:
-        sig = self.signal_view
-        check = np.empty_like(sig)
         inv = self.inverse_bounds
         sources = self.source_slots
         signals = self.signals
@@ -789,8 +795,7 @@ class Master:
             if self.routes[sname].n_step < len(self.routes[sname].out_names)
             or self.routes[sname].read_other is not None
         ]
-        bar = _progress(n_steps, show, description)
-        chunk = max(1, min(n_steps // 100, 10000))
+        sig, check, bar, chunk = self._loop_setup(n_steps, show, description)
         row = 1
         k = 0
         t = t0
@@ -861,12 +866,9 @@ class Master:
         description: str,
         ssp_compatible: bool,
     ) -> tuple[int, str, float, int]:
-        sig = self.signal_view
-        check = np.empty_like(sig)
         order = list(self.system.order)  # type: ignore[arg-type]
         slaves = [self.slaves[s] for s in order]
-        bar = _progress(n_steps, show, description)
-        chunk = max(1, min(n_steps // 100, 10000))
+        sig, check, bar, chunk = self._loop_setup(n_steps, show, description)
         row = 1
         t = t0
         try:
