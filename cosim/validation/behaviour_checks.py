@@ -17,6 +17,7 @@ from .checks import CheckContext, Outcome, register
 from .harness import (
     STATUS_NAMES,
     CheckFailure,
+    Clock,
     FmuUnderTest,
     Instance,
     Trajectory,
@@ -113,17 +114,21 @@ def _compare_restored(
         )
 
 
+def _run_to_midway(fut: FmuUnderTest, ctx: CheckContext) -> tuple[int, Instance, float, Clock]:
+    """Start an instance and run half of the n behaviour steps: (n, instance, time, clock)."""
+    n = _steps(fut, ctx.options.behaviour_steps)
+    instance, _ = _started(fut)
+    instance.run(max(1, n // 2))
+    return n, instance, instance.time, instance.clock
+
+
 @register("state-get-set", "behaviour", "fmi2GetFMUstate/fmi2SetFMUstate restore exactly")
 def state_get_set(ctx: CheckContext) -> Outcome:
     """Snapshot mid-run, run on, restore, run again: the two continuations must be identical."""
     fut = ctx.fmu_under_test()
     if not fut.cosim.canGetAndSetFMUstate:
         return Outcome.skip("canGetAndSetFMUstate=false (not claimed)")
-    n = _steps(fut, ctx.options.behaviour_steps)
-    k = max(1, n // 2)
-    instance, _ = _started(fut)
-    instance.run(k)
-    t_snap, clock = instance.time, instance.clock
+    n, instance, t_snap, clock = _run_to_midway(fut, ctx)
     at_snapshot = Trajectory(instance.names, [t_snap], [instance.observe()])
     state = instance.get_state()
     original = instance.run(n)
@@ -143,11 +148,7 @@ def state_serialize(ctx: CheckContext) -> Outcome:
     fut = ctx.fmu_under_test()
     if not fut.cosim.canSerializeFMUstate:
         return Outcome.skip("canSerializeFMUstate=false (not claimed)")
-    n = _steps(fut, ctx.options.behaviour_steps)
-    k = max(1, n // 2)
-    first, _ = _started(fut)
-    first.run(k)
-    t_snap, clock = first.time, first.clock
+    n, first, t_snap, clock = _run_to_midway(fut, ctx)
     state = first.get_state()
     blob = first.slave.serializeFMUstate(state)
     first.slave.freeFMUstate(state)
