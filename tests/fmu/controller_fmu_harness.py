@@ -159,6 +159,20 @@ def controller(unpacked: Unpacked, **kwargs) -> Iterator[Controller]:
 # ----------------------------------------------------------------------------------------
 
 
+def open_loop_inputs(t: float) -> dict[str, float]:
+    """Prescribed smooth measurements (no plant): enough to exercise every output."""
+    return {
+        "x[1]": 0.5 + math.sin(t),
+        "x[2]": 0.2 * math.cos(2.0 * t),
+        "dx[1]": math.cos(t),
+        "dx[2]": -0.4 * math.sin(2.0 * t),
+        "x_ref[1]": 1.0,
+        "x_ref[2]": 0.5,
+        "u_excitation[1]": 7.0 * math.sin(t),
+        "u_excitation[2]": 0.0,
+    }
+
+
 def square_wave(t: float, period: float = 20.0) -> float:
     return 1.0 if (t % period) < period / 2 else -1.0
 

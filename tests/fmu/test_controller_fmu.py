@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from controller_fmu_harness import Controller, RobotLoop, Unpacked, controller
+from controller_fmu_harness import Controller, RobotLoop, Unpacked, controller, open_loop_inputs
 from fmpy.validation import validate_fmu
 
 N = 2
@@ -112,20 +112,6 @@ def run_steps(ctrl: Controller, inputs_at, steps: int, h: float = 0.01) -> list[
         assert ctrl.step(h) == 0, ctrl.errors()
         rows.append(ctrl.outputs())
     return rows
-
-
-def open_loop_inputs(t: float) -> dict[str, float]:
-    """Prescribed smooth measurements (no plant): enough to exercise every output."""
-    return {
-        "x[1]": 0.5 + math.sin(t),
-        "x[2]": 0.2 * math.cos(2.0 * t),
-        "dx[1]": math.cos(t),
-        "dx[2]": -0.4 * math.sin(2.0 * t),
-        "x_ref[1]": 1.0,
-        "x_ref[2]": 0.5,
-        "u_excitation[1]": 7.0 * math.sin(t),
-        "u_excitation[2]": 0.0,
-    }
 
 
 # ----------------------------------------------------------------------------------------

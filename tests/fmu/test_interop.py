@@ -10,12 +10,11 @@ in h to O(1) within 300 steps, so agreement to 1e-12 is a strict check.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
-from controller_fmu_harness import Unpacked, controller
+from controller_fmu_harness import Unpacked, controller, open_loop_inputs
 
 H = 0.01
 STEPS = 300
@@ -26,19 +25,6 @@ CONFIGURATIONS = {
     "sliding": {"compensator": 3, "torque_limit": 20.0, "k_sliding": 5.0},
     "approximate": {"compensator": 2, "torque_limit": 20.0, "eta": 0.05},
 }
-
-
-def inputs(t: float) -> dict[str, float]:
-    return {
-        "x[1]": 0.5 + math.sin(t),
-        "x[2]": 0.2 * math.cos(2.0 * t),
-        "dx[1]": math.cos(t),
-        "dx[2]": -0.4 * math.sin(2.0 * t),
-        "x_ref[1]": 1.0,
-        "x_ref[2]": 0.5,
-        "u_excitation[1]": 7.0 * math.sin(t),
-        "u_excitation[2]": 0.0,
-    }
 
 
 def output_names(u: Unpacked) -> tuple[list[str], list[str]]:
@@ -53,9 +39,9 @@ def fmpy_reference(u: Unpacked, params: dict, steps: list[tuple[float, float]]) 
     reals, bools = output_names(u)
     rows = []
     with controller(u, logging=False) as c:
-        c.initialize(params, inputs(0.0))
+        c.initialize(params, open_loop_inputs(0.0))
         for k, (t, h) in enumerate(steps):
-            c.set(inputs(k * H))
+            c.set(open_loop_inputs(k * H))
             c.slave.doStep(t, h)
             rows.append(c.get(reals) + [float(b) for b in c.get(bools)])
     return np.array(rows)
@@ -85,14 +71,14 @@ def run_libcosim(fmu: Path, u: Unpacked, params: dict) -> np.ndarray:
             execution.integer_initial_value(index, u.vr[name], value)
         else:
             execution.real_initial_value(index, u.vr[name], float(value))
-    for name, value in inputs(0.0).items():
+    for name, value in open_loop_inputs(0.0).items():
         execution.real_initial_value(index, u.vr[name], value)
     reals, bools = output_names(u)
-    in_names = list(inputs(0.0))
+    in_names = list(open_loop_inputs(0.0))
     in_refs = [u.vr[n] for n in in_names]
     rows = []
     for k in range(STEPS):
-        values = inputs(k * H)
+        values = open_loop_inputs(k * H)
         override.slave_real_values(index, in_refs, [values[n] for n in in_names])
         assert execution.step()
         real_values = observer.last_real_values(index, [u.vr[n] for n in reals])
@@ -110,7 +96,7 @@ def run_ecos(fmu: Path, u: Unpacked, params: dict) -> np.ndarray:
     reals, bools = output_names(u)
     start = {
         f"ctrl::{name}": int(value) if u.types[name] == "Integer" else float(value)
-        for name, value in {**params, **inputs(0.0)}.items()
+        for name, value in {**params, **open_loop_inputs(0.0)}.items()
     }
     rows = []
     with EcosSimulationStructure() as structure:
@@ -119,7 +105,7 @@ def run_ecos(fmu: Path, u: Unpacked, params: dict) -> np.ndarray:
         with EcosSimulation(structure=structure, step_size=H) as sim:
             sim.init(parameter_set="start")
             for k in range(STEPS):
-                for name, value in inputs(k * H).items():
+                for name, value in open_loop_inputs(k * H).items():
                     sim.set_real(f"ctrl::{name}", value)
                 sim.step()
                 rows.append(
@@ -184,13 +170,13 @@ def test_libcosim_runs_two_instances_in_parallel_threads(controller_fmu: Path, u
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     reals, _ = output_names(unpacked)
-    in_names = list(inputs(0.0))
+    in_names = list(open_loop_inputs(0.0))
     indices = []
     for k, params in enumerate(configs):
         index = execution.add_local_slave(
             CosimLocalSlave(fmu_path=str(controller_fmu), instance_name=f"ctrl{k}")
         )
-        for name, value in {**params, **inputs(0.0)}.items():
+        for name, value in {**params, **open_loop_inputs(0.0)}.items():
             if unpacked.types[name] == "Integer":
                 execution.integer_initial_value(index, unpacked.vr[name], value)
             else:
@@ -198,7 +184,7 @@ def test_libcosim_runs_two_instances_in_parallel_threads(controller_fmu: Path, u
         indices.append(index)
     rows: list[list] = [[], []]
     for k in range(STEPS):
-        values = inputs(k * H)
+        values = open_loop_inputs(k * H)
         for index in indices:
             override.slave_real_values(
                 index, [unpacked.vr[n] for n in in_names], [values[n] for n in in_names]
