@@ -98,36 +98,27 @@ def _build_table() -> tuple[Variable, ...]:
     def real(name: str, causality: str, unit: str | None, description: str, **kw: object) -> None:
         table.append(Variable(name, len(table), "Real", causality, unit, description, **kw))  # type: ignore[arg-type]
 
-    for i in (1, 2):
-        real(
-            f"theta[{i}]",
-            "output",
-            "rad",
-            f"angle of joint {i}",
-            start=None,
-            field=f"y_theta[{i - 1}]",
-            depends=("theta0", *_NOISE),
-        )
-    for i in (1, 2):
-        real(
-            f"dtheta[{i}]",
-            "output",
-            "rad/s",
-            f"rate of joint {i}",
-            start=None,
-            field=f"y_dtheta[{i - 1}]",
-            depends=("dtheta0", *_NOISE),
-        )
-    for i in (1, 2):
-        real(
-            f"ddtheta[{i}]",
-            "output",
+    joint_outputs = (  # (name, unit, description of joint i, initial-unknown dependencies)
+        ("theta", "rad", "angle of joint {i}", ("theta0", *_NOISE)),
+        ("dtheta", "rad/s", "rate of joint {i}", ("dtheta0", *_NOISE)),
+        (
+            "ddtheta",
             "rad/s2",
-            f"acceleration of joint {i} under the current torque (direct feedthrough of tau)",
-            start=None,
-            field=f"y_ddtheta[{i - 1}]",
-            depends=("tau", "theta0", "dtheta0", *_DYNAMICS, "torque_limit", *_NOISE),
-        )
+            "acceleration of joint {i} under the current torque (direct feedthrough of tau)",
+            ("tau", "theta0", "dtheta0", *_DYNAMICS, "torque_limit", *_NOISE),
+        ),
+    )
+    for name, unit, description, depends in joint_outputs:
+        for i in (1, 2):
+            real(
+                f"{name}[{i}]",
+                "output",
+                unit,
+                description.format(i=i),
+                start=None,
+                field=f"y_{name}[{i - 1}]",
+                depends=depends,
+            )
     real(
         "energy",
         "output",
