@@ -57,10 +57,10 @@ def _campaign(output: Path):
 def main() -> None:
     """Measure and print the sweep figures."""
     from cosim.runner import run_scenario
-    from cosim.scenario import load_scenario
+    from cosim.scenario import format_overrides, load_scenario
     from cosim.sweep import DaskExecutor, dask_client, run_campaign
     from cosim.sweep.runs import expand_runs
-    from cosim.sweep.scenario_runner import ScenarioRunner, toml_literal
+    from cosim.sweep.scenario_runner import ScenarioRunner
     from cosim.sweep.shipping import clear_process_cache
 
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp, contextlib.ExitStack() as stack:
@@ -81,7 +81,7 @@ def main() -> None:
         for round_ in range(ROUNDS):  # interleaved rounds, best of each: the machine is shared
             start = time.perf_counter()
             for spec in specs:
-                overrides = [f"{k}={toml_literal(v)}" for k, v in spec.parameters.items()]
+                overrides = format_overrides(spec.parameters)
                 scenario = load_scenario(spec.scenario, overrides, dist=dist)
                 run_scenario(scenario, None, progress=False)
             best["bare"] = min(best["bare"], time.perf_counter() - start)

@@ -21,7 +21,7 @@ from .errors import ScenarioError, SimulationError
 from .master import Master, RunOutcome
 from .metrics import columns, compute_metrics
 from .results import fmu_info, versions, write_metadata, write_result
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario, format_overrides, load_scenario
 from .sources import Constant
 from .system import Component, Connection, System
 
@@ -379,19 +379,9 @@ def scenario_metrics(scenario: str, parameters: Mapping[str, Any]) -> dict[str, 
 
     A picklable runner for sweeps (``runner(scenario, parameters) -> metrics``).
     """
-    overrides = [f"{key}={_toml_literal(value)}" for key, value in parameters.items()]
+    overrides = format_overrides(parameters)
     started = _time.perf_counter()
     record = run_scenario(load_scenario(scenario, overrides), None, progress=False)
     metrics = dict(record.metrics)
     metrics.setdefault("wall_time_s", _time.perf_counter() - started)
     return metrics
-
-
-def _toml_literal(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_literal(v) for v in value) + "]"
-    return repr(value)

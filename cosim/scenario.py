@@ -221,6 +221,25 @@ def parse_override(item: str) -> tuple[list[str], Any]:
     return [head, rest], parse_value(text.strip())
 
 
+def format_overrides(parameters: Mapping[str, Any]) -> list[str]:
+    """``{"plant.D": 2.0}`` as ``["plant.D=2.0"]``: the inverse of :func:`parse_override`.
+
+    Values are written as TOML literals (``repr`` of a float is one, ``inf`` and ``nan``
+    included), so the override parses back to the same value.
+    """
+    return [f"{key}={_toml_literal(value)}" for key, value in parameters.items()]
+
+
+def _toml_literal(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_literal(v) for v in value) + "]"
+    return repr(value)
+
+
 def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
     """Apply ``--set`` items to raw scenario data (returns a new dict)."""
     out = copy.deepcopy(data)

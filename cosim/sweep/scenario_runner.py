@@ -40,23 +40,10 @@ from cosim.sweep.shipping import (
     shipped_path,
 )
 
-__all__ = ["ScenarioRunner", "toml_literal"]
+__all__ = ["ScenarioRunner"]
 
 #: Most masters (each holding its FMU instances) kept per worker process.
 MAX_CACHED_MASTERS = 4
-
-
-def toml_literal(value: Any) -> str:
-    """TOML spelling of a parameter value (for a cosim ``--set`` override)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(toml_literal(v) for v in value) + "]"
-    if isinstance(value, float) and not math.isfinite(value):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    return repr(value)
 
 
 def _structure_key(scenario: Any) -> str:
@@ -193,11 +180,11 @@ class ScenarioRunner:
     def scenario(self, ref: str, parameters: Mapping[str, Any]) -> Any:
         """The validated :class:`cosim.scenario.Scenario` of one run (on this process's FMUs)."""
         from cosim.errors import ScenarioError
-        from cosim.scenario import apply_overrides, build_scenario
+        from cosim.scenario import apply_overrides, build_scenario, format_overrides
 
         if ref not in self.scenarios:
             raise ScenarioError(ref, f"not a scenario of this campaign ({sorted(self.scenarios)})")
-        overrides = [f"{k}={toml_literal(v)}" for k, v in parameters.items()]
+        overrides = format_overrides(parameters)
         data = apply_overrides(self.scenarios[ref], overrides)
         name = Path(ref).stem
         return build_scenario(data, name=name, dist=self._dist(), overrides=overrides)

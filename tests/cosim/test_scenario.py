@@ -7,10 +7,18 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from cosim.cli import main
 from cosim.errors import ScenarioError
-from cosim.scenario import apply_overrides, list_scenarios, load_scenario, parse_override
+from cosim.scenario import (
+    apply_overrides,
+    format_overrides,
+    list_scenarios,
+    load_scenario,
+    parse_override,
+)
 
 REQUIRED = {
     "identification",
@@ -133,3 +141,17 @@ def test_list_shows_the_scenarios(capsys):
 def test_sweep_and_validate_are_wired(capsys):
     code = main(["validate", "does_not_exist.fmu"])
     assert code != 0
+
+
+@given(
+    value=st.one_of(
+        st.floats(allow_nan=False),
+        st.integers(-(10**6), 10**6),
+        st.booleans(),
+        st.text(alphabet=st.characters(codec="utf-8", exclude_categories=("Cs", "Cc"))),
+        st.lists(st.floats(allow_nan=False), max_size=3),
+    )
+)
+def test_format_overrides_parses_back_to_the_same_value(value):
+    (item,) = format_overrides({"plant.D": value})
+    assert parse_override(item) == (["plant", "D"], value)

@@ -10,11 +10,11 @@ import pytest
 from sweep_helpers import comparable
 
 from cosim.runner import run_scenario
-from cosim.scenario import load_scenario
+from cosim.scenario import format_overrides, load_scenario
 from cosim.sweep import DaskExecutor, run_campaign
 from cosim.sweep.campaign import parse_campaign
 from cosim.sweep.runs import expand_runs
-from cosim.sweep.scenario_runner import ScenarioRunner, toml_literal
+from cosim.sweep.scenario_runner import ScenarioRunner
 
 # timing, and where the run happened to find a warm master, differ between executions
 VOLATILE = frozenset({"wall_time_s", "cpu_time_s", "worker", "metric.wall_time_s", "us_per_step"})
@@ -72,7 +72,7 @@ def test_cosim_campaign_on_dask_equals_serial_and_fresh_instances(
     for spec, row in zip(expand_runs(serial_campaign), serial.rows, strict=True):
         if row["status"] == "error":
             continue
-        overrides = [f"{k}={toml_literal(v)}" for k, v in spec.parameters.items()]
+        overrides = format_overrides(spec.parameters)
         fresh = run_scenario(load_scenario(spec.scenario, overrides, dist=dist), None).metrics
         expected = comparable([{k: v for k, v in fresh.items() if k not in VOLATILE}])[0]
         got = comparable([{k: row.get(k) for k in expected}])[0]
