@@ -71,9 +71,8 @@ def _metadata(scenario: Scenario, outcome: RunOutcome, metrics: Mapping[str, Any
     }
 
 
-def _finish(
-    scenario: Scenario, outcome: RunOutcome, out_dir: Path | None, extra: dict[str, Any]
-) -> RunRecord:
+def outcome_metrics(scenario: Scenario, outcome: RunOutcome) -> dict[str, Any]:
+    """The metrics of one co-simulation run: tracking errors etc. plus divergence and timing."""
     metrics = compute_metrics(outcome.result, scenario.metrics)
     metrics.update(
         diverged=outcome.diverged,
@@ -82,6 +81,13 @@ def _finish(
         us_per_step=outcome.us_per_step,
         steps=outcome.steps,
     )
+    return metrics
+
+
+def _finish(
+    scenario: Scenario, outcome: RunOutcome, out_dir: Path | None, extra: dict[str, Any]
+) -> RunRecord:
+    metrics = outcome_metrics(scenario, outcome)
     record = RunRecord(scenario, outcome, metrics, extra=extra)
     if out_dir is not None:
         out_dir = Path(out_dir)

@@ -191,24 +191,15 @@ class ScenarioRunner:
 
     def __call__(self, scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any]:
         """Run one co-simulation and return its metrics."""
-        from cosim.metrics import compute_metrics
-        from cosim.runner import run_scenario
+        from cosim.runner import outcome_metrics, run_scenario
 
         sc = self.scenario(scenario, parameters)
         if sc.kind != "run":  # weight search / matched PD: cosim's own multi-run logic
             metrics = dict(run_scenario(sc, None, progress=False).metrics)
         else:
             outcome, reused = self._run(sc)
-            metrics = compute_metrics(outcome.result, sc.metrics)
-            metrics["reused_instances"] = reused
-            metrics.update(
-                diverged=outcome.diverged,
-                diverged_at=outcome.diverged_at,
-                diverged_reason=outcome.reason,
-                wall_time_s=outcome.wall_time,
-                us_per_step=outcome.us_per_step,
-                steps=outcome.steps,
-            )
+            metrics = outcome_metrics(sc, outcome)
+            metrics.update(reused_instances=reused, diverged_reason=outcome.reason)
         metrics["rms_before"] = _combined_rms(metrics, "before")
         metrics["rms_after"] = _combined_rms(metrics, "after")
         return metrics
