@@ -5,15 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint format bench build clean sysdeps
-
-# ecospy's native library needs Intel TBB (Debian: libtbb12); installed once if missing.
-sysdeps:
-	@if ! ldconfig -p 2>/dev/null | grep -q 'libtbb.so.12'; then \
-		echo "installing libtbb12 (needed by the ecospy importer)"; \
-		SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-		$$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq libtbb12 >/dev/null; \
-	fi
+.PHONY: demo test lint format bench build clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,7 +20,7 @@ demo: $(STAMP)
 	$(PY) build_fmu.py
 	$(VENV)/bin/neurofmu demo
 
-test: sysdeps $(STAMP)
+test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(PY) -m pytest

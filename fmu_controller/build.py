@@ -10,7 +10,7 @@ The FMU bundles
 - ``neurofmu_controller_build.json`` with the structural sizes ``n`` and ``n_constraints``.
 
 ``<hash>`` is a digest of the bundled sources. pythonfmu FMUs loaded into one process share one
-interpreter and its module cache (``/work/shared/FINDINGS.md``), so bundled modules must not be
+interpreter and its module cache (``sys.modules``), so bundled modules must not be
 called ``fmu_controller`` (that would silently serve the host's or another FMU's copy): two FMUs
 built from the same sources share identical modules harmlessly, two built from different sources
 cannot collide. The dimension ``n`` is read from the JSON file at instantiation, so the same

@@ -2,7 +2,7 @@
 """Dynamics of the planar two-link arm, eq. (79), and the reference RK4 integrator.
 
 ``M(θ)θ̈ + C(θ, θ̇)θ̇ + G(θ) + F(θ̇) = τ + d(t)`` (79), solved as ``θ̈ = M⁻¹[τ + d − Cθ̇ − G − F]``
-(eq. (81) with the sign of the torque corrected, see PAPER.md). Links are solid cylinders
+(eq. (81) with the sign of the torque corrected, see docs/plant.md). Links are solid cylinders
 (mass m, length l, radius r, centre of mass at l/2, inertia ``m(3r² + l²)/12`` about the centre
 for rotation about a transverse axis); θ1 is measured from the horizontal, θ2 relative to link 1,
 gravity acts along −y. Before ``t_change`` the friction is ``F_i = v_i θ̇_i + k_i tanh(θ̇_i/ε)``

@@ -271,7 +271,10 @@ def dask_client(
     # worker-saturation 1.0: a worker holds only the task it runs, so when a run kills its
     # worker no queued bystander is blamed (and counted towards KilledWorker); the statistical
     # profiler (a thread sampling every 10 ms) is of no use for FMU runs
+    # a generous connect timeout: on a loaded machine a new worker process can need more than
+    # the default 30 s to reach the scheduler
     settings = {
+        "distributed.comm.timeouts.connect": "120s",
         "distributed.scheduler.worker-saturation": 1.0,
         "distributed.worker.profile.enabled": False,
     }

@@ -11,7 +11,7 @@ control ``u(t)`` (held over ``[t, t + h]``) and advances the identifier to ``t +
 ``t + h``. After ``exitInitializationMode`` all outputs are valid: they are computed from the
 parameters and the inputs set during initialization.
 
-Error handling follows ``/work/shared/FINDINGS.md``: no exception ever escapes a callback
+Error handling: no exception ever escapes a callback
 (pythonfmu would turn it into ``fmi2Fatal`` and later crash the host). Errors are logged through
 the FMI logger with status ``fmi2Error`` and a message naming the offending variable; ``do_step``
 then returns ``False`` and leaves the state unchanged. pythonfmu 0.7.0 alone reports that as

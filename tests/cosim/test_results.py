@@ -146,6 +146,7 @@ def test_ssp_export_is_run_identically_by_fmpy(tmp_path, lag_loop):
     assert np.abs(ref["plant.y"]).max() > 0.1  # the comparison is not trivial
 
 
+@pytest.mark.timeout(120)
 def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus):
     import os
     import select

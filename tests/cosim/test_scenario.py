@@ -112,6 +112,7 @@ def test_malformed_scenario_gives_a_one_line_error(tmp_path, capsys, text, messa
     assert message in err
 
 
+@pytest.mark.timeout(120)
 def test_cli_error_in_a_subprocess(tmp_path):
     path = _scenario(tmp_path, "[simulation]\nstop_time = -1\nstep_size = 0.1\n")
     proc = subprocess.run(
@@ -119,6 +120,7 @@ def test_cli_error_in_a_subprocess(tmp_path):
         capture_output=True,
         text=True,
         check=False,
+        timeout=100,
     )
     assert proc.returncode == 2
     assert (

@@ -1,6 +1,7 @@
 """FMI behaviour of ``NeuroController.fmu`` (issue 5): interface, timing, state, errors.
 
-Expected values come from the paper (PAPER.md, CONTRACT.md), never from the FMU's own code.
+Expected values come from the paper's Section 4 and the documented interface (docs/fmu.md),
+never from the FMU's own code.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from fmpy.validation import validate_fmu
 N = 2
 IDX = range(1, N + 1)
 
-# The paper's Section 4 values (PAPER.md) the parameters must default to.
+# The paper's Section 4 values the parameters must default to.
 PAPER_DEFAULTS = {
     "A": np.diag([-1.5, -1.0]),
     "act_a": np.array([2.0, 2.0]),
@@ -45,7 +46,7 @@ PAPER_DEFAULTS = {
 
 OK, ERROR = 0, 3  # fmi2Status
 
-# Compensator integer values are binding (CONTRACT.md).
+# Compensator integer values are binding (docs/fmu.md).
 PD, EXACT, APPROXIMATE, SLIDING, LOCAL_OPTIMAL, NONE = range(6)
 
 
@@ -63,7 +64,7 @@ def matrix_values(prefix: str, value) -> dict[str, float]:
 
 
 def expected_interface(n: int, m: int) -> dict[str, list[str]]:
-    """The variable names of CONTRACT.md ("FMU variable names (binding)")."""
+    """The variable names documented in docs/fmu.md (binding)."""
     v, mat = (n,), (n, n)
     inputs = [
         nm

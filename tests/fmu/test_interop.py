@@ -10,6 +10,10 @@ in h to O(1) within 300 steps, so agreement to 1e-12 is a strict check.
 
 from __future__ import annotations
 
+import ctypes
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +63,7 @@ def run_libcosim(fmu: Path, u: Unpacked, params: dict) -> np.ndarray:
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    log_output_level(CosimLogLevel.ERROR)  # default is DEBUG (FINDINGS.md)
+    log_output_level(CosimLogLevel.ERROR)  # its default level is DEBUG
     execution = CosimExecution.from_step_size(step_size=STEP_NS)
     index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="ctrl"))
     override = CosimManipulator.create_override()
@@ -88,7 +92,21 @@ def run_libcosim(fmu: Path, u: Unpacked, params: dict) -> np.ndarray:
     return np.array(rows)
 
 
+def load_tbb() -> Path | None:
+    """Load the ``tbb`` wheel's ``libtbb.so.12`` globally, so that ecospy's library finds it.
+
+    The wheel installs it into the environment's ``lib/``, which the dynamic loader does not
+    search; a library already loaded under that soname satisfies ecospy's dependency.
+    """
+    library = Path(sys.prefix) / "lib" / "libtbb.so.12"
+    if not library.is_file():  # not Linux, or the dev extra is not installed: the system's copy
+        return None
+    ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
+    return library
+
+
 def run_ecos(fmu: Path, u: Unpacked, params: dict) -> np.ndarray:
+    load_tbb()
     from ecospy import EcosSimulation, EcosSimulationStructure
     from ecospy.lib import EcosLib
 
@@ -196,3 +214,27 @@ def test_libcosim_runs_two_instances_in_parallel_threads(controller_fmu: Path, u
     for params, result in zip(configs, rows, strict=True):
         reference = fmpy_reference(unpacked, params, libcosim_steps())[:, : len(reals)]
         np.testing.assert_allclose(np.array(result), reference, rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.timeout(120)
+def test_ecospy_uses_the_tbb_of_the_environment_not_a_system_package():
+    """``make test`` installs no system package: ecospy's libtbb comes from the ``tbb`` wheel."""
+    script = (
+        "import sys; sys.path.insert(0, sys.argv[1]); from test_interop import load_tbb\n"
+        "assert load_tbb() is not None, 'the tbb wheel is not installed'\n"
+        "import ecospy.lib\n"
+        "maps = open('/proc/self/maps').read().split()\n"
+        "import json; print(json.dumps(sorted({p for p in maps if 'libtbb.so' in p})))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script, str(Path(__file__).parent)],
+        capture_output=True,
+        text=True,
+        timeout=100,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    mapped = json.loads(done.stdout)
+    assert mapped, "libtbb is not loaded"
+    prefixes = (sys.prefix, str(Path(sys.prefix).resolve()))
+    assert all(p.startswith(prefixes) for p in mapped), mapped

@@ -138,7 +138,7 @@ def test_given_lambda4_inside_the_frequency_condition_solves_70():
 
 
 def test_paper_91_lambda4_is_an_infeasible_design():
-    """Λ = 4.5 with a = 1, Q = 1/2: 4.5p² − 2p + 0.5 = 0 has no real root (PAPER.md)."""
+    """Λ = 4.5 with a = 1, Q = 1/2: 4.5p² − 2p + 0.5 = 0 has no real root."""
     with pytest.raises(InfeasibleDesignError, match="70"):
         local_optimal_design(A_PAPER, 0.5 * np.eye(2), np.eye(2) / 20, 4.5 * np.eye(2))
 

@@ -63,6 +63,7 @@ def test_model_description_is_complete(plant_fmu):
     assert feedthrough["theta[1]"] == []
 
 
+@pytest.mark.timeout(300)
 def test_fmu_ships_binary_and_sources_that_compile(plant_fmu, tmp_path):
     with zipfile.ZipFile(plant_fmu) as zf:
         names = set(zf.namelist())
@@ -75,7 +76,7 @@ def test_fmu_ships_binary_and_sources_that_compile(plant_fmu, tmp_path):
     result = subprocess.run(
         [compiler, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2", "-shared",
          "-fPIC", "-o", str(tmp_path / "again.so"), "twolinkrobot.c", "-lm"],
-        cwd=tmp_path / "sources", capture_output=True, text=True, check=False,
+        cwd=tmp_path / "sources", capture_output=True, text=True, check=False, timeout=240,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
 

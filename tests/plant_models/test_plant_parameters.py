@@ -85,7 +85,7 @@ def test_friction_is_viscous_plus_smoothed_coulomb():
 
 
 def test_positive_torque_accelerates_the_joint():
-    """PAPER.md: (81) prints +u inside −M⁻¹[…]; the torque must accelerate the joint."""
+    """The paper's (81) prints +u inside −M⁻¹[…]; the torque must accelerate the joint."""
     p = RobotParameters(g=0.0)
     zero = dynamics.forward_dynamics((0, 0), (0, 0), (0, 0), 0.0, p)
     push = dynamics.forward_dynamics((0, 0), (0, 0), (0, 1.0), 0.0, p)

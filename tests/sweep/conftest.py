@@ -7,6 +7,10 @@ from typing import Any
 
 import pytest
 
+#: Seconds a test waits for a local cluster's workers: starting worker processes takes seconds on
+#: an idle machine and can take minutes on a loaded one; a real stall still fails (pytest-timeout).
+CLUSTER_START_TIMEOUT = 300
+
 
 @pytest.fixture(scope="session")
 def dask_client() -> Iterator[Any]:
@@ -20,7 +24,7 @@ def dask_client() -> Iterator[Any]:
 @pytest.fixture
 def client(dask_client: Any) -> Any:
     """The session client, with both workers up (a previous test may have killed one)."""
-    dask_client.wait_for_workers(2, timeout=60)
+    dask_client.wait_for_workers(2, timeout=CLUSTER_START_TIMEOUT)
     return dask_client
 
 
@@ -30,5 +34,5 @@ def own_client() -> Iterator[Any]:
     from cosim.sweep.execution import dask_client as make_client
 
     with make_client(workers=2) as client:
-        client.wait_for_workers(2, timeout=60)
+        client.wait_for_workers(2, timeout=CLUSTER_START_TIMEOUT)
         yield client

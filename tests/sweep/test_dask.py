@@ -5,10 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import pytest
 from sweep_helpers import comparable, invocations, logged_run
 
 from cosim.sweep import DaskExecutor, ResultStore, main, run_campaign
 from cosim.sweep.campaign import parse_campaign
+
+# a stalled cluster fails the test that waits on it (cluster start is generous, see conftest)
+pytestmark = pytest.mark.timeout(600)
 
 TIMING = frozenset({"wall_time_s", "cpu_time_s", "worker"})
 

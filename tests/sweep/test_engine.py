@@ -148,6 +148,7 @@ def test_cli_reports_an_invalid_campaign_in_one_line(tmp_path: Path, capsys) -> 
     assert isinstance(CampaignError("a", "b"), ValueError)
 
 
+@pytest.mark.timeout(300)
 @pytest.mark.parametrize("where", [["--serial"], ["--workers", "1"]], ids=["serial", "dask"])
 def test_a_killed_campaign_resumes_without_repeating_finished_runs(
     tmp_path: Path, where: list[str]
@@ -158,7 +159,7 @@ def test_a_killed_campaign_resumes_without_repeating_finished_runs(
     journal = tmp_path / "cli.parquet.journal.jsonl"
     command = [sys.executable, "-m", "cosim.sweep", str(path), *where, "--no-plots"]
     process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL)
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 240  # generous: the machine may be loaded
     while time.monotonic() < deadline:
         if journal.exists() and len(journal.read_text().splitlines()) >= 2:
             break
@@ -168,7 +169,8 @@ def test_a_killed_campaign_resumes_without_repeating_finished_runs(
     finished = ResultStore(tmp_path / "cli.parquet").load()
     assert 2 <= len(finished) < 6
     before = {k: dict(v) for k, v in finished.items()}
-    assert subprocess.run(command, env=env, stdout=subprocess.DEVNULL).returncode == 0
+    resumed = subprocess.run(command, env=env, stdout=subprocess.DEVNULL, timeout=240)
+    assert resumed.returncode == 0
     after = ResultStore(tmp_path / "cli.parquet").load()
     assert len(after) == 6
     for key, row in before.items():  # rows written before the kill are kept as they were

@@ -91,7 +91,7 @@ def test_every_check_ran_in_its_own_worker(test_fmu_reports):
 
 
 def test_pythonfmu_default_state_handling_is_caught_as_a_lie(extra_fmus):
-    # FINDINGS: pythonfmu's default state saves only registered variables; x and ẋ live in
+    # pythonfmu's default state saves only registered variables; x and ẋ live in
     # attributes behind getters, so the restored outputs are those of the later time
     report = validate_fmu(extra_fmus["default_state"], ["state-get-set", "state-serialize"], jobs=2)
     for name in ("state-get-set", "state-serialize"):

@@ -1,0 +1,60 @@
+"""The repository stands on its own: self-contained docs, a licence, no system installs."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+#: references a reader of the repository cannot follow: the team's notes and one machine's paths
+OUTSIDE = re.compile(r"FINDINGS|PAPER\.md|CONTRACT\.md|shared/|/work/|/root/|/home/\w|/Users/\w")
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: str(p.relative_to(ROOT)))
+def test_docs_name_no_team_notes_and_no_machine_paths(doc: Path):
+    hits = [
+        f"{doc.name}:{k}: {line.strip()}"
+        for k, line in enumerate(doc.read_text().splitlines(), start=1)
+        if OUTSIDE.search(line)
+    ]
+    assert not hits, "\n".join(hits)
+
+
+def test_sources_name_no_team_notes():
+    """Docstrings and comments of the packages follow the same rule as the docs."""
+    hits = []
+    for folder in ("cosim", "fmu_controller", "plant_models", "benchmarks"):
+        for path in (ROOT / folder).rglob("*.py"):
+            for k, line in enumerate(path.read_text().splitlines(), start=1):
+                if OUTSIDE.search(line):
+                    hits.append(f"{path.relative_to(ROOT)}:{k}: {line.strip()}")
+    assert not hits, "\n".join(hits)
+
+
+def test_license_file_matches_the_spdx_licence_of_the_project():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert isinstance(project["license"], str), "project.license must be an SPDX string"
+    assert project["license"] == "MIT"
+    text = (ROOT / "LICENSE").read_text()
+    assert text.startswith("MIT License")
+    assert "Permission is hereby granted, free of charge" in text
+
+
+def test_make_test_installs_no_system_package():
+    makefile = (ROOT / "Makefile").read_text()
+    assert "apt-get" not in makefile
+    assert "sudo" not in makefile
+    dev = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert any(d.startswith("tbb") for d in dev["dev"]), "ecospy's libtbb comes from the tbb wheel"
+
+
+def test_every_test_has_a_timeout():
+    """A stalled test becomes a failure naming it (pytest-timeout, with a global default)."""
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    dev = pyproject["project"]["optional-dependencies"]["dev"]
+    assert any(d.startswith("pytest-timeout") for d in dev)
+    assert 0 < int(pyproject["tool"]["pytest"]["ini_options"]["timeout"]) <= 900
