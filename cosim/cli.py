@@ -29,10 +29,16 @@ DEMO_SCENARIOS = (
     "velocity",
     "velocity_frozen",
     "velocity_b",
+    "velocity_b_frozen",
     "velocity_c",
+    "velocity_c_frozen",
     "velocity_d",
+    "velocity_d_frozen",
     "pd_velocity",
     "pd_matched_velocity",
+    "pd_matched_velocity_b",
+    "pd_matched_velocity_c",
+    "pd_matched_velocity_d",
 )
 
 

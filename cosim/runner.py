@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from fmu_controller.weight_search import admissible_w2
+
 from .errors import ScenarioError, SimulationError
 from .master import Master, RunOutcome
 from .metrics import columns, compute_metrics
@@ -126,6 +128,7 @@ def run_scenario(
     if scenario.kind == "matched_pd":
         return _matched_pd(scenario, out_dir, progress, keep_failures)
     sim = scenario.simulation
+    extra: dict[str, Any] = {}
     with Master(scenario.system) as master:
         try:
             outcome = master.run(
@@ -142,7 +145,44 @@ def run_scenario(
             if keep_failures:
                 return record
             raise
-    return _finish(scenario, outcome, out_dir, {})
+        fine = _record_every_step(master, scenario, outcome)
+        if fine is not None:
+            outcome, extra = fine, {"recorded_every_step": True}
+    return _finish(scenario, outcome, out_dir, extra)
+
+
+FINE_RECORD_ROWS = 200_000
+"""At most this many steps are re-run and recorded one by one for a diverged run's figure."""
+
+
+def _record_every_step(
+    master: Master, scenario: Scenario, outcome: RunOutcome
+) -> RunOutcome | None:
+    """Re-run a diverged run up to its divergence, recording every communication step.
+
+    A run that diverges early leaves only a few rows at the output interval (0.1 s), too few
+    to see how it diverges. The co-simulation is deterministic (seeded noise, fixed step), so
+    the same run repeated over ``[t0, diverged_at]`` with the output interval equal to the step
+    reproduces it exactly, with every step recorded. Runs that diverge after more than
+    :data:`FINE_RECORD_ROWS` steps keep their coarse record (None is returned).
+    """
+    sim = scenario.simulation
+    if not outcome.diverged or outcome.diverged_at is None:
+        return None
+    steps = (outcome.diverged_at - sim.start_time) / sim.step_size
+    if sim.output_interval <= sim.step_size or steps > FINE_RECORD_ROWS:
+        return None
+    fine = master.run(
+        sim.stop_time,
+        sim.step_size,
+        sim.step_size,
+        start_time=sim.start_time,
+        algorithm=sim.algorithm,  # type: ignore[arg-type]
+        progress=False,
+        description=f"{scenario.name} (every step)",
+    )
+    fine.wall_time = outcome.wall_time  # the figure's re-run is not the run's cost
+    return fine
 
 
 def _failed(master: Master, sim: Any, reason: str) -> RunOutcome:
@@ -182,7 +222,9 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
     The paper's test ``‖Δ(T0)‖ < ‖Δ(0)‖`` is degenerate when x̂(0) = x(0) (Δ(0) = 0), so a
     window's error is the RMS of ‖Δ‖ over it; the weights at the end of window k become the
     initial weights of window k + 1 while that RMS decreases. Every window restarts the plant
-    and the identifier at t0 (instances are reused through ``fmi2Reset``).
+    and the identifier at t0 (instances are reused through ``fmi2Reset``); its projection ball
+    (16) is centred on its own W2⁰. End weights with ``‖W2(T0)‖_F ≤ r`` are not admissible as
+    a centre and are projected into the admissible set first (:func:`admissible_w2`).
     """
     ws = scenario.weight_search
     sim = scenario.simulation
@@ -206,6 +248,8 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
         best: dict[str, Any] | None = None
         outcome = None
         best_outcome = None
+        projected: float | None = None
+        stop = f"the {ws['loops']} windows ran"
         for loop in range(ws["loops"]):
             outcome = master.run(
                 ws["window"],
@@ -228,30 +272,22 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
                 "W1_0": w1.tolist(),
                 "W2_0": w2.tolist(),
                 "rms_error": error,
+                "dead_zone_fraction": _dead_zone_fraction(outcome.result, ctrl),
                 "diverged_at": outcome.diverged_at,
                 "reason": outcome.reason,
             }
+            if projected is not None:
+                entry["projected_from_norm"] = projected
             history.append(entry)
             if best is not None and not error < best["rms_error"]:
+                stop = f"window {loop + 1}'s RMS ‖Δ‖ did not decrease"
                 break
             best, best_outcome = entry, outcome
             if outcome.diverged:
+                stop = f"window {loop + 1} diverged"
                 break
             w1 = np.array(_matrix(outcome.result, f"{ctrl}.w1", n))
-            w2 = np.array(_matrix(outcome.result, f"{ctrl}.w2", n))
-            if not np.linalg.norm(w2) > r:
-                history.append(
-                    {
-                        "loop": loop + 2,
-                        "W1_0": w1.tolist(),
-                        "W2_0": w2.tolist(),
-                        "rms_error": None,
-                        "diverged_at": None,
-                        "reason": f"‖W2(T0)‖_F = {np.linalg.norm(w2):.4g} ≤ r = {r:g}: not "
-                        "admissible as W2⁰ (the projection (16) needs r < ‖W2⁰‖)",
-                    }
-                )
-                break
+            w2, projected = admissible_w2(np.array(_matrix(outcome.result, f"{ctrl}.w2", n)), r)
     assert best is not None
     assert best_outcome is not None
     best_outcome.wall_time = wall
@@ -261,6 +297,7 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
             "accepted_W1_0": best["W1_0"],
             "accepted_W2_0": best["W2_0"],
             "accepted_loop": best["loop"],
+            "stop_reason": stop,
         }
     }
     record = _finish(scenario, best_outcome, out_dir, extra)
@@ -273,6 +310,12 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
         )
         record.extra["weights_file"] = str(snippet)
     return record
+
+
+def _dead_zone_fraction(result: np.ndarray, ctrl: str) -> float:
+    """Fraction of the recorded samples with the dead zone (17) active (learning stopped)."""
+    cols = columns(result, f"{ctrl}.dead_zone_active")
+    return float(np.mean(result[cols[0]] > 0.5)) if cols and len(result) else math.nan
 
 
 def _start_matrix(variables: Mapping[str, Any], name: str, n: int) -> list[list[float]]:
@@ -352,6 +395,11 @@ def effective_gains(
     return kp, kd
 
 
+def _symmetric_eigenvalues(gain: np.ndarray) -> list[float]:
+    """Eigenvalues of the symmetric part of a gain (all ≥ 0 for a PD gain in the usual sense)."""
+    return np.linalg.eigvalsh(0.5 * (gain + gain.T)).tolist()
+
+
 def _matched_pd(
     scenario: Scenario, out_dir: Path | None, progress: bool | None, keep_failures: bool
 ) -> RunRecord:
@@ -360,12 +408,19 @@ def _matched_pd(
     dist = scenario.system.component(mp["controller"]).fmu.parent
     reference = load_scenario(mp["reference"], dist=dist)
     kp, kd = effective_gains(reference, mp["probe"], mp["delta"], controller=mp["controller"])
+    # The linearised gains may be indefinite: request them explicitly as a linear law.
     system = scenario.system.with_parameters(
-        {mp["controller"]: {"kp": kp.tolist(), "kd": kd.tolist()}}
+        {mp["controller"]: {"kp": kp.tolist(), "kd": kd.tolist(), "pd_any_gains": True}}
     )
     run = replace(scenario, system=system, kind="run")
     extra: dict[str, Any] = {
-        "matched_pd": {"reference": mp["reference"], "kp": kp.tolist(), "kd": kd.tolist()}
+        "matched_pd": {
+            "reference": mp["reference"],
+            "kp": kp.tolist(),
+            "kd": kd.tolist(),
+            "kp_eigenvalues": _symmetric_eigenvalues(kp),
+            "kd_eigenvalues": _symmetric_eigenvalues(kd),
+        }
     }
     try:
         record = run_scenario(run, None, progress=progress)

@@ -21,7 +21,7 @@ simulation.stop_time: must be a number, got 'x'``). ``docs/cosim.md`` lists ever
     [record]                         # signals = [...] extra FMU outputs to record
     [divergence]                     # bounds = { "plant.theta" = 100.0 }
     [metrics]                        # which signals the metrics read, t_change
-    [report]                         # group, baseline, title
+    [report]                         # group, baseline, title; compensator, variant (ablation)
     [weight_search]                  # window, loops, init, scale (kind = "weight_search")
     [matched_pd]                     # probe settings (kind = "matched_pd")
 
@@ -75,7 +75,16 @@ _SIMULATION_KEYS = {
     "seed",
 }
 _METRIC_KEYS = {"theta", "theta_ref", "torque", "w2_distance", "dead_zone", "t_change"}
-_REPORT_KEYS = {"group", "baseline", "title", "figure", "compare_with", "note"}
+_REPORT_KEYS = {
+    "group",
+    "baseline",
+    "title",
+    "figure",
+    "compare_with",
+    "note",
+    "compensator",
+    "variant",
+}
 _WEIGHT_SEARCH_KEYS = {"window", "loops", "init", "scale", "controller"}
 _MATCHED_PD_KEYS = {"reference", "controller", "probe", "delta"}
 

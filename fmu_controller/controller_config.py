@@ -147,7 +147,12 @@ class ControllerConfig:
     mode : Mode
         ``IDENTIFY`` (u = u_excitation) or ``CONTROL``; ``"identify"``/``"control"`` accepted.
     kp, kd : numpy.ndarray
-        PD gains of (87) (default 10·I, 5·I); a scalar means scalar·I.
+        PD gains of (87) (default 10·I, 5·I); a scalar means scalar·I. Their symmetric parts
+        must be positive semi-definite unless ``pd_any_gains``.
+    pd_any_gains : bool
+        Accept PD gains that are not positive semi-definite: an explicitly requested linear law
+        ``u = −Kp e − Kd ė`` (e.g. the linearised gains of a neurocontroller, which may be
+        indefinite). Off by default, so a sign slip in a PD design is still caught.
     k_sliding : float
         k of (61) (> 0).
     sliding_p3_inverse : bool
@@ -195,6 +200,7 @@ class ControllerConfig:
     mode: Mode = Mode.CONTROL
     kp: np.ndarray | None = None
     kd: np.ndarray | None = None
+    pd_any_gains: bool = False
     k_sliding: float = 10.0
     sliding_p3_inverse: bool = True
     boundary_layer: float = 0.0
@@ -241,8 +247,12 @@ class ControllerConfig:
         for name, default in defaults.items():
             value = getattr(self, name)
             set_(self, name, _matrix(name, default if value is None else value, n, n))
-        _require_psd("kp", self.kp)
-        _require_psd("kd", self.kd)
+        if not isinstance(self.pd_any_gains, bool | np.bool_):
+            raise ConfigurationError("pd_any_gains", "must be a bool")
+        set_(self, "pd_any_gains", bool(self.pd_any_gains))
+        if not self.pd_any_gains:
+            _require_psd("kp", self.kp)
+            _require_psd("kd", self.kd)
         _require_spd("q4", self.q4)
         _require_spd("r4", self.r4)
         if self.lambda4 is not None:

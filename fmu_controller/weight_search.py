@@ -11,7 +11,10 @@ the RMS identification error over the window,
 
 the discrete form of the left side of (19) (with Q0 = I), and keep the end weights while e
 decreases from one window to the next. Every window replays the same recorded data from
-x̂(0) = x(0); the projection ball of (16) is centred on the window's initial W2⁰.
+x̂(0) = x(0); the projection ball of (16) is centred on the window's initial W2⁰. End weights
+inside the excluded ball ``‖W2(T0)‖_F ≤ r`` are not admissible as the next centre ((16) needs
+``r < ‖W2⁰‖_F``); they are projected radially to ``‖W2⁰‖_F = 1.1·r`` (:func:`admissible_w2`)
+instead of ending the search.
 """
 
 from __future__ import annotations
@@ -26,7 +29,13 @@ from fmu_controller.errors import ConfigurationError
 from fmu_controller.identifier import IdentifierState, advance
 from fmu_controller.identifier_config import IdentifierConfig, SingularWeightWarning
 
-__all__ = ["WeightSearchResult", "search_initial_weights", "window_rms_error"]
+__all__ = [
+    "ADMISSIBLE_MARGIN",
+    "WeightSearchResult",
+    "admissible_w2",
+    "search_initial_weights",
+    "window_rms_error",
+]
 
 
 @dataclass(frozen=True)
@@ -56,6 +65,31 @@ class WeightSearchResult:
     def apply(self, config: IdentifierConfig) -> IdentifierConfig:
         """``config`` with W1⁰, W2⁰ replaced by the found weights."""
         return dataclasses.replace(config, w1_0=self.w1, w2_0=self.w2)
+
+
+ADMISSIBLE_MARGIN = 1.1
+"""A projected W2⁰ gets the norm ``ADMISSIBLE_MARGIN · r`` (just outside the excluded ball)."""
+
+
+def admissible_w2(w2: np.ndarray, r: float) -> tuple[np.ndarray, float | None]:
+    """Project end weights W2(T0) into the admissible set of W2⁰, ``‖W2⁰‖_F > r`` (16).
+
+    The projection (16) keeps ``‖W2 − W2⁰‖_F ≤ r`` and needs ``r < ‖W2⁰‖_F`` so that W2 never
+    reaches 0. Within a window W2 may end anywhere in the ball, also at ``‖W2(T0)‖_F ≤ r``,
+    which is then not admissible as the next window's centre. Such a W2 is scaled along its own
+    direction to the norm ``ADMISSIBLE_MARGIN · r`` (the nearest admissible point, up to the
+    margin); an admissible W2 is returned unchanged.
+
+    Returns
+    -------
+    (W2⁰, norm) : the admissible weights and the norm of ``w2`` if it was projected, else None.
+    """
+    norm = float(np.linalg.norm(w2))
+    if norm > r:
+        return w2, None
+    if norm == 0.0:
+        raise ConfigurationError("w2_0", "W2 = 0 has no direction to project along")
+    return w2 * (ADMISSIBLE_MARGIN * r / norm), norm
 
 
 def _check_record(
@@ -158,8 +192,9 @@ def search_initial_weights(
                 reason = "error stopped decreasing"
                 break
             best, best_index = window, len(errors) - 1
+            w2_next, _ = admissible_w2(end.w2, window.r)
             try:
-                window = dataclasses.replace(window, w1_0=end.w1, w2_0=end.w2)
+                window = dataclasses.replace(window, w1_0=end.w1, w2_0=w2_next)
             except ConfigurationError as exc:
                 reason = f"next window not possible: {exc}"
                 break

@@ -252,6 +252,13 @@ def _interface(n: int, m: int) -> list[_Group]:
         _Group("level", "integer", "parameter", (), "0 = position level, 1 = velocity level"),
         _Group("kp", "real", "parameter", mat, "PD proportional gain (87); unit: N·m/rad"),
         _Group("kd", "real", "parameter", mat, "PD derivative gain (87); unit: N·m·s/rad"),
+        _Group(
+            "pd_any_gains",
+            "boolean",
+            "parameter",
+            (),
+            "true: accept PD gains that are not positive semi-definite (a requested linear law)",
+        ),
         _Group("k_sliding", "real", "parameter", (), f"sliding-mode gain k of (61); {dx_unit}"),
         _Group(
             "sliding_p3_inverse",
@@ -364,6 +371,7 @@ _FIELDS: dict[str, tuple[str, str]] = {
     "level": ("controller", "level"),
     "kp": ("controller", "kp"),
     "kd": ("controller", "kd"),
+    "pd_any_gains": ("controller", "pd_any_gains"),
     "k_sliding": ("controller", "k_sliding"),
     "sliding_p3_inverse": ("controller", "sliding_p3_inverse"),
     "disturbance_bound": ("controller", "disturbance_bound"),

@@ -369,6 +369,20 @@ def test_pd_baseline_in_the_controller_is_87_at_both_levels():
     assert np.allclose(out.u, [-10 * (1 - 3) - 5 * 0.5, -10 * 2.0])
 
 
+def test_indefinite_pd_gains_are_rejected_unless_requested_as_a_linear_law():
+    kp = np.array([[-0.86, 0.40], [-1.31, 0.49]])  # the linearised gains of a neurocontroller
+    kd = np.array([[-0.58, 0.40], [-0.87, 0.49]])
+    with pytest.raises(ConfigurationError, match="kp"):
+        controller(Compensator.PD, kp=kp, kd=kd)
+    cfg = controller(Compensator.PD, kp=kp, kd=kd, pd_any_gains=True)
+    m = Measurement(x=np.array([1.0, 2.0]), dx=np.array([0.5, -0.2]), x_ref=np.array([3.0, 0.0]))
+    out = compute_control(cfg, ControllerState.initial(cfg, m.x), m)
+    error, rate = m.x - m.x_ref, m.dx
+    np.testing.assert_allclose(out.u, -kp @ error - kd @ rate, rtol=1e-12)  # still (87)
+    with pytest.raises(ConfigurationError, match="pd_any_gains"):
+        controller(Compensator.PD, pd_any_gains="yes")
+
+
 def test_singular_w2_gives_finite_control_and_reports_the_condition():
     cfg = controller(Compensator.LOCAL_OPTIMAL)
     state = ControllerState.initial(cfg, X0)

@@ -12,7 +12,12 @@ import scipy.linalg
 from fmu_controller.activations import ActivationParameters, phi, sigma
 from fmu_controller.errors import ConfigurationError
 from fmu_controller.identifier_config import IdentifierConfig
-from fmu_controller.weight_search import search_initial_weights, window_rms_error
+from fmu_controller.weight_search import (
+    ADMISSIBLE_MARGIN,
+    admissible_w2,
+    search_initial_weights,
+    window_rms_error,
+)
 
 W1_STAR = np.array([[0.5, 1.0], [-1.0, 0.8]])
 W2_STAR = np.array([[2.5, 0.3], [-0.2, 1.8]])
@@ -112,3 +117,20 @@ def test_record_shapes_are_checked(record) -> None:
     config = config_from(np.zeros((2, 2)), np.diag([3.0, 2.0]))
     with pytest.raises(ValueError, match="u must have shape"):
         search_initial_weights(config, x, u[:-1], DT)
+
+
+def test_inadmissible_end_weights_are_projected_radially_out_of_the_excluded_ball() -> None:
+    r = 5.0
+    inside = np.array([[3.0, -1.0], [0.5, 2.0]])  # ‖·‖_F ≈ 3.8 ≤ r: not a valid W2⁰ for (16)
+    projected, norm = admissible_w2(inside, r)
+    assert norm == pytest.approx(np.linalg.norm(inside))
+    assert np.linalg.norm(projected) == pytest.approx(ADMISSIBLE_MARGIN * r)
+    assert np.linalg.norm(projected) > r  # admissible: r < ‖W2⁰‖_F
+    # same direction (a positive multiple): the nearest admissible point up to the margin
+    np.testing.assert_allclose(projected / np.linalg.norm(projected), inside / norm)
+    outside = 4.0 * inside
+    same, none = admissible_w2(outside, r)
+    assert none is None
+    assert same is outside
+    with pytest.raises(ConfigurationError):
+        admissible_w2(np.zeros((2, 2)), r)
