@@ -29,8 +29,6 @@ import importlib
 import json
 import math
 import sys
-import warnings
-from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, ClassVar
 from xml.etree.ElementTree import Element, SubElement
@@ -41,12 +39,11 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from pythonfmu.variables import Boolean, Integer, Real, ScalarVariable
 
 _CORE_PACKAGE = "fmu_controller"
-_activations = importlib.import_module(f"{_CORE_PACKAGE}.activations")
 _errors = importlib.import_module(f"{_CORE_PACKAGE}.errors")
-_identifier_config = importlib.import_module(f"{_CORE_PACKAGE}.identifier_config")
 _identifier = importlib.import_module(f"{_CORE_PACKAGE}.identifier")
-_control_law = importlib.import_module(f"{_CORE_PACKAGE}.control_law")
 _controller = importlib.import_module(f"{_CORE_PACKAGE}.controller")
+_variables = importlib.import_module(f"{_CORE_PACKAGE}.variables")
+ParameterError = _variables.ParameterError
 
 BUILD_INFO_FILE = "neurofmu_controller_build.json"
 STATE_FORMAT = "neurofmu-controller-state"
@@ -58,28 +55,9 @@ LOG_ERROR = "logStatusError"
 LOG_WARNING = "logStatusWarning"
 LOG_EVENTS = "logEvents"
 
-_UNITS = {
-    # name: exponents of the SI base units (FMI 2.0 BaseUnit attributes)
-    "rad": {"rad": "1"},
-    "N.m": {"kg": "1", "m": "2", "s": "-2"},
-    "s": {"s": "1"},
-    "1/s": {"s": "-1"},
-}
-
-
 # ------------------------------------------------------------------------------------------
-# Variables
+# Variables (the table is fmu_controller.variables; this is pythonfmu's side of it)
 # ------------------------------------------------------------------------------------------
-
-
-def _xml_double(value: float) -> str:
-    """``value`` as an exact, schema-valid xs:double (``repr`` round-trips; INF, -INF, NaN)."""
-    value = float(value)
-    if math.isnan(value):
-        return "NaN"
-    if math.isinf(value):
-        return "INF" if value > 0 else "-INF"
-    return repr(value)
 
 
 class _RealVariable(Real):
@@ -96,459 +74,9 @@ class _RealVariable(Real):
         if self.unit is not None:
             attrib["unit"] = self.unit
         if self.start is not None:
-            attrib["start"] = _xml_double(self.start)
+            attrib["start"] = _variables.xml_double(self.start)
         SubElement(parent, "Real", attrib)
         return parent
-
-
-@dataclass(frozen=True)
-class _Group:
-    """One FMU variable group: a scalar, a vector ``name[i]`` or a matrix ``name[i,j]``."""
-
-    name: str
-    kind: str  # "real" | "integer" | "boolean"
-    causality: str  # "parameter" | "input" | "output" | "constant"
-    shape: tuple[int, ...]
-    description: str
-    unit: str | None = None
-
-    @property
-    def size(self) -> int:
-        return math.prod(self.shape)
-
-    def element_names(self) -> list[str]:
-        """FMI structured names, 1-based: ``eta``, ``x[1]``, ``w1[1,2]``."""
-        if not self.shape:
-            return [self.name]
-        if len(self.shape) == 1:
-            return [f"{self.name}[{i + 1}]" for i in range(self.shape[0])]
-        rows, cols = self.shape
-        return [f"{self.name}[{i + 1},{j + 1}]" for i in range(rows) for j in range(cols)]
-
-
-_COMPENSATOR_DOC = (
-    "0 = PD (87), 1 = exact (43), 2 = approximate (47), 3 = sliding mode (61), "
-    "4 = local optimal (77)-(78), 5 = none (U2 = 0)"
-)
-
-
-def _interface(n: int, m: int) -> list[_Group]:
-    """Every variable of the FMU, in value-reference order (inputs, outputs, parameters)."""
-    v, mat = (n,), (n, n)
-    # Units that depend on the control level are documented as "unit: ..." in the description
-    # (FMI units are static; `neurofmu validate` accepts a documented unit, docs/validate.md).
-    x_unit = "unit: that of x, rad (position level) or rad/s (velocity level)"
-    x_doc = f"(position level: joint angle θ; velocity level: joint rate θ̇); {x_unit}"
-    dx_unit = "unit: that of dx/dt, rad/s (position level) or rad/s² (velocity level)"
-    w2_unit = "unit: (unit of dx/dt)/(N·m)"
-    return [
-        # inputs
-        _Group("x", "real", "input", v, f"measured plant state x {x_doc}"),
-        _Group(
-            "dx",
-            "real",
-            "input",
-            v,
-            f"measured derivative dx/dt (exact compensator (43)); {dx_unit}",
-        ),
-        _Group("x_ref", "real", "input", v, f"reference x* of (36) {x_doc}"),
-        _Group(
-            "dx_ref",
-            "real",
-            "input",
-            v,
-            f"reference derivative ϕ(x*, t) = dx*/dt of (36); {dx_unit}",
-        ),
-        _Group("u_excitation", "real", "input", v, "control applied in identify mode", "N.m"),
-        _Group("q", "real", "input", v, "measured joint angle θ (velocity level only)", "rad"),
-        _Group("q_ref", "real", "input", v, "joint angle reference θ* (velocity level)", "rad"),
-        # outputs
-        _Group("u", "real", "output", v, "control u(t), held over [t, t+h] (39)", "N.m"),
-        _Group(
-            "x_hat",
-            "real",
-            "output",
-            v,
-            f"neural state x̂ at the end of the step (2)/(84); {x_unit}",
-        ),
-        _Group("u1", "real", "output", v, "direct part U1 of the control (40)", "N.m"),
-        _Group("u2", "real", "output", v, f"compensation U2 in (39); {dx_unit}"),
-        _Group(
-            "identification_error", "real", "output", (), f"‖Δ‖ = ‖x̂ − x‖ after the step; {x_unit}"
-        ),
-        _Group("tracking_error", "real", "output", (), f"‖Δ*‖ = ‖x − x*‖ at t (41); {x_unit}"),
-        _Group("dead_zone_active", "boolean", "output", (), "learning stopped by dead zone (17)"),
-        _Group(
-            "w2_distance", "real", "output", (), f"‖W2 − W2⁰‖_F, ≤ r by projection (16); {w2_unit}"
-        ),
-        _Group(
-            "w2phi_condition",
-            "real",
-            "output",
-            (),
-            "condition number of W2φ (inf = singular), dimensionless",
-        ),
-        _Group("w1", "real", "output", mat, f"weight W1 at the end of the step (15); {dx_unit}"),
-        _Group(
-            "w2", "real", "output", mat, f"weight W2 at the end of the step (15)-(16); {w2_unit}"
-        ),
-        # identifier parameters (2), (15)-(17)
-        _Group("A", "real", "parameter", mat, "Hurwitz matrix A of (2)", "1/s"),
-        _Group(
-            "act_a", "real", "parameter", v, "activation gain a_i > 0 of (4)-(5), dimensionless"
-        ),
-        _Group(
-            "act_b",
-            "real",
-            "parameter",
-            v,
-            "activation slope b_i > 0 of (4)-(5); unit: 1/(unit of x)",
-        ),
-        _Group(
-            "act_c", "real", "parameter", v, "activation offset c_i > 0 of (4)-(5), dimensionless"
-        ),
-        _Group(
-            "K1P",
-            "real",
-            "parameter",
-            mat,
-            "learning rate K1·P of (15) (Remark 5); unit: (unit of dx/dt)/(s·unit of x)",
-        ),
-        _Group(
-            "K2P",
-            "real",
-            "parameter",
-            mat,
-            "learning rate K2·P of (15) (Remark 5); unit: (unit of dx/dt)/(s·unit of x·(N·m)²)",
-        ),
-        _Group(
-            "eta",
-            "real",
-            "parameter",
-            (),
-            "η ≥ 0: dead zone ‖Δ‖² ≤ η/λmin(Q0) (17); unit: (unit of x)²",
-        ),
-        _Group("Q0", "real", "parameter", mat, "weight Q0 = Q0ᵀ > 0 of (12), (17), dimensionless"),
-        _Group("r", "real", "parameter", (), f"projection radius ‖W2 − W2⁰‖_F ≤ r (16); {w2_unit}"),
-        _Group("W1_0", "real", "parameter", mat, f"initial weight W1⁰ (Remark 4); {dx_unit}"),
-        _Group(
-            "W2_0", "real", "parameter", mat, f"initial weight and projection centre W2⁰; {w2_unit}"
-        ),
-        _Group(
-            "input_bound", "real", "parameter", (), "saturation bound of γ (3), inf = none", "N.m"
-        ),
-        _Group(
-            "series_parallel",
-            "boolean",
-            "parameter",
-            (),
-            "true: σ(x), φ(x) (84); false: parallel form σ(x̂), φ(x̂) (2)",
-        ),
-        _Group("substeps", "integer", "parameter", (), "RK4 sub-steps of the identifier per step"),
-        _Group("learning", "boolean", "parameter", (), "false freezes the weights"),
-        # controller parameters (39)-(40), (43), (47), (61), (77)-(78), (87)
-        _Group("mode", "integer", "parameter", (), "0 = identify (u = u_excitation), 1 = control"),
-        _Group("compensator", "integer", "parameter", (), _COMPENSATOR_DOC),
-        _Group("level", "integer", "parameter", (), "0 = position level, 1 = velocity level"),
-        _Group("kp", "real", "parameter", mat, "PD proportional gain (87); unit: N·m/rad"),
-        _Group("kd", "real", "parameter", mat, "PD derivative gain (87); unit: N·m·s/rad"),
-        _Group(
-            "pd_any_gains",
-            "boolean",
-            "parameter",
-            (),
-            "true: accept PD gains that are not positive semi-definite (a requested linear law)",
-        ),
-        _Group("k_sliding", "real", "parameter", (), f"sliding-mode gain k of (61); {dx_unit}"),
-        _Group(
-            "sliding_p3_inverse",
-            "boolean",
-            "parameter",
-            (),
-            "true: U2 = −k P3⁻¹ sgn(Δ*) (61); false: U2 = −k sgn(Δ*) as printed in (90)",
-        ),
-        _Group(
-            "disturbance_bound",
-            "real",
-            "parameter",
-            (),
-            f"d̄ of (35) for the gain check k > λmax(P3)·d̄ (64), 0 = not checked; {dx_unit}",
-        ),
-        _Group(
-            "boundary_layer",
-            "real",
-            "parameter",
-            (),
-            f"boundary layer ε of sat(Δ*/ε) (Remark 7), 0 = sgn; {x_unit}",
-        ),
-        _Group("difference_interval", "real", "parameter", (), "τ of the difference (46)", "s"),
-        _Group("q4", "real", "parameter", mat, "weight Q4 of (70), dimensionless"),
-        _Group("r4", "real", "parameter", mat, "weight R4 of Ψ (72), dimensionless"),
-        _Group(
-            "k_local_optimal",
-            "real",
-            "parameter",
-            (),
-            "direct gain of U2 = −k Δ* (78)/(92); negative or NaN = LQ gain R4⁻¹P4; unit: 1/s",
-        ),
-        _Group(
-            "a0",
-            "real",
-            "parameter",
-            (m, n),
-            "constraint matrix A0 of (77), dimensionless",
-        ),
-        _Group(
-            "b0",
-            "real",
-            "parameter",
-            (m,),
-            "constraint bound B0 of (77); unit: N·m (that of U1 + U)",
-        ),
-        _Group("torque_limit", "real", "parameter", (), "actuator limit on |u|, inf = none", "N.m"),
-        _Group(
-            "lambda_outer", "real", "parameter", mat, "outer-loop gain Λ (velocity level)", "1/s"
-        ),
-        _Group(
-            "inverse_method",
-            "integer",
-            "parameter",
-            (),
-            "robust inverse of W2φ in (39)-(40): 0 = cutoff, 1 = damped, 2 = pseudo (88)",
-        ),
-        _Group(
-            "inverse_threshold",
-            "real",
-            "parameter",
-            (),
-            f"ε of the robust inverse of W2φ (39)-(40); {w2_unit}",
-        ),
-        _Group(
-            "qp_on_input",
-            "boolean",
-            "parameter",
-            (),
-            "false: constraints of (77) on U1 + U2 as printed; true: on the applied γ(u) of (39)",
-        ),
-        _Group(
-            "identifier_uses_dx",
-            "boolean",
-            "parameter",
-            (),
-            "true: the identifier's learning error uses x + τ·dx inside a step (first-order hold)",
-        ),
-        # structure (build options)
-        _Group("n", "integer", "constant", (), "dimension of x (structural, build option)"),
-        _Group(
-            "n_constraints", "integer", "constant", (), "rows of A0, B0 (structural, build option)"
-        ),
-    ]
-
-
-# ------------------------------------------------------------------------------------------
-# Parameters <-> core configuration (pure mapping, no maths)
-# ------------------------------------------------------------------------------------------
-
-# FMU parameter -> (configuration object, field); "activation" is IdentifierConfig.activation.
-_FIELDS: dict[str, tuple[str, str]] = {
-    "A": ("identifier", "a_matrix"),
-    "act_a": ("activation", "a"),
-    "act_b": ("activation", "b"),
-    "act_c": ("activation", "c"),
-    "K1P": ("identifier", "k1p"),
-    "K2P": ("identifier", "k2p"),
-    "eta": ("identifier", "eta"),
-    "Q0": ("identifier", "q0"),
-    "r": ("identifier", "r"),
-    "W1_0": ("identifier", "w1_0"),
-    "W2_0": ("identifier", "w2_0"),
-    "input_bound": ("identifier", "input_bound"),
-    "series_parallel": ("identifier", "series_parallel"),
-    "substeps": ("identifier", "substeps"),
-    "learning": ("identifier", "learning"),
-    "mode": ("controller", "mode"),
-    "compensator": ("controller", "compensator"),
-    "level": ("controller", "level"),
-    "kp": ("controller", "kp"),
-    "kd": ("controller", "kd"),
-    "pd_any_gains": ("controller", "pd_any_gains"),
-    "k_sliding": ("controller", "k_sliding"),
-    "sliding_p3_inverse": ("controller", "sliding_p3_inverse"),
-    "disturbance_bound": ("controller", "disturbance_bound"),
-    "boundary_layer": ("controller", "boundary_layer"),
-    "difference_interval": ("controller", "difference_interval"),
-    "q4": ("controller", "q4"),
-    "r4": ("controller", "r4"),
-    "k_local_optimal": ("controller", "k_local_optimal"),
-    "a0": ("controller", "a0"),
-    "b0": ("controller", "b0"),
-    "torque_limit": ("controller", "torque_limit"),
-    "lambda_outer": ("controller", "lambda_outer"),
-    "inverse_method": ("controller", "inverse_method"),
-    "inverse_threshold": ("controller", "inverse_threshold"),
-    "qp_on_input": ("controller", "qp_on_input"),
-    "identifier_uses_dx": ("controller", "identifier_uses_dx"),
-}
-_PARAMETER_OF_FIELD = {(obj, f): p for p, (obj, f) in _FIELDS.items()}
-_ENUMS = {"mode": "Mode", "compensator": "Compensator", "level": "ControlLevel"}
-
-
-class ParameterError(ValueError):
-    """An FMU parameter is invalid: ``parameter`` names the FMU variable (group)."""
-
-    def __init__(self, parameter: str, reason: str) -> None:
-        super().__init__(f"parameter {parameter}: {reason}")
-        self.parameter = parameter
-        self.reason = reason
-
-
-def _default_configuration(n: int) -> Any:
-    """The core configuration whose values are the FMU's parameter defaults.
-
-    n = 2: the paper's Section 4 configuration ``ControllerConfig.paper()`` (local optimal
-    compensator with the printed gain (92), W1⁰, W2⁰ of Remark 4, ...). Other n: the same
-    settings channel by channel (A = −diag(1.5, 1, 1.5, ...), K1P = K2P = diag(5, 2, 5, ...),
-    a = b = 2, c = 1/2, η = 0.1, Q0 = I) with W1⁰ = 0, W2⁰ = 3·I and r = 1 (the paper's
-    weights exist for n = 2 only).
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        if n == 2:
-            return _controller.ControllerConfig.paper()
-        pattern = np.resize(np.array([1.5, 1.0]), n)
-        rates = np.diag(np.resize(np.array([5.0, 2.0]), n))
-        identifier = _identifier_config.IdentifierConfig(
-            a_matrix=-np.diag(pattern),
-            activation=_activations.ActivationParameters.paper(n),
-            k1p=rates,
-            k2p=rates,
-            eta=0.1,
-            q0=np.eye(n),
-            r=1.0,
-            w1_0=np.zeros((n, n)),
-            w2_0=3.0 * np.eye(n),
-            input_bound=math.inf,
-            series_parallel=True,
-            substeps=1,
-        )
-        paper = _controller.ControllerConfig.paper()
-        return _controller.ControllerConfig(
-            identifier=identifier,
-            compensator=paper.compensator,
-            level=paper.level,
-            mode=paper.mode,
-            k_sliding=paper.k_sliding,
-            sliding_p3_inverse=paper.sliding_p3_inverse,
-            boundary_layer=paper.boundary_layer,
-            k_local_optimal=paper.k_local_optimal,
-        )
-
-
-def _inverse_methods() -> list[Any]:
-    return list(_control_law.InverseMethod)
-
-
-def _parameter_defaults(config: Any, groups: list[_Group]) -> dict[str, list]:
-    """Flat start values of every parameter group, read from ``config``."""
-    objects = {
-        "controller": config,
-        "identifier": config.identifier,
-        "activation": config.identifier.activation,
-    }
-    out: dict[str, list] = {}
-    for group in groups:
-        if group.causality != "parameter":
-            continue
-        obj, field = _FIELDS[group.name]
-        value = getattr(objects[obj], field)
-        if group.name in _ENUMS:
-            out[group.name] = [int(value)]
-        elif group.name == "inverse_method":
-            out[group.name] = [_inverse_methods().index(value)]
-        elif group.name == "k_local_optimal":
-            out[group.name] = [-1.0 if value is None else float(value)]
-        elif group.name in ("a0", "b0"):
-            array = np.asarray(value, dtype=float)
-            if array.shape != group.shape:  # built for another number of constraint rows
-                array = np.zeros(group.shape) if group.name == "a0" else np.ones(group.shape)
-            out[group.name] = [float(a) for a in array.ravel()]
-        elif group.kind == "boolean":
-            out[group.name] = [bool(value)]
-        elif group.kind == "integer":
-            out[group.name] = [int(value)]
-        else:
-            array = np.broadcast_to(np.asarray(value, dtype=float), group.shape)
-            out[group.name] = [float(a) for a in array.ravel()]
-    return out
-
-
-def _reraise_as_parameter(exc: Exception, obj: str) -> ParameterError:
-    """Translate a core ConfigurationError of ``obj`` into the FMU parameter name."""
-    field = getattr(exc, "field", "")
-    reason = getattr(exc, "reason", str(exc))
-    leaf = field.split(".")[-1]
-    parameter = _PARAMETER_OF_FIELD.get((obj, leaf))
-    if parameter is None and obj == "controller":
-        parameter = _PARAMETER_OF_FIELD.get(("identifier", leaf))
-    if parameter is None:
-        return ParameterError(field or "configuration", reason)
-    return ParameterError(parameter, f"{reason} (core field {field})")
-
-
-def _configuration(base: Any, values: dict[str, Any]) -> tuple[Any, list[str]]:
-    """Build the core ``ControllerConfig`` from FMU parameter values (validated by the core).
-
-    Parameters
-    ----------
-    base : ControllerConfig
-        Configuration providing every field the FMU does not expose.
-    values : dict
-        Parameter group name -> scalar or ``numpy.ndarray`` of the group's shape.
-
-    Returns
-    -------
-    config : ControllerConfig
-    warnings : list of str
-        Warnings issued by the core's validation (e.g. ``SingularWeightWarning``).
-
-    Raises
-    ------
-    ParameterError
-        Naming the FMU parameter and the rule it breaks.
-    InfeasibleDesignError
-        From the core, when a design equation has no admissible solution.
-    """
-    sections: dict[str, dict[str, Any]] = {"identifier": {}, "activation": {}, "controller": {}}
-    for name, value in values.items():
-        obj, field = _FIELDS[name]
-        if name in _ENUMS:
-            value = int(value)  # validated (and named) by the core
-        elif name == "inverse_method":
-            methods = _inverse_methods()
-            if not 0 <= int(value) < len(methods):
-                allowed = ", ".join(f"{i} = {v.value}" for i, v in enumerate(methods))
-                raise ParameterError(name, f"must be one of {allowed}, got {value}")
-            value = methods[int(value)]
-        elif name == "k_local_optimal":
-            value = None if (math.isnan(value) or value < 0.0) else float(value)
-        sections[obj][field] = value
-    caught: list[str] = []
-    with warnings.catch_warnings(record=True) as records:
-        warnings.simplefilter("always")
-        try:
-            activation = _activations.ActivationParameters(**sections["activation"])
-        except _errors.ConfigurationError as exc:
-            raise _reraise_as_parameter(exc, "activation") from None
-        try:
-            identifier = replace(base.identifier, activation=activation, **sections["identifier"])
-        except _errors.ConfigurationError as exc:
-            raise _reraise_as_parameter(exc, "identifier") from None
-        try:
-            config = replace(base, identifier=identifier, **sections["controller"])
-        except _errors.ConfigurationError as exc:
-            raise _reraise_as_parameter(exc, "controller") from None
-    caught = [str(r.message) for r in records]
-    return config, caught
 
 
 # ------------------------------------------------------------------------------------------
@@ -580,8 +108,6 @@ class NeuroController(Fmi2Slave):
         "logAll": "All messages.",
     }
 
-    _defaults_cache: ClassVar[dict[tuple[int, int], tuple[Any, dict[str, list], list]]] = {}
-
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._values: list[Any] = []
@@ -596,14 +122,14 @@ class NeuroController(Fmi2Slave):
         self._time = 0.0
         self._n = 0
         self._m = 0
-        self._groups: list[_Group] = []
+        self._groups: list[Any] = []
         self._real_refs: frozenset[int] = frozenset()  # value references of all Reals
         self._input_refs: frozenset[int] = frozenset()  # ... of the (Real) inputs
         try:
             _forget_duplicate_path(self.resources)
             info = self._read_build_info()
             self._n = int(info["n"])
-            self._setup_variables(info.get("n_constraints"))
+            self._setup_variables(info.get("n_constraints"), info.get("preset", "paper"))
         except Exception as exc:  # never let an exception reach pythonfmu
             self._error = f"instantiation failed: {type(exc).__name__}: {exc}"
             self._log_error(self._error)
@@ -620,30 +146,17 @@ class NeuroController(Fmi2Slave):
                 return json.loads(path.read_text())
         return {"n": 2, "n_constraints": None}
 
-    def _setup_variables(self, n_constraints: int | None) -> None:
-        n = self._n
-        base, defaults, initial_outputs = self._defaults(n, n_constraints)
-        self._base = base
-        m = len(defaults["b0"])
-        self._m = m
-        self._groups = _interface(n, m)
+    def _setup_variables(self, n_constraints: int | None, preset: str) -> None:
+        """Register every variable of the shared table (:mod:`fmu_controller.variables`)."""
+        table = _variables.variable_table(self._n, n_constraints, preset)
+        self._base = table.config
+        self._m = table.n_constraints
+        self._groups = list(table.groups)
         for group in self._groups:
-            start = len(self._values)
-            self._slices[group.name] = (start, start + group.size, group.shape)
-            if group.causality == "parameter":
-                values = defaults[group.name]
-            elif group.causality == "output":
-                values = initial_outputs.get(group.name, [0.0] * group.size)
-            elif group.causality == "constant":
-                values = [n if group.name == "n" else m]
-            else:
-                values = [0.0] * group.size
-            for name, value in zip(group.element_names(), values, strict=True):
-                self._register(group, name, value)
-        outputs = tuple(g.name for g in self._groups if g.causality == "output")
-        inputs = tuple(g.name for g in self._groups if g.causality == "input")
-        if outputs != _controller.FLAT_OUTPUTS or inputs != _INPUTS:  # the core's flat order
-            raise RuntimeError("FMU variable order differs from the core's flat order")
+            refs = table.group_range(group.name)
+            self._slices[group.name] = (refs.start, refs.stop, group.shape)
+        for variable in table.variables:
+            self._register(variable)
         self._input_span = (self._slices["x"][0], self._slices["q_ref"][1])
         self._real_refs = frozenset(vr for vr, kind in enumerate(self._kind) if kind == "real")
         self._input_refs = frozenset(range(*self._input_span))
@@ -652,40 +165,9 @@ class NeuroController(Fmi2Slave):
         # a bool just before it and is finite by construction
         self._condition_index = self._slices["w2phi_condition"][0] - self._output_span[0]
 
-    @classmethod
-    def _defaults(cls, n: int, n_constraints: int | None) -> tuple[Any, dict[str, list], dict]:
-        """Base configuration, parameter start values and initial outputs (cached per n, m).
-
-        The initial outputs are those of the default parameters with all inputs at their start
-        value 0, i.e. exactly what the outputs are after initialization with the defaults.
-        """
-        key = (n, n_constraints)
-        if key not in cls._defaults_cache:
-            config = _default_configuration(n)
-            m = config.n_constraints if n_constraints is None else n_constraints
-            groups = _interface(n, m)
-            defaults = _parameter_defaults(config, groups)
-            outputs: dict[str, list] = {}
-            try:
-                values = {
-                    g.name: _group_value(g, defaults[g.name])
-                    for g in groups
-                    if g.causality == "parameter"
-                }
-                start_config, _ = _configuration(config, values)
-                zeros = np.zeros(n)
-                measurement = _measurement_from(dict.fromkeys(_INPUTS, zeros))
-                state = _initial_state(start_config, measurement)
-                output = _controller.initial_output(start_config, state, measurement)
-                outputs = _output_values(output)
-            except Exception:  # defaults that cannot initialise: outputs start at 0
-                outputs = {}
-            cls._defaults_cache[key] = (config, defaults, outputs)
-        return cls._defaults_cache[key]
-
-    def _register(self, group: _Group, name: str, value: Any) -> None:
-        vr = len(self._values)
-        self._values.append(value)
+    def _register(self, variable: Any) -> None:
+        group, name, vr = variable.group, variable.name, variable.value_reference
+        self._values.append(variable.start)
         self._kind.append(group.kind)
         self._settable.append(group.causality if group.causality in ("input", "parameter") else "")
         common: dict[str, Any] = {
@@ -727,7 +209,7 @@ class NeuroController(Fmi2Slave):
         """pythonfmu's model description plus the ``UnitDefinitions`` the variables use."""
         root = super().to_xml(model_options or {})
         units = SubElement(root, "UnitDefinitions")
-        for name, exponents in _UNITS.items():
+        for name, exponents in _variables.UNITS.items():
             unit = SubElement(units, "Unit", {"name": name})
             SubElement(unit, "BaseUnit", exponents)
         # FMI 2.0 element order: CoSimulation, UnitDefinitions, ..., LogCategories
@@ -918,7 +400,7 @@ class NeuroController(Fmi2Slave):
         if key == self._config_key and self._config is not None:
             return True
         try:
-            config, messages = _configuration(self._base, self._parameter_values())
+            config, messages = _variables.configuration(self._base, self._parameter_values())
         except ParameterError as exc:
             self._error = f"invalid {exc}"
         except _errors.InfeasibleDesignError as exc:
@@ -1105,16 +587,8 @@ def _group_value_shape(shape: tuple[int, ...], flat: list) -> Any:
     return np.array(flat, dtype=float).reshape(shape)
 
 
-def _group_value(group: _Group, flat: list) -> Any:
-    return _group_value_shape(group.shape, flat)
-
-
 def _enum_name(value: Any) -> str:
     return getattr(value, "name", str(value))
-
-
-def _measurement_from(inputs: dict[str, np.ndarray]) -> Any:
-    return _controller.Measurement(**inputs)
 
 
 def _initial_state(config: Any, measurement: Any) -> Any:
@@ -1122,28 +596,7 @@ def _initial_state(config: Any, measurement: Any) -> Any:
     return _controller.ControllerState.initial(config, measurement.x)
 
 
-def _output_values(output: Any) -> dict[str, list]:
-    """Flat FMU output values of a core ``ControllerOutput``."""
-
-    def vec(a: Any) -> list[float]:
-        return np.asarray(a, dtype=float).ravel().tolist()
-
-    return {
-        "u": vec(output.u),
-        "x_hat": vec(output.x_hat),
-        "u1": vec(output.u1),
-        "u2": vec(output.u2),
-        "identification_error": [float(output.identification_error)],
-        "tracking_error": [float(output.tracking_error)],
-        "dead_zone_active": [bool(output.dead_zone_active)],
-        "w2_distance": [float(output.w2_distance)],
-        "w2phi_condition": [float(output.w2phi_condition)],
-        "w1": vec(output.w1),
-        "w2": vec(output.w2),
-    }
-
-
-def _has_nonfinite(group: _Group, flat: list, slices: dict, offset: int) -> bool:
+def _has_nonfinite(group: Any, flat: list, slices: dict, offset: int) -> bool:
     start, stop, _ = slices[group.name]
     if group.name == "w2phi_condition":
         return math.isnan(flat[start - offset])
