@@ -1,0 +1,368 @@
+/*
+ * neurofmu_control.c — the control part of a sample in the native core: the robust inverse of
+ * W2φ, the control law (39)–(40), the velocity-level outer loop, the compensators (43),
+ * (46)–(47), (61) with the boundary layer of Remark 7, (77)/(78), the PD baseline (87) and the
+ * input limits.
+ *
+ * Reference: fmu_controller/control_law.py (robust_inverse, singular_value_gain,
+ * feedback_linearization, apply_input_limits, outer_loop_reference, pd_control),
+ * fmu_controller/compensators.py and fmu_controller/controller.py (compute_control).
+ */
+#include <float.h>
+#include <math.h>
+#include <string.h>
+
+#include "neurofmu_core_internal.h"
+
+#define JACOBI_MAX_SWEEPS 60
+
+/*
+ * One-sided (Hestenes) Jacobi SVD of the n×n matrix a (row-major): on return the columns of
+ * b = a V are orthogonal, b_j = s_j u_j; b and v are stored column by column (b[j*n + i]).
+ */
+static void jacobi_svd(size_t n, const double *a, double *b, double *v, double *s) {
+    size_t i, j, p, q;
+    int sweep;
+    for (j = 0; j < n; ++j) {
+        for (i = 0; i < n; ++i) {
+            b[j * n + i] = a[i * n + j];
+            v[j * n + i] = i == j ? 1.0 : 0.0;
+        }
+    }
+    for (sweep = 0; sweep < JACOBI_MAX_SWEEPS; ++sweep) {
+        int rotated = 0;
+        for (p = 0; p + 1 < n; ++p) {
+            for (q = p + 1; q < n; ++q) {
+                double alpha = 0.0, beta = 0.0, gamma = 0.0, zeta, t, cs, sn;
+                double *bp = b + p * n, *bq = b + q * n, *vp = v + p * n, *vq = v + q * n;
+                for (i = 0; i < n; ++i) {
+                    alpha += bp[i] * bp[i];
+                    beta += bq[i] * bq[i];
+                    gamma += bp[i] * bq[i];
+                }
+                if (gamma == 0.0 || fabs(gamma) <= DBL_EPSILON * sqrt(alpha * beta)) {
+                    continue;
+                }
+                rotated = 1;
+                zeta = (beta - alpha) / (2.0 * gamma);
+                t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                cs = 1.0 / sqrt(1.0 + t * t);
+                sn = cs * t;
+                for (i = 0; i < n; ++i) {
+                    double x = bp[i], y = bq[i];
+                    bp[i] = cs * x - sn * y;
+                    bq[i] = sn * x + cs * y;
+                    x = vp[i], y = vq[i];
+                    vp[i] = cs * x - sn * y;
+                    vq[i] = sn * x + cs * y;
+                }
+            }
+        }
+        if (!rotated) {
+            break;
+        }
+    }
+    for (j = 0; j < n; ++j) {
+        double sum = 0.0;
+        for (i = 0; i < n; ++i) {
+            sum += b[j * n + i] * b[j * n + i];
+        }
+        s[j] = sqrt(sum);
+    }
+}
+
+double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int method,
+                               double *inverse, double *work) {
+    /* V g(Σ) Uᵀ with g of singular_value_gain, computed on m / max|m| (no overflow) */
+    size_t i, j, k;
+    double scale = 0.0, s_max = 0.0, s_min = INFINITY;
+    double *a = work, *b = work + n * n, *v = work + 2 * n * n, *s = work + 3 * n * n;
+    double *gain = s + n;
+    for (i = 0; i < n * n; ++i) {
+        double e = fabs(m[i]);
+        scale = e > scale ? e : scale;
+    }
+    if (scale == 0.0) {
+        memset(inverse, 0, n * n * sizeof(double));
+        return INFINITY;
+    }
+    for (i = 0; i < n * n; ++i) {
+        a[i] = m[i] / scale;
+    }
+    jacobi_svd(n, a, b, v, s);
+    for (j = 0; j < n; ++j) {
+        s_max = s[j] > s_max ? s[j] : s_max;
+        s_min = s[j] < s_min ? s[j] : s_min;
+    }
+    for (j = 0; j < n; ++j) {
+        double sigma = scale * s[j];         /* may overflow to inf: compared only */
+        double inv_sigma = (1.0 / scale) / s[j]; /* used only where σ is not small */
+        double g;
+        if (method == NEUROFMU_INVERSE_PSEUDO) {
+            g = s[j] > threshold * s_max ? inv_sigma : 0.0;
+        } else {
+            int large = sigma >= threshold;
+            double rel = large ? threshold * inv_sigma : sigma / threshold;
+            g = large ? inv_sigma : sigma / threshold / threshold;
+            if (method == NEUROFMU_INVERSE_DAMPED) {
+                g = g / (1.0 + rel * rel);
+            }
+        }
+        /* g_j u_j = g_j b_j / s_j; a zero singular value has g = 0 and contributes nothing */
+        gain[j] = g > 0.0 && s[j] > 0.0 ? g / s[j] : 0.0;
+    }
+    for (i = 0; i < n; ++i) {
+        for (k = 0; k < n; ++k) {
+            double sum = 0.0;
+            for (j = 0; j < n; ++j) {
+                sum += v[j * n + i] * gain[j] * b[j * n + k];
+            }
+            inverse[i * n + k] = sum;
+        }
+    }
+    return s_min > 0.0 ? s_max / s_min : INFINITY;
+}
+
+static void mat_vec(size_t n, const double *m, const double *v, double *y) {
+    size_t i, j;
+    for (i = 0; i < n; ++i) {
+        double s = 0.0;
+        for (j = 0; j < n; ++j) {
+            s += m[i * n + j] * v[j];
+        }
+        y[i] = s;
+    }
+}
+
+/* x_{t−τ} and the τ actually used for (46), from the history; 0 before the first sample */
+static int delayed_difference(const neurofmu_core *c, double *x_past, double *tau_used) {
+    size_t n = c->sizes.n, length = c->history_length, i, j;
+    double t_used;
+    if (length == 0) {
+        return 0;
+    }
+    if (c->difference_interval == 0.0) { /* one sample back */
+        memcpy(x_past, c->history_x + (length - 1) * n, n * sizeof(double));
+        t_used = c->history_t[length - 1];
+    } else { /* delayed_sample: linear between samples */
+        double t_query = c->time - c->difference_interval;
+        if (t_query <= c->history_t[0]) {
+            memcpy(x_past, c->history_x, n * sizeof(double));
+            t_used = c->history_t[0];
+        } else {
+            i = length - 1;
+            while (i > 0 && !(c->history_t[i] <= t_query)) {
+                --i;
+            }
+            if (i == length - 1) {
+                memcpy(x_past, c->history_x + i * n, n * sizeof(double));
+                t_used = c->history_t[i];
+            } else {
+                double t0 = c->history_t[i], t1 = c->history_t[i + 1];
+                double w = (t_query - t0) / (t1 - t0);
+                const double *s0 = c->history_x + i * n, *s1 = s0 + n;
+                for (j = 0; j < n; ++j) {
+                    x_past[j] = s0[j] + w * (s1[j] - s0[j]);
+                }
+                t_used = t_query;
+            }
+        }
+    }
+    *tau_used = c->time - t_used;
+    return *tau_used > 0.0;
+}
+
+static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control *out,
+                        const double *sigma, const double *phi, double *work) {
+    size_t i, n = c->sizes.n;
+    const double *x = inputs + NEUROFMU_IN_X * n;
+    double *u2 = out->u2, *delta = out->delta_star;
+    switch (c->compensator) {
+    case NEUROFMU_COMP_SLIDING: { /* (61): −k P3⁻¹ sgn(Δ*), or sat(Δ* / ε) (Remark 7) */
+        double *sw = work;
+        for (i = 0; i < n; ++i) {
+            if (c->boundary_layer > 0.0) {
+                sw[i] = neurofmu_saturate(delta[i] / c->boundary_layer, 1.0);
+            } else {
+                sw[i] = (double)((delta[i] > 0.0) - (delta[i] < 0.0));
+            }
+        }
+        mat_vec(n, c->sliding_gain, sw, u2);
+        for (i = 0; i < n; ++i) {
+            u2[i] = -u2[i];
+        }
+        return NEUROFMU_OK;
+    }
+    case NEUROFMU_COMP_LOCAL_OPTIMAL:
+        if (c->sizes.n_constraints == 0) { /* (78): −K Δ* */
+            mat_vec(n, c->lo_gain, delta, u2);
+            for (i = 0; i < n; ++i) {
+                u2[i] = -u2[i];
+            }
+            return NEUROFMU_OK;
+        } else { /* (77) */
+            size_t m = c->sizes.n_constraints, r, k;
+            double *f = work, *a = work + n, *bupper = a + m * n, *a0u1 = bupper + m;
+            mat_vec(n, c->lo_weight, delta, f);
+            for (i = 0; i < n; ++i) {
+                f[i] = 2.0 * f[i];
+            }
+            for (r = 0; r < m; ++r) {
+                double sum = 0.0;
+                for (k = 0; k < n; ++k) {
+                    sum += c->a0[r * n + k] * out->u1[k];
+                }
+                a0u1[r] = sum;
+                bupper[r] = c->b0[r] - a0u1[r];
+                for (k = 0; k < n; ++k) {
+                    if (c->qp_on_input) { /* A0 [W2φ]⁻¹ */
+                        double s = 0.0;
+                        for (i = 0; i < n; ++i) {
+                            s += c->a0[r * n + i] * out->w2phi_inverse[i * n + k];
+                        }
+                        a[r * n + k] = s;
+                    } else {
+                        a[r * n + k] = c->a0[r * n + k];
+                    }
+                }
+            }
+            out->qp_exitflag = neurofmu_qp_solve(c, f, a, bupper, u2);
+            for (i = 0; i < n && isfinite(u2[i]); ++i) {
+            }
+            if (out->qp_exitflag < 0 || i < n) { /* infeasible: the unconstrained law, flag reported */
+                mat_vec(n, c->lo_gain, delta, u2);
+                for (i = 0; i < n; ++i) {
+                    u2[i] = -u2[i];
+                }
+            }
+            return NEUROFMU_OK;
+        }
+    case NEUROFMU_COMP_EXACT:
+    case NEUROFMU_COMP_APPROXIMATE: { /* (43), (47): A(x − x̂) − (ẋ − dx̂/dt) */
+        double *dx_hat = work, *tmp = work + n, *dx_used = work + 2 * n, *past = work + 3 * n;
+        double *v = work + 4 * n, *diff = work + 5 * n;
+        const double *dx = inputs + NEUROFMU_IN_DX * n;
+        double tau_used;
+        /* dx̂/dt of (2)/(84) with the previous sample's input (the algebraic loop) */
+        for (i = 0; i < n; ++i) {
+            v[i] = phi[i] * neurofmu_saturate(c->u_prev[i], c->input_bound);
+        }
+        mat_vec(n, c->a_matrix, c->x_hat, dx_hat);
+        mat_vec(n, c->w1, sigma, tmp);
+        for (i = 0; i < n; ++i) {
+            dx_hat[i] += tmp[i];
+        }
+        mat_vec(n, c->w2, v, tmp);
+        for (i = 0; i < n; ++i) {
+            dx_hat[i] += tmp[i];
+        }
+        if (c->compensator == NEUROFMU_COMP_EXACT) {
+            memcpy(dx_used, dx, n * sizeof(double));
+        } else if (delayed_difference(c, past, &tau_used)) {
+            for (i = 0; i < n; ++i) {
+                dx_used[i] = (x[i] - past[i]) / tau_used; /* (46) */
+            }
+        } else {
+            memcpy(dx_used, dx_hat, n * sizeof(double));
+        }
+        for (i = 0; i < n; ++i) {
+            diff[i] = x[i] - c->x_hat[i];
+        }
+        mat_vec(n, c->a_matrix, diff, u2);
+        for (i = 0; i < n; ++i) {
+            u2[i] = u2[i] - (dx_used[i] - dx_hat[i]);
+        }
+        return NEUROFMU_OK;
+    }
+    default:
+        memset(u2, 0, n * sizeof(double));
+        return NEUROFMU_OK;
+    }
+}
+
+int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_control *out,
+                             double *work) {
+    size_t i, j, n = c->sizes.n;
+    const double *x = inputs + NEUROFMU_IN_X * n, *dx = inputs + NEUROFMU_IN_DX * n;
+    const double *x_ref = inputs + NEUROFMU_IN_X_REF * n;
+    const double *dx_ref = inputs + NEUROFMU_IN_DX_REF * n;
+    const double *u_exc = inputs + NEUROFMU_IN_U_EXCITATION * n;
+    const double *q = inputs + NEUROFMU_IN_Q * n, *q_ref = inputs + NEUROFMU_IN_Q_REF * n;
+    double *x_star = work, *phi_ref = work + n, *velocity_error = work + 2 * n;
+    double *sigma = work + 3 * n, *phi = work + 4 * n, *tmp = work + 5 * n;
+    double *command = work + 6 * n, *w2phi = work + 7 * n;
+    double *rest = w2phi + n * n;
+    double bound;
+    int status;
+
+    out->qp_exitflag = 0;
+    if (c->level == NEUROFMU_LEVEL_VELOCITY) { /* v* = θ̇* − Λ(θ − θ*), ϕ = θ̈* − Λ(θ̇ − θ̇*) */
+        for (i = 0; i < n; ++i) {
+            out->position_error[i] = q[i] - q_ref[i];
+            velocity_error[i] = x[i] - x_ref[i];
+        }
+        mat_vec(n, c->lambda_outer, out->position_error, x_star);
+        mat_vec(n, c->lambda_outer, velocity_error, phi_ref);
+        for (i = 0; i < n; ++i) {
+            x_star[i] = x_ref[i] - x_star[i];
+            phi_ref[i] = dx_ref[i] - phi_ref[i];
+        }
+    } else {
+        for (i = 0; i < n; ++i) {
+            x_star[i] = x_ref[i];
+            phi_ref[i] = dx_ref[i];
+            out->position_error[i] = x[i] - x_ref[i];
+            velocity_error[i] = dx[i] - dx_ref[i];
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        out->delta_star[i] = x[i] - x_star[i]; /* Δ* (37) */
+    }
+    neurofmu_activations(c, c->series_parallel ? x : c->x_hat, sigma, phi);
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j) {
+            w2phi[i * n + j] = c->w2[i * n + j] * phi[j];
+        }
+    }
+    out->condition = neurofmu_robust_inverse(n, w2phi, c->inverse_threshold, c->inverse_method,
+                                             out->w2phi_inverse, rest);
+    /* U1 = [W2φ]⁻¹ [ϕ − A x* − W1 σ] (40) */
+    mat_vec(n, c->a_matrix, x_star, tmp);
+    for (i = 0; i < n; ++i) {
+        command[i] = phi_ref[i] - tmp[i];
+    }
+    mat_vec(n, c->w1, sigma, tmp);
+    for (i = 0; i < n; ++i) {
+        command[i] = command[i] - tmp[i];
+    }
+    mat_vec(n, out->w2phi_inverse, command, out->u1);
+
+    if (c->mode == NEUROFMU_MODE_IDENTIFY) {
+        memset(out->u1, 0, n * sizeof(double));
+        memset(out->u2, 0, n * sizeof(double));
+        memcpy(command, u_exc, n * sizeof(double));
+    } else if (c->compensator == NEUROFMU_COMP_PD) { /* (87) */
+        memset(out->u1, 0, n * sizeof(double));
+        memset(out->u2, 0, n * sizeof(double));
+        mat_vec(n, c->kp, out->position_error, command);
+        mat_vec(n, c->kd, velocity_error, tmp);
+        for (i = 0; i < n; ++i) {
+            command[i] = -command[i] - tmp[i];
+        }
+    } else {
+        status = compensation(c, inputs, out, sigma, phi, rest);
+        if (status != NEUROFMU_OK) {
+            return status;
+        }
+        mat_vec(n, out->w2phi_inverse, out->u2, tmp);
+        for (i = 0; i < n; ++i) {
+            command[i] = out->u1[i] + tmp[i]; /* (39) */
+        }
+    }
+    /* saturation (3) then the actuator limit: apply_input_limits */
+    bound = c->input_bound < c->torque_limit ? c->input_bound : c->torque_limit;
+    for (i = 0; i < n; ++i) {
+        out->u[i] = isinf(bound) ? command[i] : neurofmu_saturate(command[i], bound);
+    }
+    return NEUROFMU_OK;
+}

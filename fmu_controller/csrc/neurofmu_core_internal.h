@@ -1,0 +1,84 @@
+/*
+ * neurofmu_core_internal.h — the instance layout and the functions shared by the core's
+ * source files (not part of the API: see neurofmu_core.h).
+ */
+#ifndef NEUROFMU_CORE_INTERNAL_H
+#define NEUROFMU_CORE_INTERNAL_H
+
+#include "neurofmu_core.h"
+
+#define NEUROFMU_MESSAGE_LENGTH 256
+#define NEUROFMU_MAX_SUBSTEPS 10000
+
+struct neurofmu_core {
+    neurofmu_sizes sizes;
+    neurofmu_release release;
+    int configured; /* configure succeeded */
+    int ready;      /* a state was set (reset or set_state) */
+    char message[NEUROFMU_MESSAGE_LENGTH];
+
+    /* design (copied by configure) */
+    int mode, compensator, level, inverse_method, series_parallel, learning, uses_dx,
+        qp_on_input, substeps;
+    double input_bound, torque_limit, r, dead_zone_threshold, boundary_layer,
+        difference_interval, inverse_threshold;
+    double *a_matrix, *act_a, *act_b, *act_c, *k1p, *k2p, *w1_0, *w2_0, *kp, *kd,
+        *lambda_outer, *sliding_gain, *lo_gain, *lo_weight, *r4, *a0, *b0;
+
+    /* state */
+    double *x_hat, *w1, *w2, *u_prev;
+    double time;
+    size_t history_length;
+    double *history_t, *history_x; /* capacity entries; history_x row by row */
+
+    /* the step's candidate state and control parts (committed only on success) */
+    double *step_x_hat, *step_w1, *step_w2;
+    double *ctl_u, *ctl_u1, *ctl_u2, *ctl_delta_star, *ctl_position_error, *ctl_inverse;
+    double *zeros, *spare;
+
+    /* scratch (per step, preallocated) */
+    double *scratch;
+    void *qp; /* the QP solver's workspace (neurofmu_qp.c), NULL when m = 0 */
+};
+
+/* What the control part of a sample produced (compute_control of the Python reference). */
+typedef struct {
+    double *u, *u1, *u2, *delta_star, *position_error, *w2phi_inverse;
+    double condition;
+    int qp_exitflag;
+} neurofmu_control;
+
+/* neurofmu_identifier.c */
+double neurofmu_logistic(double z);
+void neurofmu_activations(const neurofmu_core *c, const double *z, double *sigma, double *phi);
+double neurofmu_saturate(double value, double bound);
+/* Identifier (2)/(84) + (15)–(17) over [t, t + dt]: x̂, W1, W2 given and replaced in place.
+ * Returns NEUROFMU_OK or an error; work holds NEUROFMU_IDENTIFIER_WORK(n) doubles. */
+#define NEUROFMU_IDENTIFIER_WORK(n) (11 * (n) + 9 * (n) * (n))
+int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, double *w2,
+                                const double *x, const double *u, const double *dx, double dt,
+                                double *work, int *dead_zone, double *error);
+void neurofmu_project_w2(const neurofmu_core *c, double *w2, double *offset); /* offset: n² */
+
+/* neurofmu_control.c */
+/* Robust inverse V g(Σ) Uᵀ of the n×n matrix m (row-major); returns cond(m). work: 3n² + n. */
+double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int method,
+                               double *inverse, double *work);
+/* compute_control: u(t) and its parts from the inputs and the current state. */
+int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_control *out,
+                             double *work);
+
+/* neurofmu_qp.c: (77) min ½UᵀHU + fᵀU s.t. A U ≤ b; returns daqp's exit flag. */
+int neurofmu_qp_create(neurofmu_core *c);
+void neurofmu_qp_destroy(neurofmu_core *c);
+int neurofmu_qp_solve(neurofmu_core *c, const double *f, const double *a, const double *bupper,
+                      double *u2);
+
+/* neurofmu_core.c */
+void neurofmu_set_message(neurofmu_core *c, const char *format, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+#endif /* NEUROFMU_CORE_INTERNAL_H */
