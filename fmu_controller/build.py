@@ -44,6 +44,14 @@ BUILD_INFO_FILE = "neurofmu_controller_build.json"
 _PACKAGE_DIR = Path(__file__).resolve().parent
 _SLAVE_SOURCE = _PACKAGE_DIR / "fmu" / "neurofmu_controller_slave.py"
 _SHIM_SOURCE = _PACKAGE_DIR / "fmu" / "neurofmu_status_shim.c"
+# The shim's Python set-up for hosts that are not Python processes (with its header), and the
+# record of the build interpreter it reads (python_record.RECORD_FILE, written into resources/
+# by the bundled, standard-library-only record script).
+_PYTHON_SETUP_SOURCES = [
+    _PACKAGE_DIR / "fmu" / "neurofmu_python_setup.c",
+    _PACKAGE_DIR / "fmu" / "neurofmu_python_setup.h",
+]
+_RECORD_SCRIPT = _PACKAGE_DIR / "fmu" / "neurofmu_python_record.py"
 _BINARY = f"binaries/linux64/{FMU_NAME}.so"
 _INNER_LIBRARY = "neurofmu_pythonfmu_export.so"
 _CORE_EXCLUDE = {"build.py"}
@@ -78,7 +86,8 @@ def source_digest() -> str:
         12 hexadecimal digits of the SHA-256 of every bundled source file.
     """
     digest = hashlib.sha256()
-    for path in [_SLAVE_SOURCE, _SHIM_SOURCE, *_core_sources()]:
+    for path in [_SLAVE_SOURCE, _SHIM_SOURCE, *_PYTHON_SETUP_SOURCES, _RECORD_SCRIPT,
+                 *_core_sources()]:  # fmt: skip
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
@@ -111,17 +120,21 @@ def _compile_status_shim(staging: Path) -> bytes | None:
             stacklevel=3,
         )
         return None
-    shutil.copy2(_SHIM_SOURCE, staging / _SHIM_SOURCE.name)
+    sources = [_SHIM_SOURCE, *_PYTHON_SETUP_SOURCES]
+    for source in sources:
+        shutil.copy2(source, staging / source.name)
     command = [
         compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-s",
+        "-std=c99", "-Wall", "-Wextra", "-Werror",
         f'-DNEUROFMU_INNER_LIBRARY="{_INNER_LIBRARY}"',
-        "-o", "status_shim.so", _SHIM_SOURCE.name, "-ldl", "-lpthread",
+        "-o", "status_shim.so", *(p.name for p in sources if p.suffix == ".c"),
+        "-ldl", "-lpthread",
     ]  # fmt: skip
     done = subprocess.run(command, cwd=staging, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         raise RuntimeError(f"compiling {_SHIM_SOURCE.name} failed:\n{done.stderr}")
     data = (staging / "status_shim.so").read_bytes()
-    for leftover in ("status_shim.so", _SHIM_SOURCE.name):
+    for leftover in ("status_shim.so", *(p.name for p in sources)):
         (staging / leftover).unlink()
     return data
 
@@ -153,6 +166,30 @@ def _stage(
     info_file = staging / BUILD_INFO_FILE
     info_file.write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
     return script, [core_dir, info_file], info
+
+
+def _stage_python_record(staging: Path) -> list[Path]:
+    """Write the build interpreter's record and the record script for the shim's Python set-up.
+
+    A C host has no interpreter for pythonfmu's library: the shim starts the one recorded here,
+    or the one ``NEUROFMU_PYTHON`` names (it runs the bundled script on it). See
+    :mod:`fmu_controller.fmu.neurofmu_python_record`.
+    """
+    from fmu_controller.fmu import neurofmu_python_record as python_record
+
+    record = python_record.describe()
+    reason = python_record.problem(record)
+    if reason is not None:
+        warnings.warn(
+            f"NeuroController.fmu cannot start this Python in a host that is not a Python "
+            f"process ({reason}): such hosts need NEUROFMU_PYTHON (docs/fmu.md)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    record_file = staging / python_record.RECORD_FILE
+    record_file.write_text(json.dumps(record, indent=2) + "\n")
+    shutil.copy2(_RECORD_SCRIPT, staging / _RECORD_SCRIPT.name)
+    return [record_file, staging / _RECORD_SCRIPT.name]
 
 
 def _forget_modules(prefixes: tuple[str, ...], path_entry: str) -> None:
@@ -228,6 +265,8 @@ def build_controller_fmu(dist: Path, n: int = 2, n_constraints: int | None = Non
         staging = Path(tmp)
         shim = _compile_status_shim(staging)
         script, project_files, info = _stage(staging, n, n_constraints, shim is not None)
+        if shim is not None:
+            project_files += _stage_python_record(staging)
         try:
             built = FmuBuilder.build_FMU(
                 script,

@@ -12,6 +12,11 @@
  *     are seen), and messages reach the host's logger only as the host asked
  *     (loggingOn of fmi2Instantiate, categories of fmi2SetDebugLogging).
  *
+ *   - gives pythonfmu's library a Python interpreter when the host process has none (a C host
+ *     such as fmusim): neurofmu_python_setup.c loads and starts the build's (or
+ *     NEUROFMU_PYTHON's) libpython before that library is loaded, or fails fmi2Instantiate with
+ *     a one-line reason through the FMI logger and on stderr;
+ *
  *   - runs pythonfmu's own exit-time teardown (its exported finalizePythonInterpreter) from an
  *     atexit handler, before pythonfmu's C++ static destructors: pythonfmu 0.7.0 destroys its
  *     static std::shared_ptr<PyState> twice at process exit (the static destructor, then the
@@ -27,6 +32,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#include "neurofmu_python_setup.h"
 
 #ifndef NEUROFMU_INNER_LIBRARY
 #error "define NEUROFMU_INNER_LIBRARY (file name of pythonfmu's library in binaries/linux64)"
@@ -108,7 +115,7 @@ static Inner inner;
 static int inner_loaded = 0;
 static void (*inner_finalize)(void) = NULL; /* pythonfmu's finalizePythonInterpreter */
 static int exit_guard = 0;                  /* 1: finalize_inner_at_exit is registered */
-static char inner_error[4608] = "";
+static char inner_error[8192] = "";
 static pthread_once_t inner_once = PTHREAD_ONCE_INIT;
 
 #define BIND(name)                                                                     \
@@ -165,11 +172,15 @@ static void load_inner(void) {
     snprintf(path, sizeof path, "%s", info.dli_fname);
     char *slash = strrchr(path, '/');
     size_t dir = slash ? (size_t)(slash - path + 1) : 0;
+    /* the FMU's folder layout: binaries/linux64/<this library> next to resources/ */
+    snprintf(path + dir, sizeof path - dir, "../../resources");
+    if (neurofmu_python_setup(path, inner_error, sizeof inner_error) != 0) return;
     snprintf(path + dir, sizeof path - dir, "%s", NEUROFMU_INNER_LIBRARY);
     /* never dlclose'd: pythonfmu keeps its interpreter thread alive for the process anyway */
     void *handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!handle) {
-        snprintf(inner_error, sizeof inner_error, "%s", dlerror());
+        snprintf(inner_error, sizeof inner_error, "cannot load pythonfmu's library: %s",
+                 dlerror());
         return;
     }
     BIND(Instantiate); BIND(FreeInstance); BIND(SetDebugLogging); BIND(SetupExperiment);
@@ -207,6 +218,21 @@ static int category_enabled(const Shim *s, fmi2String category) {
     return 0;
 }
 
+/* The FMI message is a printf format: pass the text itself with '%' doubled, so that hosts
+ * that format it (C) and hosts that cannot see variadic arguments (ctypes, e.g. fmpy) both show
+ * it. */
+static void log_text(const fmi2CallbackFunctions *host, fmi2String name, fmi2Status status,
+                     fmi2String category, const char *text) {
+    char escaped[2 * 8192];
+    size_t j = 0;
+    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; i++) {
+        if (text[i] == '%') escaped[j++] = '%';
+        escaped[j++] = text[i];
+    }
+    escaped[j] = '\0';
+    host->logger(host->componentEnvironment, name, status, category, escaped);
+}
+
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
                         fmi2String category, fmi2String message, ...) {
     Shim *s = (Shim *)env;
@@ -216,17 +242,7 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
     snprintf(text, sizeof text, "%s", message ? message : "");
     if (status >= fmi2Error) s->error_logged = 1;
     if (!(s->logging_on && s->host.logger && category_enabled(s, category))) return;
-    /* The FMI message is a printf format: pass the text itself with '%' doubled, so that hosts
-     * that format it (C) and hosts that cannot see variadic arguments (ctypes, e.g. fmpy) both
-     * show it. */
-    char escaped[2 * sizeof text];
-    size_t j = 0;
-    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; i++) {
-        if (text[i] == '%') escaped[j++] = '%';
-        escaped[j++] = text[i];
-    }
-    escaped[j] = '\0';
-    s->host.logger(s->host.componentEnvironment, name, status, category, escaped);
+    log_text(&s->host, name, status, category, text);
 }
 
 static void clear_categories(Shim *s) {
@@ -257,9 +273,10 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
                                      fmi2Boolean visible, fmi2Boolean logging_on) {
     pthread_once(&inner_once, load_inner);
     if (!inner_loaded) {
+        /* on stderr too: a host with logging off (or no logger) still tells the user why */
+        fprintf(stderr, "NeuroController.fmu: %s\n", inner_error);
         if (callbacks && callbacks->logger)
-            callbacks->logger(callbacks->componentEnvironment, name, fmi2Fatal, "logStatusFatal",
-                              "cannot load pythonfmu's library: %s", inner_error);
+            log_text(callbacks, name, fmi2Fatal, "logStatusFatal", inner_error);
         return NULL;
     }
     Shim *s = (Shim *)calloc(1, sizeof(Shim));

@@ -1,16 +1,21 @@
-"""``NeuroController.fmu`` loaded by a C host (no Python of its own): what it needs, what fails.
+"""``NeuroController.fmu`` loaded by a C host (no Python of its own), with no set-up.
 
-The host is ``c_host/fmi2_minimal_host.c``, compiled here with the system C compiler. See
-docs/fmu.md, "Using the FMU from a non-Python host".
+The host is ``c_host/fmi2_minimal_host.c``, compiled here with the system C compiler, and runs
+with an empty environment (``env -i``) unless a test names variables. The FMU's status shim
+then starts the Python recorded at build time (docs/fmu.md, "Using the FMU from a non-Python
+host"). ``make test`` builds its virtual environment from an interpreter with a shared
+libpython, so these tests run, and fail rather than skip when it has none.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import re
 import shutil
 import subprocess
 import sys
-import sysconfig
+import venv
 import zipfile
 from pathlib import Path
 
@@ -18,18 +23,17 @@ import numpy as np
 import pytest
 from controller_fmu_harness import Unpacked, controller
 
+from fmu_controller.fmu import neurofmu_python_record as python_record
+
 HOST_SOURCE = Path(__file__).parent / "c_host" / "fmi2_minimal_host.c"
 INPUTS = {"x[1]": 0.5, "x[2]": 0.2, "x_ref[1]": 1.0, "u_excitation[1]": 2.0}
 PARAMETERS = {"mode": 0}  # identify: bounded under constant measurements
 OUTPUTS = ["u[1]", "u[2]", "x_hat[1]", "x_hat[2]", "w1[1,2]", "w2_distance"]
 STEPS, H = 20, 0.01
+INSTANTIATE_FAILED = 4  # the host's exit code when fmi2Instantiate returns NULL
+VERSION = f"{sys.version_info.major}.{sys.version_info.minor}"
 
-
-def libpython() -> Path:
-    path = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not path.exists():
-        pytest.skip("this interpreter has no shared libpython: no C host can load the FMU")
-    return path
+pytestmark = pytest.mark.timeout(300)
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +41,9 @@ def host(tmp_path_factory: pytest.TempPathFactory) -> Path:
     compiler = shutil.which("cc") or shutil.which("gcc")
     assert compiler, "a C compiler is needed (the plant FMU needs one too)"
     exe = tmp_path_factory.mktemp("c-host") / "fmi2_minimal_host"
-    subprocess.run([compiler, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
+    subprocess.run(
+        [compiler, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True, timeout=120
+    )
     return exe
 
 
@@ -49,62 +55,201 @@ def unzipped(controller_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> 
     return folder
 
 
+@pytest.fixture(scope="module")
+def fmpy_outputs(unpacked: Unpacked) -> np.ndarray:
+    """The same run through fmpy in this (Python) process: the reference, bit for bit."""
+    with controller(unpacked, logging=False) as c:
+        c.initialize(PARAMETERS, INPUTS)
+        rows = []
+        for _ in range(STEPS):
+            assert c.step(H) == 0
+            rows.append(c.get(OUTPUTS))
+    return np.array(rows)
+
+
+def record_of(folder: Path) -> dict:
+    return json.loads((folder / "resources" / python_record.RECORD_FILE).read_text())
+
+
 def run_host(host: Path, folder: Path, unpacked: Unpacked, env: dict[str, str]):
+    """Run the C host with exactly ``env`` as its environment (``{}``: ``env -i``)."""
     inputs = ",".join(
         [f"{unpacked.vr[k]}={v!r}" for k, v in INPUTS.items()]
         + [f"i{unpacked.vr[k]}={v}" for k, v in PARAMETERS.items()]
     )
     outputs = ",".join(str(unpacked.vr[k]) for k in OUTPUTS)
     args = [str(host), str(folder), "NeuroController", unpacked.md.guid, str(STEPS), repr(H)]
-    clean = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "LD_"))}
     return subprocess.run(
-        [*args, inputs, outputs], env={**clean, **env}, capture_output=True, text=True,
-        timeout=120, check=False,
+        [*args, inputs, outputs], env=env, capture_output=True, text=True, timeout=120,
+        check=False,
     )  # fmt: skip
 
 
-def test_c_host_needs_libpython_preloaded(host: Path, unzipped: Path, unpacked: Unpacked):
-    """The FMU's binary (the status shim) loads, pythonfmu's library behind it does not."""
-    done = run_host(host, unzipped, unpacked, {})
-    assert done.returncode == 4  # fmi2Instantiate returned NULL, with a logged reason
-    assert "cannot load pythonfmu's library" in done.stderr
-    assert "undefined symbol: _Py" in done.stderr
-
-
-def test_c_host_with_preload_and_environment_matches_fmpy(
-    host: Path, unzipped: Path, unpacked: Unpacked
-):
-    site_packages = sysconfig.get_paths()["purelib"]  # numpy, scipy, daqp of this environment
-    env = {
-        "LD_PRELOAD": str(libpython()),
-        "PYTHONHOME": sys.base_prefix,
-        "PYTHONPATH": site_packages,
-    }
-    done = run_host(host, unzipped, unpacked, env)
+def host_outputs(done: subprocess.CompletedProcess) -> np.ndarray:
     assert done.returncode == 0, done.stderr
     rows = [line.split()[1:] for line in done.stdout.splitlines() if line.startswith("step")]
-    assert all(status == "0" for status, *_ in rows)
-    c_values = np.array([[float(v) for v in values] for _, *values in rows])
-    with controller(unpacked, logging=False) as c:
-        c.initialize(PARAMETERS, INPUTS)
-        reference = []
-        for _ in range(STEPS):
-            assert c.step(H) == 0
-            reference.append(c.get(OUTPUTS))
-    np.testing.assert_array_equal(c_values, np.array(reference))
+    assert len(rows) == STEPS
+    assert all(status == "0" for status, *_ in rows), done.stdout
+    return np.array([[float(v) for v in values] for _, *values in rows])
 
 
-def test_c_host_without_numpy_fails_cleanly_at_instantiation(
+def failure_message(done: subprocess.CompletedProcess) -> str:
+    """The shim's one-line reason: on stderr, and the same text through the FMI logger."""
+    assert done.returncode == INSTANTIATE_FAILED, done.stderr  # NULL instance, host alive
+    assert "fmi2Instantiate failed" in done.stderr
+    direct = [ln for ln in done.stderr.splitlines() if ln.startswith("NeuroController.fmu: ")]
+    logged = [ln for ln in done.stderr.splitlines() if "category=logStatusFatal: " in ln]
+    assert len(direct) == 1, done.stderr
+    assert len(logged) == 1, done.stderr
+    message = direct[0].removeprefix("NeuroController.fmu: ")
+    assert logged[0].endswith(": " + message)
+    return message
+
+
+def test_binary_needs_no_libpython_to_load(unzipped: Path):
+    """The FMU's binary links no Python (any host's loader accepts it); its record has one."""
+    binary = unzipped / "binaries" / "linux64" / "NeuroController.so"
+    nm = shutil.which("nm")
+    assert nm, "nm (binutils, installed with the C compiler) is needed"
+    undefined = subprocess.run(
+        [nm, "-D", "--undefined-only", str(binary)], capture_output=True, text=True, check=True,
+        timeout=60,
+    ).stdout  # fmt: skip
+    assert "GLIBC" in undefined  # nm did list the undefined symbols
+    assert not re.search(r"\b_?Py", undefined), undefined
+    record = record_of(unzipped)
+    assert record["libpython"], (
+        f"{sys.executable} has no shared libpython: C hosts cannot run the FMU built by it "
+        "(make test must build its venv from an interpreter built with --enable-shared)"
+    )
+    assert record["version"] == VERSION
+    assert record["missing"] == []
+
+
+def test_empty_environment_matches_fmpy(
+    host: Path, unzipped: Path, unpacked: Unpacked, fmpy_outputs: np.ndarray
+):
+    """``env -i``: the shim starts the build's Python by itself; outputs equal fmpy's."""
+    done = run_host(host, unzipped, unpacked, {})
+    np.testing.assert_array_equal(host_outputs(done), fmpy_outputs)
+    assert "NeuroController.fmu: " not in done.stderr
+
+
+def test_neurofmu_python_override_matches_fmpy(
+    host: Path, unzipped: Path, unpacked: Unpacked, fmpy_outputs: np.ndarray
+):
+    """``NEUROFMU_PYTHON`` names the interpreter; the shim runs it once to learn its set-up."""
+    done = run_host(host, unzipped, unpacked, {"NEUROFMU_PYTHON": sys.executable})
+    np.testing.assert_array_equal(host_outputs(done), fmpy_outputs)
+
+
+def test_manual_preload_recipe_still_works(
+    host: Path, unzipped: Path, unpacked: Unpacked, fmpy_outputs: np.ndarray
+):
+    """The documented fallback: libpython preloaded, PYTHONHOME and PYTHONPATH set by hand."""
+    record = record_of(unzipped)
+    env = {
+        "LD_PRELOAD": record["libpython"],
+        "PYTHONHOME": sys.base_prefix,
+        "PYTHONPATH": ":".join(record["site_packages"]),
+    }
+    done = run_host(host, unzipped, unpacked, env)
+    np.testing.assert_array_equal(host_outputs(done), fmpy_outputs)
+
+
+def edited_copy(unzipped: Path, tmp_path: Path, **changes) -> Path:
+    """A copy of the unpacked FMU whose Python record has ``changes``."""
+    folder = tmp_path / "fmu"
+    shutil.copytree(unzipped, folder, symlinks=True)
+    record = {**record_of(folder), **changes}
+    (folder / "resources" / python_record.RECORD_FILE).write_text(json.dumps(record))
+    return folder
+
+
+def test_missing_interpreter_fails_cleanly(
     host: Path, unzipped: Path, unpacked: Unpacked, tmp_path: Path
 ):
-    """PYTHONHOME with the standard library but no site-packages: fmi2Instantiate fails."""
-    stdlib = Path(sysconfig.get_paths()["stdlib"])
-    home_lib = tmp_path / "home" / "lib" / stdlib.name
-    home_lib.mkdir(parents=True)
-    for entry in stdlib.iterdir():
-        if entry.name != "site-packages":
-            (home_lib / entry.name).symlink_to(entry)
-    env = {"LD_PRELOAD": str(libpython()), "PYTHONHOME": str(tmp_path / "home")}
-    done = run_host(host, unzipped, unpacked, env)
-    assert done.returncode == 4  # fmi2Instantiate returned NULL; the host process survives
-    assert "numpy" in done.stderr
+    python = tmp_path / "no-such" / "python3"
+    message = failure_message(run_host(host, unzipped, unpacked, {"NEUROFMU_PYTHON": str(python)}))
+    assert message == f"NEUROFMU_PYTHON={python}: No such file or directory " + (
+        "(set it to a python3 executable)"
+    )
+
+
+def test_interpreter_without_numpy_fails_cleanly(
+    host: Path, unzipped: Path, unpacked: Unpacked, tmp_path: Path
+):
+    """A bare virtual environment of the build's own CPython: the right version, no packages."""
+    venv.create(tmp_path / "bare", with_pip=False)
+    python = tmp_path / "bare" / "bin" / "python"
+    message = failure_message(run_host(host, unzipped, unpacked, {"NEUROFMU_PYTHON": str(python)}))
+    assert message.startswith(f"numpy, scipy, daqp not importable by {python} (install them")
+
+
+def test_site_packages_without_numpy_fails_cleanly(
+    host: Path, unzipped: Path, unpacked: Unpacked, tmp_path: Path
+):
+    """The recorded folders no longer hold numpy: the import itself fails, in one line.
+
+    The base interpreter's own site-packages (which may hold a numpy) is not searched: the
+    interpreter starts without ``site``, like the build's virtual environment.
+    """
+    empty = tmp_path / "empty-site-packages"
+    empty.mkdir()
+    folder = edited_copy(unzipped, tmp_path, site_packages=[str(empty)])
+    message = failure_message(run_host(host, folder, unpacked, {}))
+    assert message.startswith(
+        f"numpy not importable from {empty}: ModuleNotFoundError: No module named 'numpy' "
+    )
+    assert message.endswith(
+        f"(set NEUROFMU_PYTHON to a CPython {VERSION} that has numpy, scipy, daqp)"
+    )
+
+
+def test_recorded_version_mismatch_fails_cleanly(
+    host: Path, unzipped: Path, unpacked: Unpacked, tmp_path: Path
+):
+    """An FMU recorded for another minor version meets this libpython (an edited record)."""
+    other = f"3.{sys.version_info.minor - 1}"
+    folder = edited_copy(unzipped, tmp_path, version=other)
+    message = failure_message(run_host(host, folder, unpacked, {}))
+    found = sys.version.split()[0]
+    assert message.startswith(f"built with CPython {other}, found {found} in ")
+    assert message.endswith(f"(set NEUROFMU_PYTHON to a CPython {other})")
+
+
+def other_minor_python() -> Path | None:
+    """An installed CPython 3 of another minor version (pyenv's, or python3.X on PATH)."""
+    candidates = [shutil.which(f"python3.{m}") for m in range(8, 16)]
+    pyenv = Path(os.environ.get("PYENV_ROOT", Path.home() / ".pyenv")) / "versions"
+    candidates += sorted(str(p) for p in pyenv.glob("3.*/bin/python3")) if pyenv.is_dir() else []
+    for candidate in filter(None, candidates):
+        done = subprocess.run(
+            [candidate, "-c", "import sys; print(sys.version_info[1])"],
+            capture_output=True, text=True, timeout=60, check=False,
+        )  # fmt: skip
+        if done.returncode == 0 and done.stdout.strip() not in ("", str(sys.version_info.minor)):
+            return Path(candidate)
+    return None
+
+
+def test_other_minor_interpreter_fails_cleanly(host: Path, unzipped: Path, unpacked: Unpacked):
+    python = other_minor_python()
+    if python is None:
+        pytest.skip("no CPython 3 of another minor version installed (the edited-record test runs)")
+    done = run_host(host, unzipped, unpacked, {"NEUROFMU_PYTHON": str(python)})
+    message = failure_message(done)
+    assert re.fullmatch(
+        rf"built with CPython {VERSION}, found 3\.\d+ at {re.escape(str(python))} "
+        rf"\(set NEUROFMU_PYTHON to a CPython {VERSION}\)",
+        message,
+    ), message
+
+
+def test_python_home_without_standard_library_fails_cleanly(
+    host: Path, unzipped: Path, unpacked: Unpacked, tmp_path: Path
+):
+    """CPython aborts its process on a home without a standard library: checked first."""
+    done = run_host(host, unzipped, unpacked, {"PYTHONHOME": str(tmp_path)})
+    message = failure_message(done)
+    assert message.startswith(f"no CPython {VERSION} standard library at {tmp_path}/")
