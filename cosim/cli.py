@@ -189,6 +189,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             return _fail("building the FMUs failed", 1)
     out = Path(args.out)
     names = list(args.only or DEMO_SCENARIOS)
+    if args.learning_map is None:
+        args.learning_map = not args.only
     jobs = [(name, str(dist), str(out)) for name in names]
     # longest first so that two workers finish together
     from .scenario import load_scenario
@@ -210,6 +212,15 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             for job in jobs:
                 failures += _report_one(job[0], None, job, write=bar.write)
                 bar.update()
+    if args.learning_map:
+        from .learning_map import run_learning_map
+
+        print("demo: learning map (cosim/campaigns/learning_matters.toml)", flush=True)
+        try:
+            run_learning_map(dist, out / "learning_map", workers=args.jobs, progress=True)
+        except (ScenarioError, SimulationError, OSError, ValueError) as error:
+            print(f"demo: learning map: error: {error}", flush=True)
+            failures += 1
     index = write_report(out, Path(args.reports) / "paper", title="Reproduction of Section 4")
     print(f"wrote {index}; demo took {time.perf_counter() - started:.0f} s", flush=True)
     return 1 if failures else 0
@@ -302,6 +313,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reports", type=Path, default=Path("reports"))
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--only", action="append", help="run only this scenario (repeatable)")
+    p.add_argument(
+        "--learning-map",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="run the 'where learning matters' sweep (default: on without --only)",
+    )
     p.set_defaults(func=_cmd_demo)
     return parser
 

@@ -298,6 +298,7 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
             "accepted_W2_0": best["W2_0"],
             "accepted_loop": best["loop"],
             "stop_reason": stop,
+            "window": ws["window"],
         }
     }
     record = _finish(scenario, best_outcome, out_dir, extra)
