@@ -212,7 +212,10 @@ def _headline(
             )
         else:
             names = ", ".join(f"`{n}`" for n, m in printed if not m.get("diverged"))
-            sentences.append(f"As printed, these position-level runs stay bounded: {names}.")
+            sentences.append(
+                f"As printed, {len(diverged)} of {len(printed)} position-level neurocontrol runs "
+                f"diverge; bounded: {names}."
+            )
     by = {(r.compensator, r.variant): r for r in rows}
     pd = by.get(("A", "PD 10/5"))
     on = [by.get((c, "learning on")) for c in COMPENSATORS]

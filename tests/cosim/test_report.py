@@ -1,0 +1,151 @@
+"""Mechanics of the report: the ablation's rows, non-empty figures, diverged runs over their
+lifetime, the learning map's cells. Short horizons (≤ 1 s of simulated time per run)."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.ablation import COMPENSATORS, VARIANTS, ablation_rows
+from cosim.cli import DEMO_SCENARIOS
+from cosim.learning_map import CONDITIONS, Cell, ratio_cells, read_learning_map, run_learning_map
+from cosim.plots import EmptyFigureError, plot_control_run
+from cosim.report import write_report
+from cosim.runner import run_scenario
+from cosim.scenario import load_scenario
+
+
+@pytest.fixture
+def dist(plant_fmu: Path, controller_fmu: Path, tmp_path: Path) -> Path:
+    folder = tmp_path / "dist"
+    folder.mkdir()
+    shutil.copy(plant_fmu, folder / "TwoLinkRobot.fmu")
+    shutil.copy(controller_fmu, folder / "NeuroController.fmu")
+    return folder
+
+
+def test_the_demo_has_a_run_for_every_compensator_and_variant_of_the_ablation():
+    runs = {name: {"report": load_scenario(name).report, "metrics": {}} for name in DEMO_SCENARIOS}
+    rows = ablation_rows(runs)
+    assert [(r.compensator, r.variant) for r in rows] == [
+        (c, v) for c in COMPENSATORS for v in VARIANTS
+    ]
+    assert all(r.run in DEMO_SCENARIOS for r in rows)
+    # one PD 10/5 run shared by the four blocks, the other variants distinct per compensator
+    assert len({r.run for r in rows if r.variant == "PD 10/5"}) == 1
+    others = [r.run for r in rows if r.variant != "PD 10/5"]
+    assert len(set(others)) == len(others) == 12
+
+
+def test_a_figure_without_finite_data_is_refused(tmp_path):
+    dtype = [
+        (n, float) for n in ("time", "plant.theta[1]", "reference.theta[1]", "controller.u[1]")
+    ]
+    result = np.zeros(5, dtype=dtype)
+    result["time"] = np.arange(5.0)
+    result["plant.theta[1]"] = np.nan
+    with pytest.raises(EmptyFigureError):
+        plot_control_run([("run", result)], tmp_path / "empty")
+    assert not (tmp_path / "empty.png").exists()
+
+
+@pytest.mark.timeout(300)
+def test_report_figures_show_data_and_a_diverged_run_spans_its_lifetime(dist, tmp_path):
+    results = tmp_path / "results"
+    runs = {
+        "neuro_d": 1.0,  # diverges at ≈ 0.5 s
+        "pd_d": 1.0,
+        "velocity": 0.6,
+        "velocity_frozen": 0.6,
+        "pd_velocity": 0.6,
+        "pd_matched_velocity_d": 0.6,
+    }
+    for name, stop in runs.items():
+        overrides = ["plant.t_change=0.3", "simulation.output_interval=0.01"]
+        if name == "neuro_d":
+            overrides = []  # coarse 0.1-s record: the re-run fills it in
+        run_scenario(load_scenario(name, overrides, dist=dist, stop_time=stop), results)
+    index = write_report(results, tmp_path / "report", title="t")
+    text = index.read_text()
+    assert text.startswith("# t\n\n## Headline")
+    assert "**As printed, the paper's claim does not reproduce**" in text
+    assert "None" not in text
+    assert text.count("| A: exact (43) |") == 4  # four variants of compensator A
+    manifest = json.loads((index.parent / "figures" / "manifest.json").read_text())
+    for name in (*runs, "rms_after_change"):
+        assert name in manifest
+        assert min(manifest[name]["points"]) > 0, name
+        assert (index.parent / "figures" / f"{name}.png").stat().st_size > 0
+    diverged = json.loads((results / "neuro_d.json").read_text())
+    assert diverged["diverged"]
+    start, end = manifest["neuro_d"]["x_range"]
+    assert start == 0.0
+    assert end == pytest.approx(diverged["diverged_at"])  # its own lifetime, not 0 … T
+    h = diverged["simulation"]["step_size"]
+    assert manifest["neuro_d"]["points"][1] >= 2 * round(end / h)  # e1, e2 at every step
+    assert manifest["velocity"]["x_range"] == [0.0, pytest.approx(0.6)]
+
+
+def test_cells_give_the_ratio_only_when_both_runs_are_bounded():
+    rows = [
+        {
+            "scenario": "velocity_d",
+            "condition": "c",
+            "learning": True,
+            "status": "ok",
+            "rms_after": 0.1,
+        },
+        {
+            "scenario": "velocity_d",
+            "condition": "c",
+            "learning": False,
+            "status": "ok",
+            "rms_after": 0.8,
+        },
+        {
+            "scenario": "velocity",
+            "condition": "c",
+            "learning": True,
+            "status": "ok",
+            "rms_after": 0.1,
+        },
+        {
+            "scenario": "velocity",
+            "condition": "c",
+            "learning": False,
+            "status": "diverged",
+            "rms_after": math.nan,
+        },
+    ]
+    cells = ratio_cells(rows)
+    assert cells[("velocity_d", "c")].ratio == pytest.approx(0.125)
+    assert math.isnan(cells[("velocity", "c")].ratio)
+    assert cells[("velocity", "c")].note == "frozen diverged"
+    assert Cell(1.0, 1.0, "diverged", "diverged").note == "both diverged"
+
+
+@pytest.mark.timeout(300)
+def test_learning_map_runs_every_compensator_on_and_frozen_per_condition(dist, tmp_path):
+    table = run_learning_map(
+        dist,
+        tmp_path / "map",
+        workers=1,
+        overrides=["simulation.stop_time=0.4", "plant.t_change=0.2"],
+        conditions=CONDITIONS[:2],
+    )
+    rows = read_learning_map(table)
+    assert len(rows) == 4 * 2 * 2
+    assert {(r["scenario"], r["condition"], r["learning"]) for r in rows} == {
+        (s, c.name, flag)
+        for s in ("velocity", "velocity_b", "velocity_c", "velocity_d")
+        for c in CONDITIONS[:2]
+        for flag in (True, False)
+    }
+    cells = ratio_cells(rows)
+    assert len(cells) == 8
+    assert all(math.isfinite(c.ratio) or c.note.endswith("diverged") for c in cells.values())
