@@ -2,8 +2,10 @@
 
 Usage::
 
-    python build_fmu.py                      # NeuroController.fmu (n = 2) and TwoLinkRobot.fmu
+    python build_fmu.py                      # NeuroController.fmu, NeuroControllerNative.fmu
+                                             # (n = 2) and TwoLinkRobot.fmu
     python build_fmu.py --n 3 --only controller --dist out/
+    python build_fmu.py --only native        # NeuroControllerNative.fmu alone (no Python in it)
     python build_fmu.py --n-constraints 4   # controller with QP constraint rows a0[k,j], b0[k] (77)
 
 The build is idempotent: re-running overwrites the FMUs with identical content. Any problem
@@ -17,7 +19,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-TARGETS = ("controller", "plant")
+TARGETS = ("controller", "native", "plant")
 
 
 class BuildError(RuntimeError):
@@ -43,9 +45,9 @@ def build(
     dist : Path
         Output folder, created if missing.
     n : int
-        Dimension of the neural state of the controller FMU (structural).
-    only : sequence of {"controller", "plant"}
-        Which FMUs to build.
+        Dimension of the neural state of the controller FMUs (structural).
+    only : sequence of {"controller", "native", "plant"}
+        Which FMUs to build: the pythonfmu controller, the native (C) controller, the plant.
     n_constraints : int, optional
         Rows of the controller's QP constraint ``A0 (U1 + U) <= B0`` of (77) (structural);
         default: none, the paper's unconstrained configuration.
@@ -65,6 +67,13 @@ def build(
         from fmu_controller.build import build_controller_fmu
 
         built.append(build_controller_fmu(dist, n=n, n_constraints=n_constraints))
+    if "native" in only:
+        from fmu_controller.native_fmu.build import NativeBuildError, build_native_controller_fmu
+
+        try:
+            built.append(build_native_controller_fmu(dist, n=n, n_constraints=n_constraints))
+        except NativeBuildError as error:
+            raise BuildError(str(error)) from error
     for fmu in built:
         validate(fmu)
     return built

@@ -201,7 +201,8 @@ def model_description(guid: str) -> str:
     return "\n".join(lines)
 
 
-def _platform() -> tuple[str, str]:
+def platform_folder() -> tuple[str, str]:
+    """The FMI platform folder and shared-library suffix of this machine."""
     if sys.platform.startswith("linux"):
         return "linux64", ".so"
     if sys.platform == "darwin":
@@ -220,7 +221,7 @@ def compile_library(workdir: Path, output: Path) -> None:
         raise PlantBuildError(f"{' '.join(command)} failed:\n{result.stderr}")
 
 
-def _write_zip(target: Path, files: dict[str, bytes]) -> None:
+def write_fmu_zip(target: Path, files: dict[str, bytes]) -> None:
     """Zip ``files`` (archive name → content) in sorted order with fixed timestamps."""
     tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     with zipfile.ZipFile(tmp, "w") as zf:
@@ -254,7 +255,7 @@ def build_plant_fmu(dist: Path) -> Path:
     """
     dist = Path(dist)
     dist.mkdir(parents=True, exist_ok=True)
-    platform, ext = _platform()
+    platform, ext = platform_folder()
     guid = _fmu_guid()
     sources = {name: _source_text(name).encode() for name in SOURCE_FILES}
     sources[GENERATED_HEADER] = variables_header(guid).encode()
@@ -268,5 +269,5 @@ def build_plant_fmu(dist: Path) -> Path:
         files[f"binaries/{platform}/{MODEL_IDENTIFIER}{ext}"] = library.read_bytes()
     files["modelDescription.xml"] = model_description(guid).encode()
     target = dist / f"{MODEL_IDENTIFIER}.fmu"
-    _write_zip(target, files)
+    write_fmu_zip(target, files)
     return target

@@ -645,12 +645,9 @@ static int local_optimal_design(context *c, const neurofmu_design_parameters *p,
 }
 
 /* the Kronecker matrix of (59), also used as four n×n scratch matrices by (70) */
-static size_t large_block(size_t n) {
-    size_t k = n * n;
-    return k * k > 4 * k ? k * k : 4 * k;
-}
+static size_t large_block(size_t n) { return NEUROFMU_DESIGN_WORKSPACE(n) - 3 * n * n - 2 * n; }
 
-size_t neurofmu_design_workspace_size(size_t n) { return large_block(n) + 3 * n * n + 2 * n; }
+size_t neurofmu_design_workspace_size(size_t n) { return NEUROFMU_DESIGN_WORKSPACE(n); }
 
 int neurofmu_design_derive(const neurofmu_design_parameters *p, double *work,
                            neurofmu_design_derived *out, char *message, size_t size) {

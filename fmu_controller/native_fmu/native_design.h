@@ -53,7 +53,11 @@ typedef struct {
     double *local_optimal_weight;
 } neurofmu_design_derived;
 
-/* Doubles of workspace neurofmu_design_derive needs for dimension n. */
+/* Doubles of workspace neurofmu_design_derive needs for dimension n (a constant expression). */
+#define NEUROFMU_DESIGN_WORKSPACE(n)                                                              \
+    (((n) * (n) * (n) * (n) > 4 * (n) * (n) ? (n) * (n) * (n) * (n) : 4 * (n) * (n)) +            \
+     3 * (n) * (n) + 2 * (n))
+/* The same as a function. */
 size_t neurofmu_design_workspace_size(size_t n);
 
 /* Validate p and fill out; on failure write a one-line reason into message (size bytes). */
