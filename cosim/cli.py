@@ -175,6 +175,21 @@ def _run_one(job: tuple[str, str, str]) -> tuple[str, dict, float]:
     return name, record.metrics, time.perf_counter() - started
 
 
+def _cmd_fmu_python(args: argparse.Namespace) -> int:
+    import json
+    import subprocess
+
+    from fmu_controller.fmu import neurofmu_python_record as python_record
+
+    try:
+        record = python_record.record_of(args.python)
+    except (OSError, RuntimeError, subprocess.TimeoutExpired) as error:
+        return _fail(f"--python {args.python}: {error}")
+    print(json.dumps(record, indent=2))
+    reason = python_record.problem(record)
+    return 0 if reason is None else _fail(reason, 1)
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
@@ -306,6 +321,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="parameter sweeps (campaign files)", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER)
     p.set_defaults(func=_cmd_delegated, command="sweep")
+
+    p = sub.add_parser(
+        "fmu-python",
+        help="what NeuroController.fmu learns from NEUROFMU_PYTHON=PYTHON in a non-Python host",
+        description="Print the record (libpython, home, version, site-packages of numpy, scipy "
+        "and daqp) that NeuroController.fmu reads from an interpreter named by NEUROFMU_PYTHON; "
+        "exit 1 if that interpreter cannot serve the FMU.",
+    )
+    p.add_argument("--python", default=sys.executable, help="interpreter (default: this one)")
+    p.set_defaults(func=_cmd_fmu_python)
 
     p = sub.add_parser("demo", help="build if needed, run the paper's experiment, write the report")
     p.add_argument("--dist", type=Path, default=Path("dist"))

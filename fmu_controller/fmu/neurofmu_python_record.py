@@ -14,19 +14,21 @@ facts this module records (docs/fmu.md, "Using the FMU from a non-Python host"):
 ``build.py`` writes the build interpreter's record into the FMU's ``resources/`` as JSON (data,
 never code). The FMU also bundles this file: with ``NEUROFMU_PYTHON=/path/to/python3`` the shim
 runs that interpreter on it once and reads the record it prints. ``neurofmu fmu-python`` prints
-the same record. Run as a script, it prints the record and exits with status 1 and a one-line
-reason on standard error when the interpreter cannot serve the FMU.
+the same record (:func:`record_of`, as the shim does). Run as a script, it prints the record
+and exits with status 1 and a one-line reason on standard error when the interpreter cannot
+serve the FMU.
 """
 
 from __future__ import annotations
 
 import importlib.util
 import json
+import subprocess
 import sys
 import sysconfig
 from pathlib import Path
 
-__all__ = ["RECORD_FILE", "RUNTIME_MODULES", "describe", "problem"]
+__all__ = ["RECORD_FILE", "RUNTIME_MODULES", "describe", "problem", "record_of"]
 
 #: The record's file name in the FMU's ``resources/``.
 RECORD_FILE = "neurofmu_python.json"
@@ -78,6 +80,28 @@ def problem(record: dict) -> str | None:
     if record["libpython"] is None:
         return f"{record['executable']} has no shared libpython (needs --enable-shared)"
     return None
+
+
+def record_of(python: str, timeout: float = 60.0) -> dict:
+    """The record of the interpreter ``python``, which runs this file once (as the shim does).
+
+    Raises
+    ------
+    OSError
+        If ``python`` cannot be run.
+    RuntimeError
+        If it prints no record (not a Python 3, or a broken one).
+    """
+    done = subprocess.run(
+        [python, __file__], capture_output=True, text=True, timeout=timeout, check=False
+    )
+    try:
+        return json.loads(done.stdout)
+    except json.JSONDecodeError:
+        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(
+            f"{python} printed no Python record (exit status {done.returncode}: {last})"
+        ) from None
 
 
 def main() -> int:
