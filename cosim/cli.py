@@ -53,6 +53,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
     argv = ["--dist", str(args.dist)] + [a for n in args.only or () for a in ("--only", n)]
     if args.n is not None:
         argv += ["--n", str(args.n)]
+    if args.n_constraints is not None:
+        argv += ["--n-constraints", str(args.n_constraints)]
     return build_fmu.main(argv)
 
 
@@ -64,6 +66,23 @@ def _cmd_list(args: argparse.Namespace) -> int:
         data = read_scenario_data(path)
         stop = data.get("simulation", {}).get("stop_time", "?")
         print(f"{path.stem:<16} T = {stop:>6} s  {data.get('description', '')}")
+    return 0
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from .info import describe
+
+    path = Path(args.fmu)
+    if not path.is_file():
+        return _fail(f"{path}: no such FMU file")
+    import zipfile
+
+    try:
+        print(describe(path))
+    except (zipfile.BadZipFile, KeyError) as error:
+        return _fail(f"{path}: not a readable FMU ({error})")
+    except Exception as error:  # fmpy's reader: a malformed modelDescription.xml
+        return _fail(f"{path}: not a readable FMU: {str(error).splitlines()[0]}")
     return 0
 
 
@@ -103,18 +122,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
             step_size=sim.step_size,
         )
         print(f"wrote {args.ssp} (fmpy: simulate_ssp, see docs/cosim.md)")
+    where = scenario.path.name if scenario.path else scenario.name
     try:
         record = run_scenario(scenario, args.out, progress=not args.no_progress)
     except ScenarioError as error:
-        where = scenario.path.name if scenario.path else scenario.name
         raise ScenarioError(f"{where}: {error.field}", error.reason) from None
+    except SimulationError as error:
+        return _fail(f"{where}: {error}; nothing written, earlier results kept", 1)
     _print_metrics(scenario.name, record.metrics)
     if record.outcome.diverged:
         print(
             f"{scenario.name}: diverged at t = {record.outcome.diverged_at} s: "
             f"{record.outcome.reason}"
         )
-    print(f"wrote {record.csv} and {record.json}")
+    print("wrote " + ", ".join(str(p) for p in record.files))
     if record.outcome.interrupted:
         return _fail(
             f"interrupted at t = {record.outcome.diverged_at} s; partial results kept", 130
@@ -143,12 +164,16 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .report import write_report
+    from .report import ReportError, claim_report_folder, require_runs, write_report
 
     results = Path(args.results)
-    if not results.is_dir():
-        return _fail(f"{results}: no such results folder")
-    index = write_report(results, Path(args.out) / args.name, title=args.title)
+    out = Path(args.out) / (args.name or results.resolve().name)
+    try:
+        require_runs(results)
+        claim_report_folder(results, out, force=args.force)
+    except ReportError as error:
+        return _fail(str(error))
+    index = write_report(results, out, title=args.title)
     print(f"wrote {index}")
     return 0
 
@@ -203,6 +228,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         if build_fmu.main(["--dist", str(dist)]):
             return _fail("building the FMUs failed", 1)
     out = Path(args.out)
+    report = Path(args.reports) / "paper"
+    from .report import ReportError, claim_report_folder
+
+    try:  # before the runs: a report folder of other results is refused now, not minutes later
+        claim_report_folder(out, report, force=args.force)
+    except ReportError as error:
+        return _fail(str(error))
     names = list(args.only or DEMO_SCENARIOS)
     if args.learning_map is None:
         args.learning_map = not args.only
@@ -236,7 +268,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         except (ScenarioError, SimulationError, OSError, ValueError) as error:
             print(f"demo: learning map: error: {error}", flush=True)
             failures += 1
-    index = write_report(out, Path(args.reports) / "paper", title="Reproduction of Section 4")
+    index = write_report(out, report, title="Reproduction of Section 4")
     print(f"wrote {index}; demo took {time.perf_counter() - started:.0f} s", flush=True)
     return 1 if failures else 0
 
@@ -261,6 +293,9 @@ def _report_one(
     except (ScenarioError, SimulationError, OSError) as error:
         write(f"demo: {name}: error: {error}")
         return 1
+    if metrics.get("failed"):  # a scenario of the demo that cannot start is an error of the demo
+        write(f"demo: {name}: error: could not start: {metrics.get('reason', '')}")
+        return 1
     state = f"stopped at {metrics['diverged_at']} s" if metrics.get("diverged") else "completed"
     write(f"demo: {name}: {state} in {wall:.1f} s")
     return 0
@@ -275,50 +310,141 @@ def _estimated_steps(scenario: object) -> float:
     return steps
 
 
+EXAMPLES = """\
+examples:
+  neurofmu build                                  # dist/NeuroController.fmu + dist/TwoLinkRobot.fmu
+  neurofmu list                                   # the scenarios of Section 4
+  neurofmu run pd_b --stop-time 100               # results/pd_b.csv + .json
+  neurofmu run neuro_d --set plant.D=2            # override a parameter
+  neurofmu info dist/NeuroController.fmu          # every variable, parameters grouped
+  neurofmu plot results/pd_b.csv                  # PNG + SVG figures
+  neurofmu report                                 # reports/results/index.md from results/
+  neurofmu sweep cosim/campaigns/monte_carlo.toml --jobs 2
+  neurofmu validate dist/NeuroController.fmu --junit report.xml
+  neurofmu demo                                   # the paper's experiment, about 5 minutes
+
+Each command has its own help: neurofmu COMMAND -h.
+"""
+
+
+def _version() -> str:
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("neurofmu")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - not installed
+        return "unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``neurofmu``."""
+    from .options import count, positive_float, positive_int
+
     parser = argparse.ArgumentParser(
-        prog="neurofmu", description="Co-simulate the neurocontroller and robot FMUs (fmpy)."
+        prog="neurofmu",
+        description="Co-simulate the neurocontroller and robot FMUs (fmpy).",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--version", action="version", version=f"neurofmu {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def dist_option(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--dist", type=Path, default=Path("dist"), help="folder of the FMUs (default: dist)"
+        )
+
+    def jobs_option(p: argparse.ArgumentParser, default: int) -> None:
+        p.add_argument(
+            "--jobs",
+            "--workers",
+            "-j",
+            dest="jobs",
+            type=positive_int,
+            default=default,
+            help=f"worker processes (default: {default}); --workers is the same option",
+        )
 
     p = sub.add_parser("build", help="build the FMUs into dist/ (build_fmu.py)")
-    p.add_argument("--dist", type=Path, default=Path("dist"))
-    p.add_argument("--n", type=int, default=None, help="controller state dimension")
-    p.add_argument("--only", action="append", choices=("controller", "plant"))
+    dist_option(p)
+    p.add_argument(
+        "--n", type=positive_int, default=None, help="controller state dimension (default: 2)"
+    )
+    p.add_argument(
+        "--n-constraints",
+        type=count,
+        default=None,
+        help="rows of the QP constraint A0 (U1 + U) <= B0 (default: 0)",
+    )
+    p.add_argument(
+        "--only",
+        action="append",
+        choices=("controller", "plant"),
+        help="build only this FMU (repeatable; default: both)",
+    )
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser("list", help="list the scenarios")
     p.set_defaults(func=_cmd_list)
 
+    p = sub.add_parser("info", help="print an FMU's interface: variables, parameters, units")
+    p.add_argument("fmu", type=Path, help="any FMI 2.0 FMU")
+    p.set_defaults(func=_cmd_info)
+
     p = sub.add_parser("run", help="run a scenario, write results/<name>.csv and .json")
     p.add_argument("scenario", help="scenario name (see list) or path of a TOML file")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override, e.g. plant.D=2")
-    p.add_argument("--stop-time", type=float, default=None, help="override the stop time (s)")
-    p.add_argument("--dist", type=Path, default=Path("dist"), help="folder of the FMUs")
-    p.add_argument("--out", type=Path, default=Path("results"), help="results folder")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override, e.g. plant.D=2 or components.plant.fmu=my_robot.fmu (repeatable)",
+    )
+    p.add_argument(
+        "--stop-time",
+        type=positive_float,
+        default=None,
+        help="override the stop time, s (default: the scenario's)",
+    )
+    dist_option(p)
+    p.add_argument(
+        "--out", type=Path, default=Path("results"), help="results folder (default: results)"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--ssp", type=Path, help="also export the system as an SSP 1.0 archive")
+    p.add_argument(
+        "--ssp", type=Path, help="also export the system as an SSP 1.0 archive (default: none)"
+    )
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("plot", help="figures of a result CSV")
     p.add_argument("result", help="results/<name>.csv")
-    p.add_argument("--baseline", help="a second result to overlay (e.g. the PD run)")
-    p.add_argument("--out", help="output folder (default: beside the result, figures/)")
+    p.add_argument("--baseline", help="a second result CSV to overlay, e.g. the PD run")
+    p.add_argument("--out", help="output folder (default: figures/ beside the result)")
     p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("report", help="write reports/<name>/index.md from a results folder")
-    p.add_argument("--results", default="results")
-    p.add_argument("--out", default="reports")
-    p.add_argument("--name", default="paper")
-    p.add_argument("--title", default="Reproduction of Section 4")
+    p.add_argument("--results", default="results", help="results folder (default: results)")
+    p.add_argument("--out", default="reports", help="folder of the reports (default: reports)")
+    p.add_argument(
+        "--name",
+        default=None,
+        help="report folder under --out (default: the results folder's name, so that reports "
+        "of different results folders never overwrite one another)",
+    )
+    p.add_argument(
+        "--force", action="store_true", help="replace a report made from another results folder"
+    )
+    p.add_argument(
+        "--title",
+        default="Reproduction of Section 4",
+        help="heading of the report (default: Reproduction of Section 4)",
+    )
     p.set_defaults(func=_cmd_report)
 
-    p = sub.add_parser("validate", help="validate FMUs", add_help=False)
+    p = sub.add_parser("validate", help="validate FMUs (neurofmu validate -h)", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER)
     p.set_defaults(func=_cmd_delegated, command="validate")
 
-    p = sub.add_parser("sweep", help="parameter sweeps (campaign files)", add_help=False)
+    p = sub.add_parser("sweep", help="parameter sweeps (neurofmu sweep -h)", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER)
     p.set_defaults(func=_cmd_delegated, command="sweep")
 
@@ -333,11 +459,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_fmu_python)
 
     p = sub.add_parser("demo", help="build if needed, run the paper's experiment, write the report")
-    p.add_argument("--dist", type=Path, default=Path("dist"))
-    p.add_argument("--out", type=Path, default=Path("results/demo"))
-    p.add_argument("--reports", type=Path, default=Path("reports"))
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    p.add_argument("--only", action="append", help="run only this scenario (repeatable)")
+    dist_option(p)
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/demo"),
+        help="results folder (default: results/demo)",
+    )
+    p.add_argument(
+        "--reports",
+        type=Path,
+        default=Path("reports"),
+        help="the report goes to REPORTS/paper (default: reports)",
+    )
+    p.add_argument(
+        "--force", action="store_true", help="replace a report made from another results folder"
+    )
+    jobs_option(p, 2)
+    p.add_argument(
+        "--only", action="append", help="run only this scenario (repeatable; default: all)"
+    )
     p.add_argument(
         "--learning-map",
         action=argparse.BooleanOptionalAction,

@@ -34,6 +34,11 @@ initialization). A row at t_k holds every signal as it is at the communication p
 sources at t_k and each FMU's outputs after its step ending at t_k (so a sampled-data
 controller's ``u`` in that row is the control held over [t_{k−1}, t_k]).
 
+Streaming. With a ``sink`` (a callable taking a 2-D float array of rows, ``time`` first), the
+rows are handed over in chunks of at most :data:`CHUNK_ROWS` as they are recorded and the
+master keeps only one chunk: memory does not grow with the horizon (``neurofmu run`` writes the
+CSV this way). Without a sink the whole result is kept in memory and returned.
+
 Divergence. After every step the master checks the signals it holds (routed and bounded ones
 every step, recorded ones at the recording points): a non-finite value, a value beyond its bound
 (``System.bounds``), or an FMU call returning ``fmi2Error``/``fmi2Fatal`` stops the run. The
@@ -74,6 +79,8 @@ Algorithm = Literal["gauss-seidel", "jacobi"]
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 INTERRUPTED = "interrupted by the user"
 MAX_MESSAGES = 1000  # FMU log messages kept per run (the most recent)
+CHUNK_ROWS = 4096  # rows a streaming run keeps in memory before handing them to its sink
+Sink = Callable[[np.ndarray], None]
 
 
 class DivergenceWarning(RuntimeWarning):
@@ -87,7 +94,8 @@ class RunOutcome:
     Attributes
     ----------
     result : numpy.ndarray
-        Structured array: ``time`` then one float64 column per recorded signal.
+        Structured array: ``time`` then one float64 column per recorded signal (no rows when
+        the run streamed its rows to a sink).
     diverged : bool
         True when the run stopped before ``stop_time`` (not when it was interrupted).
     diverged_at : float or None
@@ -118,6 +126,7 @@ class RunOutcome:
     messages: list[str] = field(default_factory=list)
     settings: dict[str, Any] = field(default_factory=dict)
     interrupted: bool = False
+    rows: int = 0
 
     @property
     def us_per_step(self) -> float:
@@ -609,6 +618,7 @@ class Master:
         ssp_compatible: bool = False,
         progress: bool | None = None,
         description: str = "co-simulation",
+        sink: Sink | None = None,
     ) -> RunOutcome:
         """Run the system once.
 
@@ -631,6 +641,10 @@ class Master:
             Show a tqdm progress bar (appears only after 1 s); default: when stderr is a tty.
         description : str
             Label of the progress bar.
+        sink : callable, optional
+            Receives the recorded rows in chunks (a 2-D float64 array, columns ``time`` and
+            :attr:`signal_names`; valid only during the call) instead of keeping them: the
+            returned result then has no rows (see "Streaming" in the module docstring).
 
         Returns
         -------
@@ -655,8 +669,8 @@ class Master:
         }
         self.messages.clear()
         _LOG["messages"] = self.messages
-        n_rows = n_steps // every + 1
-        records = np.empty((n_rows + 1, 1 + len(self.signal_names)))
+        recorder = _Recorder(n_steps // every + 2, 1 + len(self.signal_names), sink)
+        records = recorder.buffer
         clock = _time.perf_counter()
         order = list(self.system.order)  # type: ignore[arg-type]
         sig = self.signal_view
@@ -685,12 +699,13 @@ class Master:
         init_time = _time.perf_counter() - clock
         records[0, 0] = t0
         records[0, 1:] = sig
+        recorder.row = 1
         stepper = self._gauss_seidel if algorithm == "gauss-seidel" else self._jacobi
         show = progress if progress is not None else _stderr_is_tty()
         clock = _time.perf_counter()
         with np.errstate(invalid="ignore", over="ignore"), _sigint_flag(self._stop):
             steps, failure, t_fail, rows = stepper(
-                t0, h, n_steps, every, records, show, description, ssp_compatible
+                t0, h, n_steps, every, recorder, show, description, ssp_compatible
             )
         wall = _time.perf_counter() - clock
         if failure:
@@ -699,18 +714,18 @@ class Master:
             with contextlib.suppress(Exception):  # the FMU may refuse after an error
                 for sname in order:
                     self._read_outputs(sname)
+            rows = recorder.full(rows)
             records[rows, 0] = t_fail
             records[rows, 1:] = sig
             rows += 1
-        dtype = np.dtype([("time", np.float64)] + [(n, np.float64) for n in self.signal_names])
-        result = np.empty(rows, dtype=dtype)
-        flat = result.view(np.float64).reshape(rows, -1)
-        flat[:] = records[:rows]
+        recorder.row = rows
+        result = recorder.result(self.signal_names)
         return RunOutcome(
             result=result,
             diverged=bool(failure) and failure != INTERRUPTED,
             diverged_at=t_fail if failure else None,
             interrupted=failure == INTERRUPTED,
+            rows=recorder.total,
             reason=failure,
             steps=steps,
             wall_time=wall,
@@ -760,7 +775,7 @@ class Master:
         h: float,
         n_steps: int,
         every: int,
-        records: np.ndarray,
+        recorder: _Recorder,
         show: bool,
         description: str,
         ssp_compatible: bool,
@@ -796,7 +811,8 @@ class Master:
             or self.routes[sname].read_other is not None
         ]
         sig, check, bar, chunk = self._loop_setup(n_steps, show, description)
-        row = 1
+        records, capacity = recorder.buffer, len(recorder.buffer)
+        row = recorder.row
         k = 0
         t = t0
         try:
@@ -846,6 +862,8 @@ class Master:
                     records[row, 0] = t0 + (k + 1) * h
                     records[row, 1:] = sig
                     row += 1
+                    if row == capacity:
+                        row = recorder.full(row)
                 if (k + 1) % chunk == 0 and bar is not None:
                     bar.update(chunk)
             return n_steps, "", t0 + n_steps * h, row
@@ -861,7 +879,7 @@ class Master:
         h: float,
         n_steps: int,
         every: int,
-        records: np.ndarray,
+        recorder: _Recorder,
         show: bool,
         description: str,
         ssp_compatible: bool,
@@ -869,7 +887,8 @@ class Master:
         order = list(self.system.order)  # type: ignore[arg-type]
         slaves = [self.slaves[s] for s in order]
         sig, check, bar, chunk = self._loop_setup(n_steps, show, description)
-        row = 1
+        records, capacity = recorder.buffer, len(recorder.buffer)
+        row = recorder.row
         t = t0
         try:
             for k in range(n_steps):
@@ -904,6 +923,8 @@ class Master:
                     records[row, 0] = t_end
                     records[row, 1:] = sig
                     row += 1
+                    if row == capacity:
+                        row = recorder.full(row)
                 if (k + 1) % chunk == 0 and bar is not None:
                     bar.update(chunk)
             return n_steps, "", t, row
@@ -924,6 +945,42 @@ class Master:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class _Recorder:
+    """The rows of a run: all kept (no sink) or handed to ``sink`` a chunk at a time."""
+
+    def __init__(self, rows: int, width: int, sink: Sink | None) -> None:
+        capacity = rows if sink is None else max(2, min(rows, CHUNK_ROWS))
+        self.buffer = np.empty((capacity, width))
+        self.sink = sink
+        self.row = 0  # rows in the buffer
+        self.flushed = 0  # rows handed to the sink
+
+    def full(self, row: int) -> int:
+        """Hand the buffer's ``row`` rows to the sink when it is full; the new row count."""
+        if self.sink is None or row < len(self.buffer):
+            return row
+        self.sink(self.buffer[:row])
+        self.flushed += row
+        return 0
+
+    @property
+    def total(self) -> int:
+        return self.flushed + self.row
+
+    def result(self, names: list[str]) -> np.ndarray:
+        """The kept rows as a structured array (after handing the rest to the sink)."""
+        dtype = np.dtype([("time", np.float64)] + [(n, np.float64) for n in names])
+        if self.sink is not None:
+            if self.row:
+                self.sink(self.buffer[: self.row])
+                self.flushed += self.row
+                self.row = 0
+            return np.empty(0, dtype=dtype)
+        result = np.empty(self.row, dtype=dtype)
+        result.view(np.float64).reshape(self.row, -1)[:] = self.buffer[: self.row]
+        return result
 
 
 def _gatherer(signals: Any, index: list[int], buffer: Any) -> Callable[[], None]:

@@ -14,6 +14,8 @@
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -38,8 +40,79 @@ def _index_key(name: str) -> tuple[int, ...]:
         return (0,)
 
 
-def _rms(values: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
+class MetricsAccumulator:
+    """The metrics of a run computed chunk by chunk (a result streamed to disk, see the module).
+
+    Parameters
+    ----------
+    names : list of str
+        Column names of the rows (``time`` first), as recorded.
+    spec : MetricsSpec
+        Which signals the metrics read.
+
+    Every metric is a sum, a count, a maximum or a last value, so chunks give exactly the
+    metrics of the whole result (up to the rounding of the sums).
+    """
+
+    def __init__(self, names: list[str], spec: MetricsSpec) -> None:
+        index = {n: i for i, n in enumerate(names)}
+        fake = np.empty(0, dtype=[(n, np.float64) for n in names])
+        self.spec = spec
+        pairs = zip(columns(fake, spec.theta), columns(fake, spec.theta_ref), strict=False)
+        self.errors = [(index[c], index[r]) for c, r in pairs]
+        self.torque = [index[c] for c in columns(fake, spec.torque)]
+        w2, dz = columns(fake, spec.w2_distance), columns(fake, spec.dead_zone)
+        self.w2 = index[w2[0]] if w2 else None
+        self.dead_zone = index[dz[0]] if dz else None
+        k = len(self.errors)
+        self.squares = np.zeros((k, 2))  # Σ e² before / after the change
+        self.counts = np.zeros((k, 2), dtype=np.int64)
+        self.final = np.full(k, math.nan)
+        self.max_torque = math.nan
+        self.max_w2 = math.nan
+        self.dead_zone_active = 0
+        self.rows = 0
+
+    def update(self, rows: np.ndarray) -> None:
+        """Add a 2-D float array of rows (columns as ``names``)."""
+        if not len(rows):
+            return
+        time = rows[:, 0]
+        t_change = self.spec.t_change
+        after = np.zeros(len(rows), dtype=bool) if t_change is None else time >= t_change
+        for i, (c, r) in enumerate(self.errors):
+            error = rows[:, c] - rows[:, r]
+            finite = np.isfinite(error)
+            for window, mask in enumerate((finite & ~after, finite & after)):
+                self.squares[i, window] += float(np.dot(error[mask], error[mask]))
+                self.counts[i, window] += int(mask.sum())
+            self.final[i] = error[-1]
+        if self.torque:
+            values = np.abs(rows[:, self.torque])
+            if np.isfinite(values).any():
+                self.max_torque = float(np.nanmax([np.nanmax(values), self.max_torque]))
+        if self.w2 is not None:
+            column = rows[:, self.w2]
+            if not np.isnan(column).all():
+                self.max_w2 = float(np.nanmax([np.nanmax(column), self.max_w2]))
+        if self.dead_zone is not None:
+            self.dead_zone_active += int(np.count_nonzero(rows[:, self.dead_zone] > 0.5))
+        self.rows += len(rows)
+
+    def metrics(self) -> dict[str, Any]:
+        """The metrics of every row added so far (see the module docstring)."""
+        out: dict[str, Any] = {}
+        for i in range(len(self.errors)):
+            for window, label in enumerate(("before", "after")):
+                n = self.counts[i, window]
+                rms = math.sqrt(self.squares[i, window] / n) if n else math.nan
+                out[f"rms_theta{i + 1}_{label}"] = rms
+            out[f"final_error_theta{i + 1}"] = float(self.final[i])
+        out["max_abs_torque"] = self.max_torque
+        out["max_w2_distance"] = self.max_w2
+        counted = self.dead_zone is not None and self.rows
+        out["dead_zone_fraction"] = self.dead_zone_active / self.rows if counted else math.nan
+        return out
 
 
 def compute_metrics(result: np.ndarray, spec: MetricsSpec) -> dict[str, Any]:
@@ -47,32 +120,47 @@ def compute_metrics(result: np.ndarray, spec: MetricsSpec) -> dict[str, Any]:
 
     Signals the result does not contain give NaN metrics (e.g. no ``w2_distance`` for PD).
     """
-    out: dict[str, Any] = {}
-    time = result["time"] if len(result) else np.empty(0)
-    theta = columns(result, spec.theta)
-    ref = columns(result, spec.theta_ref)
-    t_change = spec.t_change
-    for i, (c, r) in enumerate(zip(theta, ref, strict=False), start=1):
-        error = result[c] - result[r]
-        finite = np.isfinite(error)
-        if t_change is None:
-            before, after = finite, np.zeros_like(finite)
-        else:
-            before = finite & (time < t_change)
-            after = finite & (time >= t_change)
-        out[f"rms_theta{i}_before"] = _rms(error[before])
-        out[f"rms_theta{i}_after"] = _rms(error[after])
-        out[f"final_error_theta{i}"] = float(error[-1]) if len(error) else math.nan
-    torque = columns(result, spec.torque)
-    if torque and len(result):
-        values = np.abs(np.column_stack([result[c] for c in torque]))
-        out["max_abs_torque"] = float(np.nanmax(values)) if np.isfinite(values).any() else math.nan
-    else:
-        out["max_abs_torque"] = math.nan
-    w2 = columns(result, spec.w2_distance)
-    out["max_w2_distance"] = float(np.nanmax(result[w2[0]])) if w2 and len(result) else math.nan
-    dz = columns(result, spec.dead_zone)
-    out["dead_zone_fraction"] = (
-        float(np.mean(result[dz[0]] > 0.5)) if dz and len(result) else math.nan
-    )
-    return out
+    names = list(result.dtype.names or ())
+    accumulator = MetricsAccumulator(names, spec)
+    accumulator.update(result.view(np.float64).reshape(len(result), len(names)))
+    return accumulator.metrics()
+
+
+class MetricNames:
+    """The metric names a run function can return: fixed names and per-joint patterns.
+
+    ``"rms_theta<i>_after"`` stands for ``rms_theta1_after``, ``rms_theta2_after``, …
+    """
+
+    def __init__(self, names: Iterable[str]) -> None:
+        self.names = tuple(names)
+        self._fixed = {n for n in self.names if "<i>" not in n}
+        self._patterns = [
+            re.compile(re.escape(n).replace("<i>", r"[1-9]\d*")) for n in self.names if "<i>" in n
+        ]
+
+    def __contains__(self, name: object) -> bool:
+        return isinstance(name, str) and (
+            name in self._fixed or any(p.fullmatch(name) for p in self._patterns)
+        )
+
+    def __str__(self) -> str:
+        return ", ".join(self.names)
+
+
+#: What :func:`cosim.runner.run_scenario` reports for every run (see the module docstring).
+RUN_METRICS = MetricNames(
+    [
+        "rms_theta<i>_before",
+        "rms_theta<i>_after",
+        "final_error_theta<i>",
+        "max_abs_torque",
+        "max_w2_distance",
+        "dead_zone_fraction",
+        "diverged",
+        "diverged_at",
+        "wall_time_s",
+        "us_per_step",
+        "steps",
+    ]
+)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -759,3 +760,57 @@ def _status(meta: Mapping[str, Any]) -> str:
     if meta.get("diverged"):
         return f"diverged at t = {_fmt(meta.get('diverged_at'))} s"
     return "completed"
+
+
+# -- report folders: one results folder each ----------------------------------------------------
+
+#: File in a report folder naming the results folder the report was made from.
+SOURCE_FILE = "source.json"
+
+
+class ReportError(ValueError):
+    """A report cannot be written (empty results folder, folder of another report)."""
+
+
+def claim_report_folder(results: Path, out: Path, *, force: bool = False) -> None:
+    """Make ``out`` the report folder of ``results``, or refuse.
+
+    A report folder records the results folder it was made from (``source.json``). Reports
+    from different results folders never overwrite one another: ``out`` must be new, or made
+    from ``results``, unless ``force``. The claimed folder's old figures are removed, so that
+    none is left orphaned by the new report.
+
+    Raises
+    ------
+    ReportError
+        When ``out`` holds a report made from another (or an unknown) results folder.
+    """
+    results, out = Path(results).resolve(), Path(out)
+    source = out / SOURCE_FILE
+    previous = None
+    if source.is_file():
+        try:
+            previous = Path(json.loads(source.read_text())["results"])
+        except (ValueError, KeyError, TypeError):
+            previous = Path("<unreadable source.json>")
+    elif (out / "index.md").exists():
+        previous = Path("<unknown results folder>")
+    if previous is not None and previous != results and not force:
+        raise ReportError(
+            f"{out}: holds the report of {previous}, not of {results}; choose another --name "
+            "or pass --force to replace it"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(out / "figures", ignore_errors=True)
+    source.write_text(json.dumps({"results": str(results)}, indent=2) + "\n")
+
+
+def require_runs(results: Path) -> None:
+    """Raise :class:`ReportError` when ``results`` holds no run (nothing to report)."""
+    if not Path(results).is_dir():
+        raise ReportError(f"{results}: no such results folder")
+    if not load_runs(results):
+        raise ReportError(
+            f"{results}: no runs in this folder (a run is a <name>.json + <name>.csv pair "
+            f"written by `neurofmu run --out {results}`)"
+        )

@@ -13,25 +13,96 @@ import importlib.metadata
 import io
 import json
 import math
+import os
 import platform
 import sys
-from collections.abc import Mapping
+import tempfile
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
 
+class CsvWriter:
+    """A result CSV written row chunk by row chunk (same format as :func:`write_result`)."""
+
+    def __init__(self, handle: IO[str], names: Sequence[str]) -> None:
+        self.handle = handle
+        self.width = len(names)
+        csv.writer(handle, quoting=csv.QUOTE_ALL).writerow(list(names))
+
+    def append(self, rows: np.ndarray) -> None:
+        """Write a 2-D float array of rows."""
+        if len(rows):
+            np.savetxt(self.handle, rows.reshape(len(rows), self.width), fmt="%.17g", delimiter=",")
+
+
 def write_result(path: Path, result: np.ndarray) -> Path:
-    """Write a structured result array as CSV (see the module docstring)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Write a structured result array as CSV (see the module docstring), atomically."""
     names = list(result.dtype.names or ())
-    flat = result.view(np.float64).reshape(len(result), -1) if len(result) else np.empty((0, 0))
-    with path.open("w", newline="") as handle:
-        csv.writer(handle, quoting=csv.QUOTE_ALL).writerow(names)
-        if len(result):
-            np.savetxt(handle, flat, fmt="%.17g", delimiter=",")
+    with ResultFiles() as files:
+        writer = CsvWriter(files.open(path), names)
+        writer.append(result.view(np.float64).reshape(len(result), len(names)))
     return path
+
+
+class ResultFiles:
+    """Files of one run, written beside their targets and renamed into place together.
+
+    Each :meth:`open` creates ``.<name>.<random>.tmp`` in the target's folder. :meth:`commit`
+    (or leaving the ``with`` block normally) renames every file onto its target; :meth:`discard`
+    (or an exception leaving the block) removes them and leaves the targets as they were. So an
+    earlier result is replaced only by a complete new one, and a run that fails before its first
+    step writes nothing.
+    """
+
+    def __init__(self) -> None:
+        self._files: list[tuple[Path, Path, IO[str]]] = []
+
+    def open(self, target: Path) -> IO[str]:
+        """A text handle on a new temporary file for ``target``."""
+        target = Path(target)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, temp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        handle = os.fdopen(fd, "w", newline="")
+        self._files.append((target, Path(temp), handle))
+        return handle
+
+    def write_text(self, target: Path, text: str) -> None:
+        """Write ``text`` as the content of ``target``."""
+        self.open(target).write(text)
+
+    @property
+    def targets(self) -> list[Path]:
+        return [target for target, _, _ in self._files]
+
+    def commit(self) -> list[Path]:
+        """Rename every file onto its target; the targets written."""
+        for _, temp, handle in self._files:
+            handle.close()
+            os.chmod(temp, 0o644)
+        for target, temp, _ in self._files:
+            os.replace(temp, target)
+        written = self.targets
+        self._files.clear()
+        return written
+
+    def discard(self) -> None:
+        """Remove the temporary files; the targets are untouched."""
+        for _, temp, handle in self._files:
+            handle.close()
+            temp.unlink(missing_ok=True)
+        self._files.clear()
+
+    def __enter__(self) -> ResultFiles:
+        return self
+
+    def __exit__(self, kind: object, *rest: object) -> None:
+        if kind is None:
+            self.commit()
+        else:
+            self.discard()
 
 
 def read_result(path: Path) -> np.ndarray:
@@ -65,10 +136,15 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+def format_metadata(metadata: Mapping[str, Any]) -> str:
+    """``metadata`` as indented JSON text (NaN/inf as strings)."""
+    return json.dumps(_json_safe(metadata), indent=2, allow_nan=False) + "\n"
+
+
 def write_metadata(path: Path, metadata: Mapping[str, Any]) -> Path:
-    """Write ``metadata`` as indented JSON (NaN/inf as strings)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_json_safe(metadata), indent=2, allow_nan=False) + "\n")
+    """Write ``metadata`` as indented JSON (NaN/inf as strings), atomically."""
+    with ResultFiles() as files:
+        files.write_text(path, format_metadata(metadata))
     return path
 
 

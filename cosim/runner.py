@@ -3,6 +3,11 @@
 :func:`run_scenario` runs a :class:`~cosim.scenario.Scenario` of any kind, computes its
 metrics and (with ``out_dir``) writes ``<out_dir>/<name>.csv`` and ``<out_dir>/<name>.json``.
 A diverged run is written like any other, marked ``"diverged": true`` with the time and reason.
+
+Nothing is lost: a co-simulation streams its rows into temporary files beside the targets (its
+memory does not grow with the horizon) and renames them into place when it ends -- completed,
+diverged or interrupted. A run that fails before its first step (an FMU rejects a parameter)
+writes nothing, so the earlier result of the same name stays as it was.
 """
 
 from __future__ import annotations
@@ -21,8 +26,8 @@ from fmu_controller.weight_search import admissible_w2
 
 from .errors import ScenarioError, SimulationError
 from .master import Master, RunOutcome
-from .metrics import columns, compute_metrics
-from .results import fmu_info, versions, write_metadata, write_result
+from .metrics import MetricsAccumulator, columns, compute_metrics
+from .results import CsvWriter, ResultFiles, fmu_info, format_metadata, versions
 from .scenario import Scenario, format_overrides, load_scenario
 from .sources import Constant
 from .system import Component, Connection, System
@@ -38,9 +43,17 @@ class RunRecord:
     csv: Path | None = None
     json: Path | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    files: list[Path] = field(default_factory=list)
+
+    @property
+    def failed(self) -> bool:
+        """True when the run failed before its first step (nothing was written)."""
+        return bool(self.extra.get("failed"))
 
 
-def _metadata(scenario: Scenario, outcome: RunOutcome, metrics: Mapping[str, Any]) -> dict:
+def _metadata(
+    scenario: Scenario, outcome: RunOutcome, metrics: Mapping[str, Any], names: list[str]
+) -> dict:
     system = scenario.system
     return {
         "scenario": scenario.name,
@@ -64,7 +77,7 @@ def _metadata(scenario: Scenario, outcome: RunOutcome, metrics: Mapping[str, Any
         },
         "sources": {name: s.settings() for name, s in system.sources.items()},
         "connections": {c.end: c.start for c in system.connections},
-        "columns": list(outcome.result.dtype.names or ()),
+        "columns": names,
         "bounds": dict(system.bounds),
         "report": scenario.report,
         "metrics": dict(metrics),
@@ -75,7 +88,10 @@ def _metadata(scenario: Scenario, outcome: RunOutcome, metrics: Mapping[str, Any
 
 def outcome_metrics(scenario: Scenario, outcome: RunOutcome) -> dict[str, Any]:
     """The metrics of one co-simulation run: tracking errors etc. plus divergence and timing."""
-    metrics = compute_metrics(outcome.result, scenario.metrics)
+    return _with_run_facts(compute_metrics(outcome.result, scenario.metrics), outcome)
+
+
+def _with_run_facts(metrics: dict[str, Any], outcome: RunOutcome) -> dict[str, Any]:
     metrics.update(
         diverged=outcome.diverged,
         diverged_at=outcome.diverged_at,
@@ -86,18 +102,37 @@ def outcome_metrics(scenario: Scenario, outcome: RunOutcome) -> dict[str, Any]:
     return metrics
 
 
-def _finish(
-    scenario: Scenario, outcome: RunOutcome, out_dir: Path | None, extra: dict[str, Any]
-) -> RunRecord:
-    metrics = outcome_metrics(scenario, outcome)
-    record = RunRecord(scenario, outcome, metrics, extra=extra)
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        record.csv = write_result(out_dir / f"{scenario.name}.csv", outcome.result)
-        meta = _metadata(scenario, outcome, metrics)
-        meta.update(extra)
-        record.json = write_metadata(out_dir / f"{scenario.name}.json", meta)
+def _files(out_dir: Path, name: str) -> tuple[Path, Path]:
+    return Path(out_dir) / f"{name}.csv", Path(out_dir) / f"{name}.json"
+
+
+def _commit(record: RunRecord, files: ResultFiles, out_dir: Path, names: list[str]) -> RunRecord:
+    """Add the metadata file, rename the run's files into place, note them in ``record``."""
+    csv_path, json_path = _files(out_dir, record.scenario.name)
+    meta = _metadata(record.scenario, record.outcome, record.metrics, names)
+    meta.update(record.extra)
+    files.write_text(json_path, format_metadata(meta))
+    record.files = files.commit()
+    record.csv, record.json = csv_path, json_path
     return record
+
+
+def _finish(
+    scenario: Scenario,
+    outcome: RunOutcome,
+    out_dir: Path | None,
+    extra: dict[str, Any],
+    files: ResultFiles | None = None,
+) -> RunRecord:
+    """The record of a run kept in memory (``outcome.result``), written if ``out_dir``."""
+    record = RunRecord(scenario, outcome, outcome_metrics(scenario, outcome), extra=extra)
+    if out_dir is None:
+        return record
+    names = list(outcome.result.dtype.names or ())
+    with files or ResultFiles() as pending:
+        rows = outcome.result.view(np.float64).reshape(len(outcome.result), len(names))
+        CsvWriter(pending.open(_files(out_dir, scenario.name)[0]), names).append(rows)
+        return _commit(record, pending, out_dir, names)
 
 
 def run_scenario(
@@ -106,6 +141,7 @@ def run_scenario(
     *,
     progress: bool | None = None,
     keep_failures: bool = False,
+    keep_result: bool | None = None,
 ) -> RunRecord:
     """Run a scenario of any kind and write its result files into ``out_dir`` (if given).
 
@@ -114,22 +150,49 @@ def run_scenario(
     scenario : Scenario
         The validated scenario.
     out_dir : Path, optional
-        Folder for ``<name>.csv`` and ``<name>.json``.
+        Folder for ``<name>.csv`` and ``<name>.json`` (replaced only once the run has started).
     progress : bool, optional
         Progress bar (default: when stderr is a terminal).
     keep_failures : bool
         An FMU that fails at initialization (e.g. rejects a parameter) raises
-        :class:`~cosim.errors.SimulationError`; the files are written first (no rows,
-        ``"failed": true`` and the FMU's message). With ``keep_failures`` the failure is
-        returned as a record instead of raised (the demo reports it like any run).
+        :class:`~cosim.errors.SimulationError` and nothing is written. With ``keep_failures``
+        the failure is returned as a record instead (``record.failed``, no files; the demo
+        counts it as an error of the demo).
+    keep_result : bool, optional
+        Keep the recorded rows in ``record.outcome.result`` (default: when there is no
+        ``out_dir``). Otherwise they stream through the metrics (and into the CSV) in chunks
+        and memory does not grow with the horizon.
     """
+    keep = out_dir is None if keep_result is None else keep_result
     if scenario.kind == "weight_search":
         return _weight_search(scenario, out_dir, progress)
     if scenario.kind == "matched_pd":
-        return _matched_pd(scenario, out_dir, progress, keep_failures)
+        return _matched_pd(scenario, out_dir, progress, keep_failures, keep)
+    return _stream(scenario, out_dir, progress, keep_failures, keep, {})
+
+
+def _stream(
+    scenario: Scenario,
+    out_dir: Path | None,
+    progress: bool | None,
+    keep_failures: bool,
+    keep_result: bool,
+    extra: dict[str, Any],
+) -> RunRecord:
+    """One co-simulation whose rows stream into the metrics and (with ``out_dir``) the CSV."""
     sim = scenario.simulation
-    extra: dict[str, Any] = {}
-    with Master(scenario.system) as master:
+    files = ResultFiles()
+    with files, Master(scenario.system) as master:
+        names = ["time", *master.signal_names]
+        accumulator = MetricsAccumulator(names, scenario.metrics)
+        csv_path = _files(out_dir, scenario.name)[0] if out_dir is not None else None
+        writer = CsvWriter(files.open(csv_path), names) if csv_path is not None else None
+
+        def sink(rows: np.ndarray) -> None:
+            accumulator.update(rows)
+            if writer is not None:
+                writer.append(rows)
+
         try:
             outcome = master.run(
                 sim.stop_time,
@@ -139,16 +202,27 @@ def run_scenario(
                 algorithm=sim.algorithm,  # type: ignore[arg-type]
                 progress=progress,
                 description=scenario.name,
+                sink=None if keep_result else sink,
             )
-        except SimulationError as error:
-            record = _finish(scenario, _failed(master, sim, str(error)), out_dir, {"failed": True})
-            if keep_failures:
-                return record
-            raise
-        fine = _record_every_step(master, scenario, outcome)
-        if fine is not None:
-            outcome, extra = fine, {"recorded_every_step": True}
-    return _finish(scenario, outcome, out_dir, extra)
+        except SimulationError as error:  # before the first step: nothing is written
+            files.discard()
+            if not keep_failures:
+                raise
+            failed = _failed(master, sim, str(error))
+            metrics = {**outcome_metrics(scenario, failed), "failed": True, "reason": str(error)}
+            return RunRecord(scenario, failed, metrics, extra={**extra, "failed": True})
+        kept = out_dir is not None or keep_result  # a sweep's metrics need no figure
+        fine = _record_every_step(master, scenario, outcome) if kept else None
+        if fine is not None:  # its figure needs every step: the re-run replaces the rows
+            files.discard()
+            return _finish(scenario, fine, out_dir, {**extra, "recorded_every_step": True})
+        if keep_result:
+            sink(outcome.result.view(np.float64).reshape(len(outcome.result), len(names)))
+        metrics = _with_run_facts(accumulator.metrics(), outcome)
+        record = RunRecord(scenario, outcome, metrics, extra=dict(extra))
+        if out_dir is None:
+            return record
+        return _commit(record, files, out_dir, names)
 
 
 FINE_RECORD_ROWS = 200_000
@@ -301,16 +375,17 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
             "window": ws["window"],
         }
     }
-    record = _finish(scenario, best_outcome, out_dir, extra)
+    files = ResultFiles()
     if out_dir is not None:
         snippet = Path(out_dir) / f"{scenario.name}_weights.toml"
-        snippet.write_text(
+        files.write_text(
+            snippet,
             f"# initial weights found by the Remark-4 search ({scenario.name})\n"
             f"[components.{ctrl}.parameters]\n"
-            f"W1_0 = {best['W1_0']!r}\nW2_0 = {best['W2_0']!r}\n"
+            f"W1_0 = {best['W1_0']!r}\nW2_0 = {best['W2_0']!r}\n",
         )
-        record.extra["weights_file"] = str(snippet)
-    return record
+        extra["weights_file"] = str(snippet)
+    return _finish(scenario, best_outcome, out_dir, extra, files)
 
 
 def _dead_zone_fraction(result: np.ndarray, ctrl: str) -> float:
@@ -402,7 +477,11 @@ def _symmetric_eigenvalues(gain: np.ndarray) -> list[float]:
 
 
 def _matched_pd(
-    scenario: Scenario, out_dir: Path | None, progress: bool | None, keep_failures: bool
+    scenario: Scenario,
+    out_dir: Path | None,
+    progress: bool | None,
+    keep_failures: bool,
+    keep_result: bool,
 ) -> RunRecord:
     """PD whose gains are the effective linear gains of a neurocontroller scenario."""
     mp = scenario.matched_pd
@@ -413,7 +492,6 @@ def _matched_pd(
     system = scenario.system.with_parameters(
         {mp["controller"]: {"kp": kp.tolist(), "kd": kd.tolist(), "pd_any_gains": True}}
     )
-    run = replace(scenario, system=system, kind="run")
     extra: dict[str, Any] = {
         "matched_pd": {
             "reference": mp["reference"],
@@ -423,17 +501,8 @@ def _matched_pd(
             "kd_eigenvalues": _symmetric_eigenvalues(kd),
         }
     }
-    try:
-        record = run_scenario(run, None, progress=progress)
-    except SimulationError as error:
-        with Master(system) as master:
-            outcome = _failed(master, scenario.simulation, str(error))
-        extra["failed"] = True
-        record = _finish(replace(scenario, system=system), outcome, out_dir, extra)
-        if keep_failures:
-            return record
-        raise
-    return _finish(replace(scenario, system=system), record.outcome, out_dir, extra)
+    run = replace(scenario, system=system)
+    return _stream(run, out_dir, progress, keep_failures, keep_result, extra)
 
 
 def scenario_metrics(scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any]:
@@ -443,7 +512,9 @@ def scenario_metrics(scenario: str, parameters: Mapping[str, Any]) -> dict[str, 
     """
     overrides = format_overrides(parameters)
     started = _time.perf_counter()
-    record = run_scenario(load_scenario(scenario, overrides), None, progress=False)
+    record = run_scenario(
+        load_scenario(scenario, overrides), None, progress=False, keep_result=False
+    )
     metrics = dict(record.metrics)
     metrics.setdefault("wall_time_s", _time.perf_counter() - started)
     return metrics

@@ -6,7 +6,8 @@ simulation.stop_time: must be a number, got 'x'``). ``docs/cosim.md`` lists ever
 
     name = "neuro_b"                 # default: the file stem
     description = "..."
-    extends = "_position.toml"       # optional base file (same folder), merged key by key
+    extends = "_position.toml"       # optional base: a file beside it or a built-in scenario
+                                     # ("pd_b"), merged key by key
     kind = "run"                     # "run" | "weight_search" | "matched_pd"
 
     [simulation]                     # stop_time, step_size, output_interval, start_time,
@@ -203,8 +204,15 @@ def read_scenario_data(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, An
     if not isinstance(base_name, str):
         raise ScenarioError(f"{path.name}: extends", "must be a file name")
     base_path = path.parent / base_name
-    if not base_path.is_file():
-        raise ScenarioError(f"{path.name}: extends", f"no such file {base_name!r}")
+    if not base_path.is_file():  # a built-in scenario: "pd_b" or "pd_b.toml"
+        stem = base_name.removesuffix(".toml")
+        base_path = SCENARIO_DIR / f"{stem}.toml"
+        if Path(base_name).name != base_name or not base_path.is_file():
+            known = ", ".join(p.stem for p in list_scenarios())
+            raise ScenarioError(
+                f"{path.name}: extends",
+                f"no such file {base_name!r} beside it, nor a built-in scenario (known: {known})",
+            )
     return _merge(read_scenario_data(base_path, (*_seen, path)), data)
 
 

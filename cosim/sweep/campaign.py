@@ -219,6 +219,14 @@ class Campaign:
             raise CampaignError(
                 "campaign.scenario", f"must be a non-empty string, got {self.scenario!r}"
             )
+        if self.output is not None:
+            suffix = Path(str(self.output)).suffix
+            if suffix not in (".parquet", ".csv"):
+                raise CampaignError(
+                    "campaign.output",
+                    f"{self.output!r}: the table is written as Parquet (.parquet) or CSV "
+                    f"(.csv); {suffix or 'no extension'} is neither",
+                )
         if self.format not in _FORMATS:
             raise CampaignError(
                 "campaign.format", f"must be one of {_FORMATS}, got {self.format!r}"

@@ -9,6 +9,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from cosim.metrics import MetricNames
+from cosim.options import positive_float, positive_int
 from cosim.sweep.campaign import Campaign, CampaignError, load_campaign
 from cosim.sweep.engine import run_campaign
 from cosim.sweep.execution import DaskExecutor, SerialExecutor, dask_client
@@ -40,17 +42,41 @@ def build_parser(prog: str = "neurofmu sweep") -> argparse.ArgumentParser:
         help="override: plant.D=2 (every run), grid.plant.D=[0,1,2], random.X={...}, "
         "campaign.samples=50, scenario=NAME",
     )
-    parser.add_argument("--stop-time", type=float, help="stop time of every run [s]")
-    parser.add_argument("-o", "--output", type=Path, help="results table (.parquet or .csv)")
-    parser.add_argument("--workers", type=int, help="local worker processes (default 2)")
-    parser.add_argument("--scheduler", help="address or scheduler file of an existing cluster")
+    parser.add_argument(
+        "--stop-time",
+        type=positive_float,
+        help="stop time of every run, s (default: the scenario's)",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        help="results table, .parquet or .csv (default: results/sweeps/<name>.parquet)",
+    )
+    parser.add_argument(
+        "--workers",
+        "--jobs",
+        "-j",
+        dest="workers",
+        type=positive_int,
+        help="local worker processes (default: 2, at most the CPU count); --jobs is the same",
+    )
+    parser.add_argument(
+        "--scheduler", help="address or scheduler file of an existing cluster (default: local)"
+    )
     parser.add_argument("--serial", action="store_true", help="run in this process, no Dask")
-    parser.add_argument("--dist", type=Path, default=Path("dist"), help="folder of the FMUs")
+    parser.add_argument(
+        "--dist", type=Path, default=Path("dist"), help="folder of the FMUs (default: dist)"
+    )
     parser.add_argument("--retry-errors", action="store_true", help="re-run runs that failed")
     parser.add_argument("--fresh", action="store_true", help="discard existing results first")
-    parser.add_argument("--limit", type=int, help="run at most N pending runs, then stop")
+    parser.add_argument(
+        "--limit", type=positive_int, help="run at most N pending runs, then stop (default: all)"
+    )
     parser.add_argument("--dry-run", action="store_true", help="list the runs; run nothing")
-    parser.add_argument("--plots", type=Path, help="figures folder (default: beside the table)")
+    parser.add_argument(
+        "--plots", type=Path, help="figures folder (default: <table>-plots beside the table)"
+    )
     parser.add_argument("--no-plots", action="store_true", help="do not write figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -83,6 +109,16 @@ def resolve_runner(campaign: Campaign, dist: Path = Path("dist")) -> Any:
         raise CampaignError("campaign.runner", f"cannot load {name!r} ({exc})") from None
 
 
+def _check_metric(campaign: Campaign, runner: Any) -> None:
+    """An unknown ``campaign.metric`` is an error before any run (runners that list theirs)."""
+    known = getattr(runner, "metric_names", None)
+    if known is not None and campaign.metric not in known:
+        listed = known if isinstance(known, MetricNames) else ", ".join(sorted(known))
+        raise CampaignError(
+            "campaign.metric", f"unknown metric {campaign.metric!r} (known: {listed})"
+        )
+
+
 def _dry_run(campaign: Campaign, store: ResultStore) -> int:
     done = store.load()
     specs = expand_runs(campaign)
@@ -97,8 +133,10 @@ def _dry_run(campaign: Campaign, store: ResultStore) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``neurofmu sweep`` and ``python -m cosim.sweep``; returns the exit code.
 
-    Exit codes: 0 when the campaign ran to completion (diverged or failed runs are rows, not
-    failures), 1 when runs remain pending (``--limit``, interrupted), 2 for an invalid campaign.
+    Exit codes: 0 when every run of the campaign has a row and none is an error (a diverged
+    run is a result), 1 when runs remain pending (``--limit``, interrupted), 2 for an invalid
+    campaign or option, 3 when the campaign is complete but one or more runs (up to all of
+    them) ended with an error: a CI job fails on a partly failed sweep too.
     """
     args = build_parser().parse_args(list(argv) if argv is not None else None)
     overrides = list(args.overrides)
@@ -113,6 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.dry_run:
             return _dry_run(campaign, store)
         runner = resolve_runner(campaign, args.dist)
+        _check_metric(campaign, runner)
     except (CampaignError, ValueError, FileNotFoundError) as exc:
         print(f"neurofmu sweep: {exc}", file=sys.stderr)
         return 2
@@ -130,6 +169,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             with dask_client(args.scheduler, args.workers) as client:
                 result = run_campaign(campaign, runner, executor=DaskExecutor(client), **common)
+    except CampaignError as exc:  # e.g. the table belongs to another campaign
+        print(f"neurofmu sweep: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"\ninterrupted; finished runs are in {store.path} (re-run to resume)")
         return 1
@@ -148,7 +190,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         for path in plot_campaign(campaign, result.rows, outdir):
             if path.suffix == ".png":
                 print(f"figure: {path}")
-    errors = [r for r in result.rows if r.get("status") == "error"][:3]
-    for row in errors:
+    errors = [r for r in result.rows if r.get("status") == "error"]
+    for row in errors[:3]:
         print(f"error in run {row['run_index']} ({row['run_key']}): {row['message']}")
-    return 0 if result.complete else 1
+    if not result.complete:
+        return 1
+    if errors:
+        print(
+            f"neurofmu sweep: {len(errors)} of {len(result.rows)} runs failed with an error "
+            "(--retry-errors runs them again)",
+            file=sys.stderr,
+        )
+        return 3
+    return 0

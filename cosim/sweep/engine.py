@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from cosim.sweep.campaign import Campaign
+from cosim.sweep.campaign import Campaign, CampaignError
 from cosim.sweep.execution import Executor, Runner, RunOutcome, SerialExecutor
-from cosim.sweep.results import LEADING_COLUMNS, TRAILING_COLUMNS, ResultStore
+from cosim.sweep.results import LEADING_COLUMNS, TRAILING_COLUMNS, ResultStore, read_metadata
 from cosim.sweep.runs import RunSpec, canonical_json, expand_runs
 
 __all__ = ["CampaignResult", "make_row", "pending_runs", "run_campaign"]
@@ -138,6 +138,30 @@ def _metadata(campaign: Campaign, runner: Runner, n_runs: int) -> dict[str, Any]
     return meta
 
 
+def _check_same_campaign(campaign: Campaign, store: ResultStore) -> None:
+    """Refuse to add runs to a table of another campaign that has the same name.
+
+    A table belongs to the campaign file that started it (or, for a campaign built in code, to
+    its name, scenario and runner). The same file may change (more samples, another axis) and
+    resume; a different campaign must use its own ``output`` or ``--fresh``.
+    """
+    previous = read_metadata(store.path).get("campaign")
+    if not previous or not (store.path.exists() or store.journal_path.exists()):
+        return
+    mine = campaign.to_dict()
+    if previous.get("source") and mine.get("source"):
+        same = Path(previous["source"]).resolve() == Path(mine["source"]).resolve()
+    else:
+        same = all(previous.get(k) == mine.get(k) for k in ("name", "scenario", "runner"))
+    if not same:
+        origin = previous.get("source") or f"campaign {previous.get('name')!r}"
+        raise CampaignError(
+            "campaign.output",
+            f"{store.path} holds the runs of another campaign ({origin}); set another output "
+            "(-o PATH) or pass --fresh to replace it",
+        )
+
+
 def run_campaign(
     campaign: Campaign,
     runner: Runner,
@@ -183,6 +207,8 @@ def run_campaign(
     store = store or ResultStore(campaign.output_path())
     if fresh:
         store.clear()
+    else:
+        _check_same_campaign(campaign, store)
     done = store.load()
     todo = pending_runs(specs, done, retry_errors)
     if limit is not None:

@@ -30,6 +30,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from cosim.metrics import RUN_METRICS, MetricNames
 from cosim.sweep.campaign import Campaign
 from cosim.sweep.runs import canonical_json, expand_runs
 from cosim.sweep.shipping import (
@@ -157,6 +158,11 @@ class ScenarioRunner:
         state = dict(self.__dict__)
         state["shipped_files"] = None  # tasks carry digests only; bytes go by the plugin
         return state
+
+    #: The metrics of a run: those of :func:`cosim.runner.run_scenario` and the joint RMS.
+    metric_names = MetricNames(
+        [*RUN_METRICS.names, "rms_before", "rms_after", "reused_instances", "diverged_reason"]
+    )
 
     def metadata(self) -> dict[str, Any]:
         """FMU names and digests and the scenarios (for the results' metadata)."""

@@ -123,3 +123,9 @@ def synthetic_run(scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any
         "diverged_at": diverged_at if math.isfinite(diverged_at) else None,
         "steps": steps,
     }
+
+
+#: The metrics :func:`synthetic_run` returns (checked against ``campaign.metric``).
+synthetic_run.metric_names = frozenset(  # type: ignore[attr-defined]
+    {"rms_before", "rms_after", "max_abs_tau", "diverged", "diverged_at", "steps"}
+)

@@ -225,11 +225,14 @@ def test_identification_input_drives_the_robot_with_a_zero_order_hold(plant_fmu,
         )
 
 
-def test_a_parameter_the_fmu_rejects_is_one_line_and_a_failed_record(
-    plant_fmu, controller_fmu, tmp_path, capsys
+@pytest.mark.parametrize(
+    "bad",
+    ["controller.kp=[[-1.0, 0.0], [0.0, -1.0]]", "plant.D=inf", "controller.compensator=9"],
+    ids=["kp", "D-inf", "compensator"],
+)
+def test_a_run_that_cannot_start_writes_nothing_and_keeps_the_earlier_result(
+    plant_fmu, controller_fmu, tmp_path, capsys, bad
 ):
-    import json
-
     from cosim.cli import main
 
     args = [
@@ -239,29 +242,35 @@ def test_a_parameter_the_fmu_rejects_is_one_line_and_a_failed_record(
         f"components.plant.fmu={plant_fmu}",
         "--set",
         f"components.controller.fmu={controller_fmu}",
-        "--set",
-        "controller.kp=[[-1.0, 0.0], [0.0, -1.0]]",
         "--stop-time",
         "1",
         "--out",
         str(tmp_path),
         "--no-progress",
     ]
-    assert main(args) == 1
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1
-    assert "kp" in err
-    meta = json.loads((tmp_path / "pd_b.json").read_text())
-    assert meta["failed"] is True
-    assert "kp" in meta["reason"]
-    scenario = _pd(plant_fmu, controller_fmu, "controller.kp=[[-1.0, 0.0], [0.0, -1.0]]")
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert f"wrote {tmp_path / 'pd_b.csv'}, {tmp_path / 'pd_b.json'}" in out
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert len(before["pd_b.csv"]) > 1000
+    assert main([*args, "--set", bad]) != 0
+    captured = capsys.readouterr()
+    assert captured.err.count("\n") == 1
+    assert bad.split("=")[0].split(".")[-1] in captured.err
+    assert "nothing written" in captured.err
+    assert "wrote" not in captured.out
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert after == before  # same files, same bytes, no temporary file left behind
+    scenario = _pd(plant_fmu, controller_fmu, bad)
     record = run_scenario(scenario, tmp_path / "kept", keep_failures=True)
-    assert record.extra["failed"] is True
-    assert len(record.outcome.result) == 0
+    assert record.failed
+    assert record.files == []
+    assert not (tmp_path / "kept").exists() or not any((tmp_path / "kept").iterdir())
 
 
 @pytest.mark.slow
-def test_demo_runs_scenarios_in_workers_and_writes_the_report(
+@pytest.mark.timeout(600)
+def test_demo_runs_scenarios_in_workers_and_a_scenario_that_cannot_start_fails_it(
     plant_fmu, controller_fmu, tmp_path, capsys
 ):
     import shutil
@@ -272,6 +281,11 @@ def test_demo_runs_scenarios_in_workers_and_writes_the_report(
     dist.mkdir()
     shutil.copy(plant_fmu, dist / "TwoLinkRobot.fmu")
     shutil.copy(controller_fmu, dist / "NeuroController.fmu")
+    broken = tmp_path / "pd_rejected.toml"  # a user's file extending a built-in scenario
+    broken.write_text(
+        'extends = "pd_b"\n[simulation]\nstop_time = 1.0\n'
+        "[components.controller.parameters]\nkp = [[-1.0, 0.0], [0.0, -1.0]]\n"
+    )
     args = [
         "demo",
         "--dist",
@@ -282,13 +296,15 @@ def test_demo_runs_scenarios_in_workers_and_writes_the_report(
         str(tmp_path / "reports"),
         "--only",
         "neuro_d",
-        "--only",
-        "pd_matched",
     ]
-    assert main(args) == 0  # a diverged run and a rejected parameter are results
+    assert main(args) == 0  # a diverged run is a result
     out = capsys.readouterr().out
     assert "neuro_d: stopped at" in out
     index = (tmp_path / "reports" / "paper" / "index.md").read_text()
     assert "neuro_d" in index
-    assert "pd_matched" in index
     assert (tmp_path / "r" / "neuro_d.csv").is_file()
+    assert main([*args, "--only", str(broken)]) == 1  # ... one that cannot start is an error
+    out = capsys.readouterr().out
+    assert "pd_rejected: error: could not start" in out
+    assert "kp" in out
+    assert not (tmp_path / "r" / "pd_rejected.csv").exists()

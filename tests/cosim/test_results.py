@@ -212,3 +212,48 @@ def test_scenario_metrics_is_a_sweep_runner(tmp_path, test_fmus):
     # higher gain: smaller steady error 1 − b k/(−a + b k) of the loop y' = −y + 1.5 k (1 − y)
     assert abs(fast["final_error_theta1"]) < abs(slow["final_error_theta1"])
     assert fast["final_error_theta1"] == pytest.approx(-1.0 / (1.0 + 1.5 * 4.0), abs=1e-3)
+
+
+def test_a_streamed_run_hands_over_bounded_chunks_equal_to_the_kept_result(lag_loop):
+    from cosim.master import CHUNK_ROWS, Master
+
+    steps = 2 * CHUNK_ROWS + 123
+    chunks: list[np.ndarray] = []
+    with Master(lag_loop()) as master:
+        kept = master.run(steps * 0.01, 0.01, progress=False)
+        streamed = master.run(
+            steps * 0.01, 0.01, progress=False, sink=lambda r: chunks.append(r.copy())
+        )
+    assert len(streamed.result) == 0
+    assert streamed.rows == kept.rows == steps + 1
+    assert max(len(c) for c in chunks) <= CHUNK_ROWS
+    flat = kept.result.view(np.float64).reshape(len(kept.result), -1)
+    np.testing.assert_array_equal(np.concatenate(chunks), flat)
+
+
+def test_a_written_run_streams_to_disk_in_memory_independent_of_the_horizon(tmp_path, test_fmus):
+    """Peak traced memory of ``run_scenario`` with an output folder does not grow with T."""
+    import tracemalloc
+
+    from cosim.metrics import compute_metrics
+    from cosim.runner import run_scenario
+    from cosim.scenario import load_scenario
+
+    path = _write_scenario(tmp_path, test_fmus)
+    peaks, records = [], []
+    for stop in (100.0, 300.0):  # 10k and 30k rows recorded every step
+        scenario = load_scenario(path, ["simulation.output_interval=0.01"], stop_time=stop)
+        tracemalloc.start()
+        records.append(run_scenario(scenario, tmp_path / f"T{stop:g}", progress=False))
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+    rows_bytes = 20_000 * 4 * 8  # what 20k more rows of 4 columns would take in memory
+    assert peaks[1] - peaks[0] < rows_bytes / 4, peaks
+    record = records[1]
+    assert record.outcome.rows == 30_001
+    result = read_result(record.csv)
+    assert len(result) == 30_001
+    assert result["time"][-1] == 300.0
+    expected = compute_metrics(result, record.scenario.metrics)  # from the file, all at once
+    for key, value in expected.items():
+        assert record.metrics[key] == pytest.approx(value, rel=1e-12, nan_ok=True), key
