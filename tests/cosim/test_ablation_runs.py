@@ -28,7 +28,7 @@ def test_gain_matched_pd_with_indefinite_gains_runs_as_a_requested_linear_law(di
     # neuro_b's linearisation is indefinite: before, the FMU rejected it at start-up
     record = run_scenario(load_scenario("pd_matched", dist=dist, stop_time=2.0), tmp_path)
     assert not record.extra.get("failed")
-    assert len(record.outcome.result) > 0
+    assert record.outcome.rows > 0  # streamed to tmp_path/pd_matched.csv
     mp = record.extra["matched_pd"]
     kp = np.array(mp["kp"])
     assert min(mp["kp_eigenvalues"]) < 0.0  # indefinite, and run anyway
