@@ -194,10 +194,9 @@ def _run_one(job: tuple[str, str, str]) -> tuple[str, dict, float]:
 
     name, dist, out = job
     started = time.perf_counter()
-    record = run_scenario(
-        load_scenario(name, dist=Path(dist)), Path(out), progress=False, keep_failures=True
-    )
-    return name, record.metrics, time.perf_counter() - started
+    scenario = load_scenario(name, dist=Path(dist))
+    record = run_scenario(scenario, Path(out), progress=False, keep_failures=True)
+    return scenario.name, record.metrics, time.perf_counter() - started
 
 
 def _cmd_fmu_python(args: argparse.Namespace) -> int:
