@@ -321,9 +321,15 @@ static char *probe(const char *python, const char *script, char *error, size_t s
     posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
     posix_spawn_file_actions_adddup2(&actions, fds[1], 1);
     posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+    /* its own process group, so that a timeout ends whatever it started too */
+    posix_spawnattr_t attributes;
+    posix_spawnattr_init(&attributes);
+    posix_spawnattr_setflags(&attributes, POSIX_SPAWN_SETPGROUP);
+    posix_spawnattr_setpgroup(&attributes, 0);
     char *argv[] = {(char *)python, (char *)script, NULL};
     pid_t pid;
-    int failed = posix_spawnp(&pid, python, &actions, NULL, argv, environ);
+    int failed = posix_spawnp(&pid, python, &actions, &attributes, argv, environ);
+    posix_spawnattr_destroy(&attributes);
     posix_spawn_file_actions_destroy(&actions);
     close(fds[1]);
     if (failed) {
@@ -352,7 +358,7 @@ static char *probe(const char *python, const char *script, char *error, size_t s
         n += (size_t)got;
     }
     close(fds[0]);
-    if (timed_out) kill(pid, SIGKILL);
+    if (timed_out) kill(-pid, SIGKILL);
     int status = 0;
     while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
     }

@@ -157,6 +157,33 @@ def test_manual_preload_recipe_still_works(
     np.testing.assert_array_equal(host_outputs(done), fmpy_outputs)
 
 
+# A fresh Python process drives the FMU through fmpy with the C host's inputs; the set-up
+# variables point nowhere, and must not matter: the shim uses the running interpreter.
+PYTHON_HOST = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from controller_fmu_harness import Unpacked, controller
+from test_c_host import H, INPUTS, OUTPUTS, PARAMETERS, STEPS
+with controller(Unpacked.of(sys.argv[2], sys.argv[3]), logging=False) as c:
+    c.initialize(PARAMETERS, INPUTS)
+    print(json.dumps([(c.step(H), c.get(OUTPUTS))[1] for _ in range(STEPS)]))
+"""
+
+
+def test_python_host_keeps_its_interpreter(
+    controller_fmu: Path, fmpy_outputs: np.ndarray, tmp_path: Path
+):
+    env = {**os.environ, "NEUROFMU_PYTHON": str(tmp_path / "nowhere")}
+    done = subprocess.run(
+        [sys.executable, "-c", PYTHON_HOST, str(Path(__file__).parent), str(controller_fmu),
+         str(tmp_path / "unpacked")],
+        env=env, capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    np.testing.assert_array_equal(np.array(json.loads(done.stdout)), fmpy_outputs)
+    assert "NeuroController.fmu: " not in done.stderr
+
+
 def edited_copy(unzipped: Path, tmp_path: Path, **changes) -> Path:
     """A copy of the unpacked FMU whose Python record has ``changes``."""
     folder = tmp_path / "fmu"
