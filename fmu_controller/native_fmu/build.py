@@ -28,7 +28,12 @@ from fmu_controller.native_fmu import SOURCE_DIR
 from fmu_controller.variables import UNITS, VariableTable, variable_table, xml_double
 from plant_models.build import platform_folder, write_fmu_zip
 
-__all__ = ["MODEL_IDENTIFIER", "NativeBuildError", "build_native_controller_fmu"]
+__all__ = [
+    "MODEL_IDENTIFIER",
+    "NativeBuildError",
+    "build_native_controller_fmu",
+    "state_checksum",
+]
 
 MODEL_IDENTIFIER = "NeuroControllerNative"
 #: The FMU's own C sources (plumbing, model, design) in this folder.
@@ -51,6 +56,19 @@ _DESCRIPTION = (
     "2012): dynamic neural identifier (2)/(84), learning law (15)-(17), control law (39)-(40), "
     "compensators (43), (47), (61), (77)-(78), PD (87); native C, no Python"
 )
+
+
+def state_checksum(data: bytes) -> int:
+    """FNV-1a (64 bit) of ``data``: the checksum that ends a serialised FMU state.
+
+    The serialised state of the native FMU (``fmi2_plumbing.c`` documents the layout) is
+    ``"NFMUSTAT"``, the format version, the sizes, a hash of the GUID, the phase, the time, every
+    variable value and the core's state, followed by this checksum of all bytes before it.
+    """
+    value = 0xCBF29CE484222325
+    for byte in data:
+        value = ((value ^ byte) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return value
 
 
 class NativeBuildError(RuntimeError):

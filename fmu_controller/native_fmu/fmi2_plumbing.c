@@ -73,9 +73,22 @@ static void log_text(Instance *inst, fmi2Status status, const char *category, co
                                            : CATEGORY_EVENTS;
     /* errors and warnings always reach the host; events only when it asked for them */
     if (bit == CATEGORY_EVENTS && !(inst->logging_on && (inst->categories & bit))) return;
-    /* the text is an argument, never the format: a '%' in it cannot harm the host */
+    /* The host receives the text as its printf format (hosts written with ctypes cannot read
+     * variadic arguments), so a '%' must not reach it: like the pythonfmu twin, each becomes
+     * the look-alike U+FF05 (three bytes in UTF-8). */
+    char safe[3 * (MESSAGE_SIZE + 256) + 1];
+    size_t out = 0;
+    for (const char *p = text; *p != '\0' && out + 4 < sizeof safe; p++) {
+        if (*p == '%') {
+            memcpy(safe + out, "\xef\xbc\x85", 3);
+            out += 3;
+        } else {
+            safe[out++] = *p;
+        }
+    }
+    safe[out] = '\0';
     inst->functions.logger(inst->functions.componentEnvironment, inst->name, status, category,
-                           "%s", text);
+                           safe);
 }
 
 static void log_status(Instance *inst, fmi2Status status, const char *category, const char *format,
@@ -148,9 +161,11 @@ static void set_start_values(Instance *inst) {
 }
 
 static void instantiate_error(const fmi2CallbackFunctions *f, fmi2String name, const char *text) {
+    char line[512]; /* our own constant texts: no '%' in them */
+    snprintf(line, sizeof line, "fmi2Instantiate: %s", text);
     if (f != NULL && f->logger != NULL)
         f->logger(f->componentEnvironment, name != NULL ? name : "?", fmi2Error,
-                  "logStatusError", "fmi2Instantiate: %s", text);
+                  "logStatusError", line);
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,

@@ -1,0 +1,91 @@
+"""The C sources that ``NeuroControllerNative.fmu`` ships under ``sources/``.
+
+Compiled the way an importer on another platform would, from ``buildDescription.xml`` alone:
+once into a shared library that must behave exactly like the shipped binary, and once, without
+the QP, statically with AddressSanitizer and UndefinedBehaviorSanitizer into the driver
+``native/plumbing_check.c``, which feeds the FMI functions hostile and ordinary calls.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+import pytest
+from controller_fmu_harness import Unpacked, controller, open_loop_inputs
+
+pytestmark = pytest.mark.timeout(600)
+
+CHECK_SOURCE = Path(__file__).parent / "native" / "plumbing_check.c"
+
+
+def compiler() -> str:
+    found = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    assert found, "a C compiler is needed (the FMUs need one too)"
+    return found
+
+
+def build_recipe(sources: Path) -> tuple[list[str], list[str], list[str]]:
+    """(source files, -D flags, -I flags) of ``buildDescription.xml``."""
+    root = ElementTree.parse(sources / "buildDescription.xml").getroot()
+    files = [e.get("name") for e in root.iter("SourceFile")]
+    defines = [f"-D{e.get('name')}" for e in root.iter("PreprocessorDefinition")]
+    includes = [f"-I{e.get('name')}" for e in root.iter("IncludeDirectory")]
+    return files, defines, includes  # type: ignore[return-value]
+
+
+@pytest.fixture(scope="module")
+def sources(native_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("native-sources")
+    with zipfile.ZipFile(native_fmu) as archive:
+        archive.extractall(folder, [n for n in archive.namelist() if n.startswith("sources/")])
+    return folder / "sources"
+
+
+def test_sources_compile_from_the_build_description_into_the_same_fmu(
+    sources: Path, unpacked_native: Unpacked, tmp_path: Path
+):
+    files, defines, includes = build_recipe(sources)
+    library = tmp_path / "NeuroControllerNative.so"
+    command = [compiler(), "-std=c99", "-O1", "-shared", "-fPIC", *defines, *includes]
+    subprocess.run(
+        [*command, "-o", str(library), *files, "-lm"], cwd=sources, check=True, timeout=300
+    )
+    rebuilt = Unpacked.of(unpacked_native.path, tmp_path / "unpacked")
+    shutil.copy(library, Path(rebuilt.directory) / "binaries" / "linux64" / library.name)
+    rows = {}
+    for name, fmu in (("shipped", unpacked_native), ("rebuilt", rebuilt)):
+        with controller(fmu, logging=False) as c:
+            assert c.initialize({"mode": 0}, open_loop_inputs(0.0)) == 0, c.errors()
+            rows[name] = []
+            for _ in range(100):
+                c.set(open_loop_inputs(c.time))
+                assert c.step(0.002) == 0, c.errors()
+                rows[name].append(c.outputs())
+    assert rows["rebuilt"] == rows["shipped"]
+
+
+def test_fmi_plumbing_is_clean_under_address_and_undefined_behaviour_sanitizers(
+    sources: Path, tmp_path: Path
+):
+    files, _, includes = build_recipe(sources)
+    files = [f for f in files if not f.startswith("daqp/")]  # n_constraints = 0: no QP needed
+    exe = tmp_path / "plumbing_check"
+    flags = ["-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
+    flags += ["-fno-omit-frame-pointer", "-Wall", "-Wextra", "-Werror", *includes]
+    subprocess.run(
+        [compiler(), *flags, "-o", str(exe), str(CHECK_SOURCE), *files, "-lm"],
+        cwd=sources, check=True, timeout=300,
+    )  # fmt: skip
+    env = {"PATH": os.environ.get("PATH", ""), "ASAN_OPTIONS": "detect_leaks=1"}
+    done = subprocess.run(
+        [str(exe)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120, check=False
+    )
+    assert done.returncode == 0, done.stdout + done.stderr[-3000:]
+    assert "0 failure(s)" in done.stdout
+    assert "runtime error" not in done.stderr  # UBSan
+    assert "ERROR: AddressSanitizer" not in done.stderr
