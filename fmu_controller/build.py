@@ -7,7 +7,10 @@ The FMU bundles
   ``neurofmu_core_<hash>``, with its ``fmu_controller`` imports rewritten,
 - the two-line entry module ``neurofmu_controller_slave_<hash>.py`` that pythonfmu loads; it
   only imports ``NeuroController`` from that package,
-- ``neurofmu_controller_build.json`` with the structural sizes ``n`` and ``n_constraints``.
+- ``neurofmu_controller_build.json`` with the structural sizes ``n`` and ``n_constraints``,
+- with the linux64 status shim, the build interpreter's record ``neurofmu_python.json`` and the
+  script that writes such records (:mod:`fmu_controller.fmu.neurofmu_python_record`), from
+  which the shim starts Python in hosts that are not Python processes.
 
 ``<hash>`` is a digest of the bundled sources. pythonfmu FMUs loaded into one process share one
 interpreter and its module cache (``sys.modules``), so bundled modules must not be
@@ -103,8 +106,10 @@ def _compile_status_shim(staging: Path) -> bytes | None:
 
     The shim becomes the FMU's binary and forwards to pythonfmu's library, turning calls that
     logged an fmi2Error message into an fmi2Error status (pythonfmu alone can only return
-    fmi2OK, fmi2Discard or fmi2Fatal), and tears pythonfmu's interpreter state down once at
-    process exit (pythonfmu 0.7.0 destroys it twice: docs/fmu.md, "Heap corruption at exit").
+    fmi2OK, fmi2Discard or fmi2Fatal), tears pythonfmu's interpreter state down once at
+    process exit (pythonfmu 0.7.0 destroys it twice: docs/fmu.md, "Heap corruption at exit"),
+    and, in a host without Python, starts the recorded interpreter before it loads pythonfmu's
+    library (``neurofmu_python_setup.c``; docs/fmu.md, "Using the FMU from a non-Python host").
     Compiled from a relative path without debug information and stripped, so the bytes do not
     depend on the build folder.
     """
