@@ -245,6 +245,28 @@ def test_recorded_version_mismatch_fails_cleanly(
     assert message.endswith(f"(set NEUROFMU_PYTHON to a CPython {other})")
 
 
+def test_libpython_gone_fails_cleanly(
+    host: Path, unzipped: Path, unpacked: Unpacked, tmp_path: Path
+):
+    """The FMU on a machine without the build's libpython (a record naming a missing file)."""
+    gone = tmp_path / "lib" / f"libpython{VERSION}.so.1.0"
+    folder = edited_copy(unzipped, tmp_path, libpython=str(gone))
+    message = failure_message(run_host(host, folder, unpacked, {}))
+    assert message == f"libpython{VERSION} not found at {gone} (set NEUROFMU_PYTHON)"
+
+
+def test_build_without_shared_libpython_fails_cleanly(
+    host: Path, unzipped: Path, unpacked: Unpacked, tmp_path: Path
+):
+    folder = edited_copy(unzipped, tmp_path, libpython=None)
+    message = failure_message(run_host(host, folder, unpacked, {}))
+    executable = record_of(unzipped)["executable"]
+    assert message == (
+        f"{executable} has no shared libpython (set NEUROFMU_PYTHON, one built with "
+        "--enable-shared)"
+    )
+
+
 def other_minor_python() -> Path | None:
     """An installed CPython 3 of another minor version (pyenv's, or python3.X on PATH)."""
     candidates = [shutil.which(f"python3.{m}") for m in range(8, 16)]
