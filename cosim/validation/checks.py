@@ -28,8 +28,10 @@ __all__ = [
     "register",
 ]
 
-Verdict = Literal["pass", "fail", "skip", "error"]
-GROUPS = ("model", "behaviour", "regression")
+Verdict = Literal["pass", "fail", "warn", "skip", "not-run", "error"]
+Kind = Literal["compliance", "policy", "probe", "regression"]
+GROUPS = ("model", "behaviour", "probes", "regression")
+KINDS = ("compliance", "policy", "probe", "regression")
 
 
 @dataclass(frozen=True)
@@ -38,18 +40,25 @@ class Outcome:
 
     Attributes
     ----------
-    verdict : {"pass", "fail", "skip", "error"}
-        ``skip`` means not applicable (e.g. a capability the FMU does not claim); ``error``
+    verdict : {"pass", "fail", "warn", "skip", "not-run", "error"}
+        ``skip`` means not applicable (e.g. a capability the FMU does not claim); ``not-run``
+        that a defect reported by another check prevented it (e.g. no instance); ``error``
         means the check itself could not run (a validator problem, not necessarily the FMU's).
+        A worker returns ``fail``; the runner turns a policy finding into ``warn`` unless the
+        policy is strict.
     detail : str
         One line for the terminal table; the full text goes to the JUnit and JSON reports.
     data : dict
         JSON-safe figures (e.g. the worst deviation per signal).
+    policy : bool or None
+        For a failure: True for a finding of house policy (a warning by default), False for one
+        that always fails (a crash, a hang, a corrupted later run), None for the check's kind.
     """
 
     verdict: Verdict
     detail: str
     data: dict = field(default_factory=dict)
+    policy: bool | None = None
 
     @classmethod
     def ok(cls, detail: str, **data: object) -> Outcome:
@@ -60,6 +69,11 @@ class Outcome:
     def skip(cls, detail: str) -> Outcome:
         """A check that does not apply to this FMU."""
         return cls("skip", detail)
+
+    @classmethod
+    def not_run(cls, detail: str) -> Outcome:
+        """A check prevented by a defect that another check reports."""
+        return cls("not-run", detail)
 
 
 @dataclass(frozen=True)
@@ -76,12 +90,16 @@ class Options:
         Communication steps of the short runs of the behaviour checks.
     max_steps : int
         Upper bound on the steps of the smoke run over the default experiment.
+    policy : {"warn", "strict"}
+        ``warn``: findings of policy checks and probes are warnings that do not fail the gate;
+        ``strict``: they fail it.
     """
 
     reference: str | None = None
     update_reference: bool = False
     behaviour_steps: int = 50
     max_steps: int = 20_000
+    policy: Literal["warn", "strict"] = "warn"
 
 
 @dataclass
@@ -90,7 +108,7 @@ class CheckContext:
 
     fmu: Path
     unzip_dir: Path
-    md: ModelDescription
+    md: ModelDescription | None
     tracker: CallTracker
     options: Options
     log: LogCollector = field(default_factory=LogCollector)
@@ -100,13 +118,24 @@ class CheckContext:
         """The FMU's file name without extension, as in the fmi-cross-check layout."""
         return self.fmu.stem
 
-    def fmu_under_test(self, drive: Drive | None = None, use_reference_inputs: bool = True):
-        """An :class:`FmuUnderTest` driven by the reference inputs when there are any."""
+    def fmu_under_test(
+        self,
+        drive: Drive | None = None,
+        use_reference_inputs: bool = True,
+        hold_library: bool = True,
+    ):
+        """An :class:`FmuUnderTest` driven by the reference inputs when there are any.
+
+        With ``hold_library`` the FMU's shared library stays loaded for the whole check (an
+        extra handle on it), as in a simulator that keeps it loaded for a session.
+        """
         if drive is None and use_reference_inputs:
             from .regression import reference_drive
 
             drive = reference_drive(self)
-        return FmuUnderTest(self.unzip_dir, self.md, self.tracker, drive, self.log)
+        return FmuUnderTest(
+            self.unzip_dir, self.md, self.tracker, drive, self.log, hold_library=hold_library
+        )
 
 
 CheckFunction = Callable[[CheckContext], Outcome]
@@ -114,26 +143,58 @@ CheckFunction = Callable[[CheckContext], Outcome]
 
 @dataclass(frozen=True)
 class Check:
-    """A registered check."""
+    """A registered check.
+
+    Attributes
+    ----------
+    kind : {"compliance", "policy", "probe", "regression"}
+        ``compliance``: the FMI 2.0 standard (a failure fails the gate); ``policy``: a house
+        rule; ``probe``: a call out of sequence a robust FMU refuses; ``regression``: the FMU's
+        own reference results (a failure fails the gate). Findings of policy checks and probes
+        are warnings unless ``--policy strict``; a crash, a hang or a corrupted later run fails
+        whatever the kind.
+    clause : str
+        The clause of the FMI 2.0 standard the check rests on ("" for policy checks).
+    in_process : bool
+        Runs in the validator's process: it only reads the archive, never loads the binary.
+    clean_exit : bool
+        Its worker leaves through a normal interpreter exit (finalisers, static destructors).
+    """
 
     name: str
     group: str
     summary: str
     function: CheckFunction
+    kind: Kind = "compliance"
+    clause: str = ""
+    in_process: bool = False
+    clean_exit: bool = False
 
 
 REGISTRY: dict[str, Check] = {}
 
 
-def register(name: str, group: str, summary: str) -> Callable[[CheckFunction], CheckFunction]:
+def register(
+    name: str,
+    group: str,
+    summary: str,
+    kind: Kind = "compliance",
+    clause: str = "",
+    in_process: bool = False,
+    clean_exit: bool = False,
+) -> Callable[[CheckFunction], CheckFunction]:
     """Decorator adding a check function to :data:`REGISTRY` under ``name``."""
     if group not in GROUPS:
         raise ValueError(f"group: must be one of {GROUPS}, got {group!r}")
+    if kind not in KINDS:
+        raise ValueError(f"kind: must be one of {KINDS}, got {kind!r}")
+    if kind == "compliance" and not clause:
+        raise ValueError(f"check {name!r}: a compliance check names the clause it rests on")
 
     def decorate(function: CheckFunction) -> CheckFunction:
         if name in REGISTRY:
             raise ValueError(f"check {name!r} registered twice")
-        REGISTRY[name] = Check(name, group, summary, function)
+        REGISTRY[name] = Check(name, group, summary, function, kind, clause, in_process, clean_exit)
         return function
 
     return decorate
@@ -141,7 +202,12 @@ def register(name: str, group: str, summary: str) -> Callable[[CheckFunction], C
 
 def load_all() -> dict[str, Check]:
     """Import every check module (registering its checks); the registry ordered by group."""
-    from . import behaviour_checks, model_checks, regression  # noqa: F401
+    from . import archive, behaviour_checks, model_checks, probes, regression  # noqa: F401
 
-    ordered = sorted(REGISTRY.values(), key=lambda check: GROUPS.index(check.group))
+    modules = ("archive", "model_checks", "behaviour_checks", "probes", "regression")
+
+    def order(check: Check) -> tuple[int, int]:  # independent of the order of imports
+        return GROUPS.index(check.group), modules.index(check.function.__module__.split(".")[-1])
+
+    ordered = sorted(REGISTRY.values(), key=order)
     return {check.name: check for check in ordered}

@@ -3,19 +3,23 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
 from .checks import GROUPS, Options, load_all
 from .report import format_table, write_json, write_junit
-from .runner import validate_fmu
+from .runner import Stopped, validate_fmu
 
 __all__ = ["build_parser", "main"]
 
 DESCRIPTION = """\
 Compliance and regression gate for FMI 2.0 co-simulation FMUs. Every check runs in a fresh
-worker process, so a crashing FMU is reported as a failed check. Exit code 0 only when no
-check fails (checks that do not apply to an FMU are reported as not applicable)."""
+worker process, so a crashing FMU is reported as a failed check. Compliance checks (the FMI 2.0
+standard) fail the gate; policy checks (house rules such as units) and probes of the calling
+sequence report warnings, which fail the gate only with --policy strict. Exit code 0 only when
+no check fails (checks that do not apply to an FMU are reported as not applicable); 130 or 143
+when interrupted by SIGINT or SIGTERM (workers killed, temporary files removed)."""
 
 
 def build_parser(prog: str = "neurofmu validate") -> argparse.ArgumentParser:
@@ -61,6 +65,20 @@ def build_parser(prog: str = "neurofmu validate") -> argparse.ArgumentParser:
         default=Options.max_steps,
         help="at most this many steps of the default experiment in the smoke run",
     )
+    parser.add_argument(
+        "--policy",
+        choices=("warn", "strict"),
+        default="warn",
+        help="findings of policy checks and probes: warnings (warn, the default) or failures "
+        "(strict; use it on your own FMUs)",
+    )
+    parser.add_argument(
+        "--strict",
+        action="store_const",
+        const="strict",
+        dest="policy",
+        help="the same as --policy strict",
+    )
     parser.add_argument("--list-checks", action="store_true", help="list the checks and exit")
     parser.add_argument("--quiet", "-q", action="store_true", help="print only the summary")
     return parser
@@ -91,8 +109,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     registry = load_all()
     if args.list_checks:
+        width = max(len(name) for name in registry)
         for name, check in registry.items():
-            print(f"{name:<22} {check.group:<11} {check.summary}")
+            print(f"{name:<{width}}  {check.group:<10} {check.kind:<10} {check.summary}")
         return 0
     problems = []
     if not args.fmus:
@@ -116,13 +135,23 @@ def main(argv: list[str] | None = None) -> int:
         update_reference=args.update_reference,
         behaviour_steps=args.steps,
         max_steps=args.max_steps,
+        policy=args.policy,
     )
     reports = []
-    for fmu in args.fmus:
-        report = validate_fmu(fmu, checks, options, jobs=args.jobs, timeout=args.timeout)
-        reports.append(report)
-        if not args.quiet:
-            print(format_table([report]))
+    try:
+        for fmu in args.fmus:
+            report = validate_fmu(fmu, checks, options, jobs=args.jobs, timeout=args.timeout)
+            reports.append(report)
+            if not args.quiet:
+                print(format_table([report]))
+    except (Stopped, KeyboardInterrupt) as stop:
+        signum = stop.signum if isinstance(stop, Stopped) else signal.SIGINT
+        print(
+            f"neurofmu validate: interrupted by {signal.Signals(signum).name}: workers stopped, "
+            "temporary files removed",
+            file=sys.stderr,
+        )
+        return 128 + int(signum)
     if args.junit:
         write_junit(reports, args.junit)
     if args.json:

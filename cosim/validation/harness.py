@@ -9,6 +9,7 @@ the file and reports "host process died with signal 11 (SIGSEGV) during fmi2DoSt
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -16,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from fmpy import calloc, free
+from fmpy import calloc, free, platform, sharedLibraryExtension
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -24,6 +25,8 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2LastSuccessfulTime,
+    fmi2Terminated,
 )
 from fmpy.model_description import ModelDescription, ModelVariable
 
@@ -35,8 +38,11 @@ __all__ = [
     "FmuUnderTest",
     "Instance",
     "LogCollector",
+    "MissingFunction",
+    "NotRun",
     "Trajectory",
     "first_difference",
+    "fmt_time",
 ]
 
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
@@ -44,15 +50,32 @@ _SLOT = 96  # bytes reserved in the progress file for the current call's name
 RETURNED = "~"  # prefix marking a call that has returned
 
 
+def fmt_time(t: float) -> str:
+    """A time as every report prints it (``%.6g``)."""
+    return f"{t:.6g}"
+
+
 class CheckFailure(Exception):
     """A check found a defect; the message is the detail shown in the report.
 
-    Keyword arguments are kept as ``data`` (JSON-safe figures for the JSON report).
+    ``policy`` is True for a finding of house policy (a warning unless the policy is strict),
+    False for one that always fails, None for the check's kind (see
+    :class:`~cosim.validation.checks.Check`). Keyword arguments are kept as ``data`` (JSON-safe
+    figures for the JSON report).
     """
 
-    def __init__(self, message: str, **data: object) -> None:
+    def __init__(self, message: str, policy: bool | None = None, **data: object) -> None:
         super().__init__(message)
+        self.policy = policy
         self.data = data
+
+
+class NotRun(Exception):
+    """The check cannot run because of a defect another check reports (e.g. no instance)."""
+
+
+class MissingFunction(CheckFailure):
+    """A check needs an FMI function the FMU's library does not export."""
 
 
 class CallTracker:
@@ -109,8 +132,35 @@ class LogCollector:
         return ""
 
 
+class _Missing:
+    """Stands in for an FMI function the library does not export; calling it fails the check."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __call__(self, *args: object) -> int:
+        raise MissingFunction(f"the FMU's library does not export {self.name}")
+
+
+class _LenientLibrary:
+    """The loaded library, with a :class:`_Missing` for every function it does not export."""
+
+    def __init__(self, dll: ctypes.CDLL) -> None:
+        self._dll = dll
+
+    def __getattr__(self, name: str) -> object:
+        try:
+            return getattr(self._dll, name)
+        except AttributeError:
+            return _Missing(name)
+
+
 class FMU2TrackedSlave(FMU2Slave):  # fmpy picks the fmi2 prefix by the "FMU2" name
-    """``FMU2Slave`` that marks every FMI call in the tracker before and after it runs."""
+    """``FMU2Slave`` that marks every FMI call in the tracker before and after it runs.
+
+    Functions are resolved leniently: one the library does not export fails only the check that
+    calls it (by name), instead of making the whole library unusable.
+    """
 
     def __init__(self, tracker: CallTracker, **kwargs: object) -> None:
         self._tracker = tracker
@@ -118,12 +168,32 @@ class FMU2TrackedSlave(FMU2Slave):  # fmpy picks the fmi2 prefix by the "FMU2" n
         super().__init__(**kwargs)
         tracker.mark(RETURNED + "loading the shared library")
 
+    def _loadFunctions(self) -> None:  # fmpy's name: resolves every fmi2* function
+        dll = self.dll
+        self.dll = _LenientLibrary(dll)
+        try:
+            super()._loadFunctions()
+        finally:
+            self.dll = dll
+
     def _call(self, fname: str, *args: object) -> object:
         self._tracker.mark(fname)
         try:
             return super()._call(fname, *args)
         finally:
             self._tracker.mark(RETURNED + fname)
+
+    def status_of_call(self, fname: str, *args: object, label: str = "") -> int:
+        """Call ``fname`` with ``args`` after the instance and return its raw status.
+
+        ``label`` (e.g. ``"fmi2DoStep(h=NaN)"``) names the call in the progress file.
+        """
+        label = label or fname
+        self._tracker.mark(label)
+        try:
+            return int(self._functions[fname](self.component, *args))
+        finally:
+            self._tracker.mark(RETURNED + label)
 
 
 @dataclass
@@ -190,7 +260,8 @@ def first_difference(a: Trajectory, b: Trajectory) -> str | None:
         return None
     k, j = (int(v) for v in np.argwhere(~same)[0])
     return (
-        f"{a.names[j]} differs at t={a.times[k]:.17g}: {float(xa[k, j])!r} vs {float(xb[k, j])!r} "
+        f"{a.names[j]} differs at t={fmt_time(a.times[k])}: {float(xa[k, j])!r} vs "
+        f"{float(xb[k, j])!r} "
         f"({int((~same).any(axis=1).sum())} of {xa.shape[0]} samples differ)"
     )
 
@@ -210,6 +281,16 @@ class FmuUnderTest:
         Real input values; default: the inputs' start values (0.0 where none is given).
     log : LogCollector or None
         Collects the FMU's log messages (a new one by default).
+    hold_library : bool
+        Keep an extra handle on the FMU's shared library for the lifetime of this object, so that
+        fmpy's ``dlclose`` after ``fmi2FreeInstance`` does not unload it: global state of the
+        library survives from one instance to the next, as in a simulator that keeps the
+        library loaded for a whole session.
+
+    Raises
+    ------
+    NotRun
+        When the library cannot be loaded (the ``co-simulation-binary`` check reports why).
     """
 
     def __init__(
@@ -219,13 +300,20 @@ class FmuUnderTest:
         tracker: CallTracker,
         drive: Drive | None = None,
         log: LogCollector | None = None,
+        hold_library: bool = True,
     ) -> None:
         md = model_description
         if md.coSimulation is None:
             raise CheckFailure("the FMU does not support co-simulation")
+        library_name = md.coSimulation.modelIdentifier + sharedLibraryExtension
+        self.library = Path(unzip_dir, "binaries", platform, library_name).resolve()
         self.unzip_dir = unzip_dir
         self.md = md
         self.tracker = tracker
+        self._held: ctypes.CDLL | None = None
+        if hold_library:
+            self._held = self._load_library()
+        self._instantiated_once = False
         self.log = LogCollector() if log is None else log
         self.real_inputs = [
             v for v in md.modelVariables if v.causality == "input" and v.type == "Real"
@@ -262,17 +350,54 @@ class FmuUnderTest:
             raise CheckFailure(f"unknown variable(s) {', '.join(missing)}")
         return [by_name[n] for n in names]
 
+    def _load_library(self) -> ctypes.CDLL:
+        self.tracker.mark("loading the shared library")
+        try:
+            handle = ctypes.CDLL(str(self.library))
+        except OSError as error:
+            raise NotRun(
+                "not run: the shared library cannot be loaded (see co-simulation-binary)"
+            ) from error
+        self.tracker.mark(RETURNED + "loading the shared library")
+        return handle
+
+    def library_mapped(self) -> bool | None:
+        """Whether the library is mapped in this process (None where that cannot be read)."""
+        try:
+            maps = Path("/proc/self/maps").read_text()
+        except OSError:
+            return None
+        return str(self.library) in maps
+
     def new_instance(self, observed: Sequence[ModelVariable] | None = None) -> Instance:
         """Load the library and create (not yet instantiate) one more instance wrapper."""
+        if self._held is None and not self.library.is_file():
+            raise NotRun("not run: no binary for this platform (see co-simulation-binary)")
         self._count += 1
-        slave = FMU2TrackedSlave(
-            self.tracker,
-            guid=self.md.guid,
-            unzipDirectory=str(self.unzip_dir),
-            modelIdentifier=self.md.coSimulation.modelIdentifier,
-            instanceName=f"validate{self._count}",
-        )
+        try:
+            slave = FMU2TrackedSlave(
+                self.tracker,
+                guid=self.md.guid,
+                unzipDirectory=str(self.unzip_dir),
+                modelIdentifier=self.md.coSimulation.modelIdentifier,
+                instanceName=f"validate{self._count}",
+            )
+        except Exception as error:
+            if self._instantiated_once:
+                raise
+            raise NotRun(
+                "not run: the shared library cannot be loaded (see co-simulation-binary)"
+            ) from error
         return Instance(self, slave, list(self.outputs if observed is None else observed))
+
+    def instantiated(self) -> None:
+        """Record that an instance was created (later failures are the check's own)."""
+        self._instantiated_once = True
+
+    @property
+    def ever_instantiated(self) -> bool:
+        """True once any instance of this FMU was created in this process."""
+        return self._instantiated_once
 
     def input_vrs(self) -> list[int]:
         """Value references of the driven inputs, in the order of ``drive.names``."""
@@ -304,6 +429,7 @@ class Instance:
             self._by_type.setdefault(kind, []).append((j, v.valueReference))
         self.live = False
         self._clock: Clock = (fut.start_time, 0.0, 0)
+        self.ended: str | None = None  # why the run ended early (a discarded step), if it did
 
     @property
     def time(self) -> float:
@@ -316,17 +442,43 @@ class Instance:
         """``(origin, h, k)``: the time as the runs compute it; restore it with the state."""
         return self._clock
 
+    def instantiate(self) -> None:
+        """``fmi2Instantiate`` with the model description's GUID and the resources' URI.
+
+        Raises
+        ------
+        NotRun
+            When no instance of this FMU could be created in this process yet (the
+            ``instantiate`` check reports why).
+        CheckFailure
+            When a later instantiation fails, with the FMU's logged message.
+        """
+        fut = self.fut
+        try:
+            self.slave.instantiate(callbacks=fut.log.callbacks, loggingOn=True)
+        except FMICallException:
+            raise
+        except Exception as error:  # fmpy: "Failed to instantiate model" on NULL
+            if not fut.ever_instantiated:
+                raise NotRun("not run: instantiation failed (see instantiate)") from error
+            message = fut.log.last_problem()
+            raise CheckFailure(
+                "fmi2Instantiate returned NULL" + (f": {message}" if message else "")
+            ) from error
+        fut.instantiated()
+        self.live = True
+
     def start(self, start_time: float | None = None) -> None:
         """Instantiate, set up the experiment, set the inputs and initialize."""
         fut = self.fut
         self._clock = (fut.start_time if start_time is None else start_time, 0.0, 0)
-        self.slave.instantiate(callbacks=fut.log.callbacks, loggingOn=True)
-        self.live = True
+        self.instantiate()
         self._initialize()
 
     def restart(self) -> None:
         """After ``fmi2Reset``: set up the experiment and initialize again."""
         self._clock = (self.fut.start_time, 0.0, 0)
+        self.ended = None
         self._initialize()
 
     def _initialize(self) -> None:
@@ -366,20 +518,58 @@ class Instance:
         The communication points are ``origin + k·h`` with ``origin`` the time at which the
         step size last changed, so interleaved and continuous runs call ``fmi2DoStep`` with
         bit-identical times.
+        A step answered with ``fmi2Discard`` ends the run (FMI 2.0 section 4.2.2): the reason is
+        kept in :attr:`ended` and later calls take no step (see :meth:`_discarded`).
         """
         h = self.fut.step_size if h is None else h
         trajectory = record if record is not None else Trajectory(self.names)
+        if self.ended is not None:
+            return trajectory
         if h != self._clock[1]:
             self._clock = (self.time, h, 0)
         origin = self._clock[0]
         for _ in range(steps):
             t = self.time
             self.set_inputs(t)
-            self.slave.doStep(t, h)
+            try:
+                self.slave.doStep(t, h)
+            except FMICallException as error:
+                if status_of(error) != 2:
+                    raise
+                self.ended = self._discarded(t, h)
+                break
             self._clock = (origin, h, self._clock[2] + 1)
             trajectory.times.append(self.time)
             trajectory.rows.append(self.observe())
         return trajectory
+
+    def _discarded(self, t: float, h: float) -> str:
+        """Why the run ends after ``fmi2DoStep(t, h)`` returned ``fmi2Discard``.
+
+        FMI 2.0 section 4.2.3: after ``fmi2Discard`` the master may ask
+        ``fmi2GetBooleanStatus(fmi2Terminated)``; true means the slave wants to end the
+        simulation (at ``fmi2LastSuccessfulTime``). Otherwise the step was completed only in
+        part, and the master should retry it with a smaller step, which needs an FMU state
+        recorded before the step (section 4.2.2): the checks do not record one before every
+        step, so the run ends there instead, and the detail says so.
+        """
+        try:
+            terminated = self.slave.getBooleanStatus(fmi2Terminated)
+        except (FMICallException, MissingFunction):
+            terminated = False
+        try:
+            reached = fmt_time(self.slave.getRealStatus(fmi2LastSuccessfulTime))
+        except (FMICallException, MissingFunction):
+            reached = "unknown"
+        if terminated:
+            return (
+                f"the slave ended the run at t={reached} (fmi2Discard with fmi2Terminated = true)"
+            )
+        return (
+            f"fmi2DoStep(t={fmt_time(t)}, h={fmt_time(h)}) returned fmi2Discard without "
+            f"fmi2Terminated (last successful time {reached}); the run ends there (a retry "
+            "with a smaller step needs a state recorded before the step)"
+        )
 
     def get_state(self) -> object:
         """``fmi2GetFMUstate``."""
@@ -389,6 +579,7 @@ class Instance:
         """``fmi2SetFMUstate`` and rewind the communication time to ``clock``."""
         self.slave.setFMUstate(state)
         self._clock = clock
+        self.ended = None
 
     def close(self, terminate: bool = True) -> None:
         """Terminate (optionally) and free the instance; safe to call twice."""

@@ -1,17 +1,22 @@
-"""Checks of the model description and the binary: fmpy's validation plus our own rules.
+"""Checks of the model description and the binary: fmpy's validation plus rules of our own.
 
-Our rules (issue 8): every input and parameter has a start value; every Real has a unit or is
-documented as dimensionless (the word "dimensionless" in its description) or documents a unit that
-depends on the configuration ("unit: ..." in its description: FMI units are static, but a generic
-controller's state may be an angle or a rate depending on a parameter); a default experiment
-exists and is consistent; the capability flags are consistent with each other (whether they are
-consistent with what the FMU *does* is proved by the behaviour checks).
+Compliance (FMI 2.0): the schema and fmpy's rules, the binary and its exports, start values of
+inputs and parameters, a ``ModelStructure`` that refers to existing variables and lists every
+output, consistent capability flags (whether they are consistent with what the FMU *does* is
+proved by the behaviour checks).
+
+Policy (house rules, warnings unless ``--policy strict``): every Real has a unit or is documented
+as dimensionless (the word "dimensionless" in its description) or documents a unit that depends
+on the configuration ("unit: ..." in its description: FMI units are static, but a generic
+controller's state may be an angle or a rate depending on a parameter); a complete and
+consistent default experiment exists.
 """
 
 from __future__ import annotations
 
 import ctypes
 import re
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from fmpy import platform, sharedLibraryExtension
@@ -66,7 +71,12 @@ def _listing(names: list[str], limit: int = 8) -> str:
     return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
 
 
-@register("fmpy-validation", "model", "fmpy's validation of the FMU and its modelDescription.xml")
+@register(
+    "fmpy-validation",
+    "model",
+    "fmpy's validation of the FMU and its modelDescription.xml",
+    clause="FMI 2.0 §2.2 (the model description's schema and rules, as fmpy checks them)",
+)
 def fmpy_validation(ctx: CheckContext) -> Outcome:
     """Schema, unique names, causality/variability, units defined, model structure complete."""
     from fmpy.validation import validate_fmu
@@ -79,7 +89,13 @@ def fmpy_validation(ctx: CheckContext) -> Outcome:
     return Outcome.ok("no problems (schema, names, causality/variability, units, structure)")
 
 
-@register("co-simulation-binary", "model", "FMI 2.0 co-simulation with a binary for this platform")
+@register(
+    "co-simulation-binary",
+    "model",
+    "FMI 2.0 co-simulation with a binary for this platform",
+    clause="FMI 2.0 §2.3 (binaries/<platform>/<modelIdentifier>), §2.1 and §4.2 (the functions "
+    "of the co-simulation API; fmi2GetVersion returns fmi2Version)",
+)
 def co_simulation_binary(ctx: CheckContext) -> Outcome:
     """FMI 2.0, a ``<CoSimulation>`` element, the shared library, every required function."""
     md = ctx.md
@@ -107,7 +123,13 @@ def co_simulation_binary(ctx: CheckContext) -> Outcome:
     return Outcome.ok(f"{platform} library exports all {n} FMI 2.0 co-simulation functions")
 
 
-@register("start-values", "model", "every input and parameter has a start value")
+@register(
+    "start-values",
+    "model",
+    "every input and parameter has a start value",
+    clause="FMI 2.0 §2.2.7 (start is required for causality = input and for initial = exact, "
+    "the only initial of a parameter)",
+)
 def start_values(ctx: CheckContext) -> Outcome:
     """Inputs and parameters without ``start`` leave the importer guessing."""
     needing = [v for v in ctx.md.modelVariables if v.causality in ("input", "parameter")]
@@ -119,7 +141,9 @@ def start_values(ctx: CheckContext) -> Outcome:
     return Outcome.ok(f"all {len(needing)} inputs and parameters have a start value")
 
 
-@register("units", "model", "every Real has a unit or is documented as dimensionless")
+@register(
+    "units", "model", "every Real has a unit or is documented as dimensionless", kind="policy"
+)
 def units(ctx: CheckContext) -> Outcome:
     """A unit on the variable or its declared type; else "dimensionless" or "unit: ..." in its
     description (a unit that depends on the configuration, documented for the reader)."""
@@ -149,7 +173,7 @@ def units(ctx: CheckContext) -> Outcome:
     )
 
 
-@register("default-experiment", "model", "a consistent DefaultExperiment exists")
+@register("default-experiment", "model", "a consistent DefaultExperiment exists", kind="policy")
 def default_experiment(ctx: CheckContext) -> Outcome:
     """``startTime < stopTime``; ``0 < stepSize <= stopTime - startTime``; ``tolerance > 0``."""
     de = ctx.md.defaultExperiment
@@ -174,7 +198,12 @@ def default_experiment(ctx: CheckContext) -> Outcome:
     return Outcome.ok(text)
 
 
-@register("capability-flags", "model", "the capability flags are consistent with each other")
+@register(
+    "capability-flags",
+    "model",
+    "the capability flags are consistent with each other",
+    clause="FMI 2.0 §4.3.1 (canSerializeFMUstate = true requires canGetAndSetFMUstate = true)",
+)
 def capability_flags(ctx: CheckContext) -> Outcome:
     """``canSerializeFMUstate`` needs ``canGetAndSetFMUstate``; lists what is verified where."""
     cs = ctx.md.coSimulation
@@ -210,3 +239,57 @@ def capability_flags(ctx: CheckContext) -> Outcome:
     return Outcome.ok(
         "claims " + (", ".join(notes) if notes else "no optional capability"), **flags
     )
+
+
+def _structure_problems(root: ET.Element) -> list[str]:
+    """What is wrong with ``<ModelStructure>`` (indices are 1-based into ``ModelVariables``)."""
+    variables = root.findall("ModelVariables/ScalarVariable")
+    count = len(variables)
+    problems = []
+    for section in ("Outputs", "Derivatives", "InitialUnknowns"):
+        for unknown in root.findall(f"ModelStructure/{section}/Unknown"):
+            index = unknown.get("index", "")
+            if not index.isdigit() or not 1 <= int(index) <= count:
+                problems.append(
+                    f"{section}: Unknown index={index!r} names no variable (there are {count})"
+                )
+            for entry in (unknown.get("dependencies") or "").split():
+                if not entry.isdigit() or not 1 <= int(entry) <= count:
+                    problems.append(
+                        f"{section}: Unknown index={index!r} depends on {entry!r}, "
+                        f"which names no variable"
+                    )
+    outputs = {str(k) for k, v in enumerate(variables, 1) if v.get("causality") == "output"}
+    listed = [u.get("index", "") for u in root.findall("ModelStructure/Outputs/Unknown")]
+    missing = sorted(outputs - set(listed), key=int)
+    if missing:
+        names = [variables[int(k) - 1].get("name", "?") for k in missing]
+        problems.append(f"Outputs omits the output(s) {_listing(names)}")
+    extra = [k for k in listed if k.isdigit() and k not in outputs and 1 <= int(k) <= count]
+    if extra:
+        names = [variables[int(k) - 1].get("name", "?") for k in extra]
+        problems.append(f"Outputs lists variable(s) that are not outputs: {_listing(names)}")
+    if len(listed) != len(set(listed)):
+        problems.append("Outputs lists a variable twice")
+    return problems
+
+
+@register(
+    "model-structure",
+    "model",
+    "the ModelStructure refers to existing variables and lists every output",
+    clause="FMI 2.0 §2.2.8 (ModelStructure: Outputs has exactly one Unknown per output; index "
+    "and dependencies are 1-based indices into ModelVariables)",
+    in_process=True,
+)
+def model_structure(ctx: CheckContext) -> Outcome:
+    """Read ``<ModelStructure>`` from the XML itself (fmpy's reader fails on a bad index)."""
+    try:
+        root = ET.parse(Path(ctx.unzip_dir, "modelDescription.xml")).getroot()
+    except ET.ParseError as error:
+        raise CheckFailure(f"modelDescription.xml is not well-formed XML: {error}") from error
+    problems = _structure_problems(root)
+    if problems:
+        raise CheckFailure(f"{len(problems)} problem(s): " + "; ".join(problems), problems=problems)
+    outputs = len(root.findall("ModelStructure/Outputs/Unknown"))
+    return Outcome.ok(f"{outputs} outputs listed; every index and dependency names a variable")

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .checks import CheckContext, Outcome, register
-from .harness import CheckFailure, Drive, Trajectory
+from .harness import CheckFailure, Drive, Trajectory, fmt_time
 
 DEFAULT_RTOL = 1e-6
 DEFAULT_ATOL = 1e-9
@@ -261,7 +261,9 @@ def compare(
     run_t = np.asarray(trajectory.times)
     run = trajectory.array()
     if times[-1] > run_t[-1] * (1 + 1e-12) + 1e-12:
-        raise CheckFailure(f"the run ended at t={run_t[-1]:g} before the reference ({times[-1]:g})")
+        raise CheckFailure(
+            f"the run ended at t={fmt_time(run_t[-1])} before the reference ({fmt_time(times[-1])})"
+        )
     table = []
     for j, name in enumerate(names):
         rtol, atol = tolerances.get(name, default)
@@ -288,7 +290,12 @@ def compare(
     return table
 
 
-@register("regression", "regression", "outputs match the stored reference within tolerances")
+@register(
+    "regression",
+    "regression",
+    "outputs match the stored reference within tolerances",
+    kind="regression",
+)
 def regression(ctx: CheckContext) -> Outcome:
     """Run with ``{model}_in.csv`` and compare with ``{model}_ref.csv`` signal by signal."""
     if not ctx.options.reference:
@@ -313,7 +320,7 @@ def regression(ctx: CheckContext) -> Outcome:
 
     def describe(row: dict) -> str:
         return (
-            f"{row['signal']} max |Δ|={row['max_abs_deviation']:.3g} at t={row['time']:g} "
+            f"{row['signal']} max |Δ|={row['max_abs_deviation']:.3g} at t={fmt_time(row['time'])} "
             f"(tol {row['atol']:g} + {row['rtol']:g}·|ref|)"
         )
 

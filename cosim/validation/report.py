@@ -15,9 +15,17 @@ from .runner import FmuReport
 
 __all__ = ["format_table", "write_json", "write_junit"]
 
-_MARK = {"pass": "PASS", "fail": "FAIL", "skip": "skip", "error": "ERROR"}
+_MARK = {
+    "pass": "PASS",
+    "fail": "FAIL",
+    "warn": "WARN",
+    "skip": "skip",
+    "not-run": "not run",
+    "error": "ERROR",
+}
 
 
+_JUNIT_TAG = {"fail": "failure", "error": "error", "skip": "skipped", "not-run": "skipped"}
 _NOT_XML = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
 
 
@@ -61,7 +69,11 @@ def format_table(reports: Sequence[FmuReport], width: int | None = None) -> str:
             if signals:
                 lines.append("")
                 lines.append(_deviation_table(signals))
-        clipped = [r for r in results if not r.passed and _clip(r.detail, detail_w) != r.detail]
+        clipped = [
+            r
+            for r in results
+            if r.verdict in ("fail", "warn", "error") and _clip(r.detail, detail_w) != r.detail
+        ]
         for r in clipped:  # the whole text of every failure the table had to cut
             lines.append("")
             lines += textwrap.wrap(
@@ -73,7 +85,8 @@ def format_table(reports: Sequence[FmuReport], width: int | None = None) -> str:
         verdict = "PASSED" if report.passed else "FAILED"
         lines.append(
             f"  {verdict}: {counts['pass']} passed, {counts['fail']} failed, "
-            f"{counts['error']} errors, {counts['skip']} not applicable"
+            f"{counts['warn']} warnings, {counts['not-run']} not run, {counts['error']} errors, "
+            f"{counts['skip']} not applicable"
         )
         lines.append("")
     return "\n".join(lines)
@@ -119,7 +132,9 @@ def write_junit(reports: Sequence[FmuReport], path: Path) -> None:
     """Write JUnit XML: one ``<testsuite>`` per FMU, one ``<testcase>`` per check.
 
     A failed check becomes ``<failure>``, a check that could not run ``<error>``, a check not
-    applicable to the FMU ``<skipped>``; the detail is both the message and the text.
+    applicable to the FMU ``<skipped>``, a check prevented by another check's failure
+    ``<skipped>`` with its "not run: ..." message; a warning passes, its detail in
+    ``<system-out>``. The detail is both the message and the text.
     """
     suites = ET.Element("testsuites", name="neurofmu validate")
     totals = {"tests": 0, "failures": 0, "errors": 0, "skipped": 0, "time": 0.0}
@@ -129,7 +144,7 @@ def write_junit(reports: Sequence[FmuReport], path: Path) -> None:
             "tests": len(results),
             "failures": sum(r.verdict == "fail" for r in results),
             "errors": sum(r.verdict == "error" for r in results),
-            "skipped": sum(r.verdict == "skip" for r in results),
+            "skipped": sum(r.verdict in ("skip", "not-run") for r in results),
             "time": sum(r.duration for r in results),
         }
         for key, value in counts.items():
@@ -148,7 +163,9 @@ def write_junit(reports: Sequence[FmuReport], path: Path) -> None:
                 name=r.name,
                 time=_attr(r.duration),
             )
-            tag = {"fail": "failure", "error": "error", "skip": "skipped"}.get(r.verdict)
+            tag = _JUNIT_TAG.get(r.verdict)
+            if r.verdict == "warn":
+                ET.SubElement(case, "system-out").text = _xml_text(f"WARNING: {r.detail}")
             if tag:
                 element = ET.SubElement(case, tag, message=_xml_text(_clip(r.detail, 500)))
                 extra = r.data.get("stderr") or r.data.get("traceback") or ""

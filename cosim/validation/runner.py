@@ -2,25 +2,30 @@
 
 A worker that dies from a signal is reported as "host process died with signal 11 (SIGSEGV)
 during fmi2DoStep", the call read from the worker's progress file; a worker that hangs is
-killed after ``timeout`` seconds. The validator itself never loads the FMU's binary.
+killed after ``timeout`` seconds. The validator itself never loads the FMU's binary: the checks
+that only read the archive run in its process, first; when the archive cannot be read, that is
+reported once and every other check is "not run". When the validator is stopped (SIGTERM,
+SIGINT) it kills its workers' process groups and removes its temporary folder before it exits.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from .checks import Options, load_all
-from .harness import RETURNED, CallTracker
+from .checks import Check, CheckContext, Options, Outcome, load_all
+from .harness import RETURNED, CallTracker, CheckFailure
 
 __all__ = ["CheckResult", "FmuReport", "validate_fmu"]
 
@@ -38,11 +43,12 @@ class CheckResult:
     detail: str
     duration: float = 0.0
     data: dict = field(default_factory=dict)
+    kind: str = "compliance"
 
     @property
     def passed(self) -> bool:
-        """True unless the verdict is fail or error (skip passes)."""
-        return self.verdict in ("pass", "skip")
+        """True for pass, warn (a policy finding under the default policy) and skip."""
+        return self.verdict in ("pass", "warn", "skip")
 
 
 @dataclass
@@ -55,7 +61,7 @@ class FmuReport:
 
     @property
     def passed(self) -> bool:
-        """True when no check failed."""
+        """True when no check failed, could not run, or was prevented by a defect."""
         return all(result.passed for result in self.results)
 
     def verdicts(self) -> dict[str, str]:
@@ -99,8 +105,98 @@ def _tail(text: bytes, lines: int = 15) -> str:
     return "\n".join(text.decode("utf-8", "replace").strip().splitlines()[-lines:])
 
 
+class Stopped(Exception):
+    """The validator received SIGTERM (SIGINT raises KeyboardInterrupt)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"stopped by {_signal_name(signum)}")
+        self.signum = signum
+
+
+class _Workers:
+    """The live worker processes, so that a stopped validator can kill their process groups."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._live: set[subprocess.Popen] = set()
+        self.stopping = False
+
+    def start(self, argv: list[str], env: dict[str, str]) -> subprocess.Popen:
+        with self._lock:
+            if self.stopping:
+                raise Stopped(signal.SIGTERM)
+            process = subprocess.Popen(
+                argv,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                env=env,
+                start_new_session=True,  # a timeout kills the worker and anything it started
+            )
+            self._live.add(process)
+            return process
+
+    def done(self, process: subprocess.Popen) -> None:
+        with self._lock:
+            self._live.discard(process)
+
+    def kill_all(self) -> None:
+        """Stop starting workers; SIGKILL the process group of every live one and reap it."""
+        with self._lock:
+            self.stopping = True
+            live = list(self._live)
+        for process in live:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(process.pid, signal.SIGKILL)
+        for process in live:
+            with contextlib.suppress(Exception):
+                process.wait(timeout=10)
+
+
+@contextlib.contextmanager
+def _stop_on_sigterm() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Stopped` in the main thread while validating."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise Stopped(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _result(check: Check, outcome: dict, options: Options, duration: float) -> CheckResult:
+    """A check's reported result from its outcome: a policy finding warns unless strict."""
+    verdict = outcome["verdict"]
+    policy = outcome.get("policy")
+    if verdict == "fail":
+        is_policy = policy if policy is not None else check.kind in ("policy", "probe")
+        if is_policy and options.policy != "strict":
+            verdict = "warn"
+    return CheckResult(
+        check.name,
+        check.group,
+        check.summary,
+        verdict,
+        outcome["detail"],
+        duration,
+        outcome.get("data") or {},
+        check.kind,
+    )
+
+
 def run_check(
-    name: str, fmu: Path, unzip_dir: Path, options: Options, timeout: float, scratch: Path
+    name: str,
+    fmu: Path,
+    unzip_dir: Path,
+    options: Options,
+    timeout: float,
+    scratch: Path,
+    workers: _Workers | None = None,
 ) -> CheckResult:
     """Run check ``name`` in a new worker process and return its result.
 
@@ -116,8 +212,11 @@ def run_check(
         Seconds after which the worker is killed.
     scratch : Path
         Folder for the job, progress and result files of this check.
+    workers : _Workers or None
+        Registry of live workers (killed when the validator is stopped).
     """
     check = load_all()[name]
+    workers = _Workers() if workers is None else workers
     folder = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=scratch))
     progress, result_path, job_path = folder / "progress", folder / "result.json", folder / "job"
     job = {
@@ -127,6 +226,7 @@ def run_check(
         "options": asdict(options),
         "progress": str(progress),
         "result": str(result_path),
+        "clean_exit": check.clean_exit,
     }
     job_path.write_text(json.dumps(job))
     env = dict(os.environ)
@@ -134,34 +234,65 @@ def run_check(
         [str(_PACKAGE_ROOT), *filter(None, [env.get("PYTHONPATH")])]
     )
     started = time.perf_counter()
-    process = subprocess.Popen(
-        [sys.executable, "-m", "cosim.validation.worker", str(job_path)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        env=env,
-        start_new_session=True,  # so a timeout can kill the worker and anything it started
-    )
+    process = workers.start([sys.executable, "-m", "cosim.validation.worker", str(job_path)], env)
     timed_out = False
     try:
-        _, stderr = process.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        timed_out = True
-        os.killpg(process.pid, signal.SIGKILL)
-        _, stderr = process.communicate()
+        try:
+            _, stderr = process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            timed_out = True
+            os.killpg(process.pid, signal.SIGKILL)
+            _, stderr = process.communicate()
+    finally:
+        workers.done(process)
     duration = time.perf_counter() - started
     phase = describe_phase(CallTracker.read(progress))
-    base = {"name": name, "group": check.group, "summary": check.summary, "duration": duration}
-    if result_path.is_file():
-        outcome = json.loads(result_path.read_text())
-        return CheckResult(**base, **outcome)
     code = process.returncode
+    if result_path.is_file() and not timed_out:
+        outcome = json.loads(result_path.read_text())
+        if check.clean_exit and code != 0 and outcome["verdict"] == "pass":
+            how = (
+                f"died with signal {-code} ({_signal_name(-code)})"
+                if code < 0
+                else f"exited with code {code}"
+            )
+            outcome = {
+                "verdict": "fail",
+                "detail": f"after a complete life cycle the host process {how} at its normal "
+                "exit (finalisers, atexit handlers, static destructors)",
+                "data": {"stderr": _tail(stderr)},
+                "policy": False,
+            }
+        return _result(check, outcome, options, duration)
     if timed_out:
         detail = f"timed out after {timeout:g} s {phase}"
     elif code is not None and code < 0:
         detail = f"host process died with signal {-code} ({_signal_name(-code)}) {phase}"
     else:
         detail = f"host process exited with code {code} {phase}"
-    return CheckResult(**base, verdict="fail", detail=detail, data={"stderr": _tail(stderr)})
+    outcome = {"verdict": "fail", "detail": detail, "data": {"stderr": _tail(stderr)}}
+    outcome["policy"] = False  # a crash or a hang fails whatever the check's kind
+    return _result(check, outcome, options, duration)
+
+
+def _run_in_process(check: Check, ctx: CheckContext, options: Options) -> CheckResult:
+    """Run a check that only reads the archive, in this process."""
+    started = time.perf_counter()
+    try:
+        outcome = check.function(ctx)
+    except CheckFailure as error:
+        outcome = Outcome("fail", str(error), error.data, error.policy)
+    raw = {
+        "verdict": outcome.verdict,
+        "detail": outcome.detail,
+        "data": outcome.data,
+        "policy": outcome.policy,
+    }
+    return _result(check, raw, options, time.perf_counter() - started)
+
+
+def _not_run(check: Check, detail: str) -> CheckResult:
+    return CheckResult(check.name, check.group, check.summary, "not-run", detail, kind=check.kind)
 
 
 def validate_fmu(
@@ -180,7 +311,7 @@ def validate_fmu(
     checks : sequence of str or None
         Check names in the order to report them; default all registered checks.
     options : Options or None
-        Reference folder, update flag and run lengths.
+        Reference folder, update flag, run lengths and policy.
     jobs : int
         Worker processes running at the same time.
     timeout : float
@@ -190,26 +321,60 @@ def validate_fmu(
     -------
     FmuReport
         One result per check, in the order of ``checks``.
+
+    Raises
+    ------
+    Stopped, KeyboardInterrupt
+        When the validator receives SIGTERM or SIGINT; its workers are killed and its temporary
+        folder is removed first.
     """
-    from fmpy import extract
+    from .archive import ARCHIVE_CHECK
 
     registry = load_all()
     names = list(registry) if checks is None else list(checks)
     options = Options() if options is None else options
     fmu = Path(fmu).resolve()
-    with tempfile.TemporaryDirectory(prefix="neurofmu-validate-") as scratch:
+    workers = _Workers()
+    results: dict[str, CheckResult] = {}
+    with _stop_on_sigterm(), tempfile.TemporaryDirectory(prefix="neurofmu-validate-") as scratch:
         unzip_dir = Path(scratch, "fmu")
-        try:
-            extract(str(fmu), str(unzip_dir))
-        except Exception as error:
-            failed = CheckResult(
-                "fmu-archive", "model", "the FMU is a readable ZIP archive", "fail", str(error)
-            )
-            return FmuReport(str(fmu), fmu.stem, [failed])
+        ctx = CheckContext(fmu, unzip_dir, None, CallTracker(None), options)
+        archive = _run_in_process(registry[ARCHIVE_CHECK], ctx, options)
+        results[ARCHIVE_CHECK] = archive
+        problem = archive.verdict != "pass"
+        described = (unzip_dir / "modelDescription.xml").is_file()
+        for name in names:
+            check = registry[name]
+            if name == ARCHIVE_CHECK or not check.in_process:
+                continue
+            if described:
+                results[name] = _run_in_process(check, ctx, options)
+            else:
+                results[name] = _not_run(
+                    check, "not run: the FMU archive cannot be used (see fmu-archive)"
+                )
+        pending = [n for n in names if n not in results]
+        if problem:
+            for name in pending:
+                results[name] = _not_run(
+                    registry[name], "not run: the FMU archive cannot be used (see fmu-archive)"
+                )
+            pending = []
 
         def one(name: str) -> CheckResult:
-            return run_check(name, fmu, unzip_dir, options, timeout, Path(scratch))
+            return run_check(name, fmu, unzip_dir, options, timeout, Path(scratch), workers)
 
-        with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-            results = list(pool.map(one, names))
-    return FmuReport(str(fmu), fmu.stem, results)
+        pool = ThreadPoolExecutor(max_workers=max(1, jobs))
+        try:
+            futures = {name: pool.submit(one, name) for name in pending}
+            for name, future in futures.items():
+                results[name] = future.result()
+        except BaseException:
+            workers.kill_all()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+    ordered = [results[name] for name in names if name in results]
+    if problem and ARCHIVE_CHECK not in names:  # the one failure the others depend on
+        ordered.insert(0, results[ARCHIVE_CHECK])
+    return FmuReport(str(fmu), fmu.stem, ordered)

@@ -6,7 +6,9 @@ Usage (by :mod:`cosim.validation.runner` only)::
 
 ``JOB.json`` holds ``check``, ``fmu``, ``unzip_dir``, ``options``, ``progress`` (the file the FMI
 call in progress is written to) and ``result`` (where the outcome goes). The worker leaves with
-``os._exit`` right after writing the result, so nothing of the FMU runs at interpreter shutdown.
+``os._exit`` right after writing the result, so nothing of the FMU runs at interpreter shutdown,
+except for a check registered with ``clean_exit``: its worker exits normally (``atexit``
+handlers, finalisers, the libraries' static destructors), and the runner judges its exit status.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ def _outcome_dict(job: dict) -> dict:
     from fmpy.fmi1 import FMICallException
 
     from .checks import CheckContext, Options, Outcome, load_all
-    from .harness import CallTracker, CheckFailure, describe_call_error
+    from .harness import CallTracker, CheckFailure, NotRun, describe_call_error
 
     tracker = CallTracker(Path(job["progress"]))
     check = load_all()[job["check"]]
@@ -42,8 +44,10 @@ def _outcome_dict(job: dict) -> dict:
     )
     try:
         outcome = check.function(ctx)
+    except NotRun as error:
+        outcome = Outcome.not_run(str(error))
     except CheckFailure as error:
-        outcome = Outcome("fail", str(error), error.data)
+        outcome = Outcome("fail", str(error), error.data, error.policy)
     except FMICallException as error:
         outcome = Outcome("fail", describe_call_error(error, ctx.log))
     except Exception as error:
@@ -52,11 +56,17 @@ def _outcome_dict(job: dict) -> dict:
             f"{type(error).__name__}: {error}",
             {"traceback": traceback.format_exc(limit=8)},
         )
-    return {"verdict": outcome.verdict, "detail": outcome.detail, "data": outcome.data}
+    return {
+        "verdict": outcome.verdict,
+        "detail": outcome.detail,
+        "data": outcome.data,
+        "policy": outcome.policy,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the job described by ``argv[0]``; always exits through ``os._exit``."""
+    """Run the job described by ``argv[0]``; exits through ``os._exit`` unless a clean exit is
+    what the check is about."""
     argv = sys.argv[1:] if argv is None else argv
     job = json.loads(Path(argv[0]).read_text())
     if resource is not None:  # a crashing FMU must not leave core dumps behind
@@ -68,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     partial.replace(target)
     sys.stdout.flush()
     sys.stderr.flush()
+    if job.get("clean_exit"):
+        sys.exit(0)
     os._exit(0)
 
 

@@ -742,7 +742,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         LOG_ERROR(inst, "fmi2DoStep: the FMU is not initialized (call fmi2ExitInitializationMode)");
         return fmi2Error;
     }
-    if (!isfinite(t0) || !isfinite(h) || h < 0.0) {
+    if (!isfinite(t0) || !isfinite(h) || !(h > 0.0)) { /* FMI 2.0 4.2.2: h must be > 0.0 */
         LOG_ERROR(inst, "fmi2DoStep: invalid communication step [%.17g, +%.17g]", t0, h);
         return fmi2Error;
     }
@@ -764,10 +764,6 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
         return fmi2Error;
     }
     d->time = t0;
-    if (h == 0.0) { /* zero-length step: refresh the outputs, draw no new noise */
-        update_outputs(d);
-        return fmi2OK;
-    }
     t1 = t0 + h;
     limit_torque(d, &tau1, &tau2);
     memcpy(x, d->x, sizeof x);

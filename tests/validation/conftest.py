@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import c_test_fmus
 import pytest
 from validate_test_fmus import DEFECTS, build
 
@@ -45,9 +46,25 @@ def reference_dir() -> Path:
 
 @pytest.fixture(scope="session")
 def our_fmu_reports(plant_fmu: Path, controller_fmu: Path) -> dict[str, FmuReport]:
-    """The full gate on our two FMUs, regression against ``tests/reference``."""
-    options = Options(reference=str(REFERENCE_DIR))
+    """The full gate, ``--policy strict``, on our FMUs; regression against ``tests/reference``."""
+    options = Options(reference=str(REFERENCE_DIR), policy="strict")
     return {
         fmu.stem: validate_fmu(fmu, options=options, jobs=JOBS)
         for fmu in (plant_fmu, controller_fmu)
+    }
+
+
+@pytest.fixture(scope="session")
+def c_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Every variant of the C test FMU (``c_test_fmus.py``), compiled once per session."""
+    folder = tmp_path_factory.mktemp("validate-c-fmus")
+    return {variant: c_test_fmus.build(variant, folder) for variant in c_test_fmus.VARIANTS}
+
+
+@pytest.fixture(scope="session")
+def sound_c_reports(c_fmus: dict[str, Path]) -> dict[str, FmuReport]:
+    """The whole gate (default policy) on the three sound C variants."""
+    return {
+        variant: validate_fmu(c_fmus[variant], jobs=JOBS, timeout=60)
+        for variant in ("sound", "terminates", "feedthrough")
     }

@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
 
 import pytest
 
 from cosim.validation import CheckResult, FmuReport, main, validate_fmu
 from cosim.validation.checks import load_all
+from cosim.validation.harness import CallTracker
 from cosim.validation.report import write_junit
 
 
@@ -105,14 +111,103 @@ def test_python_dash_m_lists_every_check():
         text=True,
         check=True,
     ).stdout
-    names = [line.split()[0] for line in listing.splitlines()]
-    assert names == list(load_all())
-    assert len(names) == 15
+    rows = [line.split() for line in listing.splitlines()]
+    assert [row[0] for row in rows] == list(load_all())
+    kinds = {row[0]: row[2] for row in rows}
+    assert kinds["units"] == kinds["non-finite-inputs"] == kinds["default-experiment"] == "policy"
+    assert kinds["probe-step-size"] == "probe"
+    assert kinds["fmpy-validation"] == kinds["instantiate"] == "compliance"
 
 
 def test_neurofmu_validate_subcommand_runs_the_gate(test_fmus, capsys):
     from cosim.cli import main as neurofmu
 
     assert neurofmu(["validate", str(test_fmus[None]), "--check", "units"]) == 0
-    assert neurofmu(["validate", str(test_fmus["missing_unit"]), "--check", "units"]) == 1
+    missing_unit = ["validate", str(test_fmus["missing_unit"]), "--check", "units"]
+    assert neurofmu(missing_unit) == 0  # a policy finding: a warning by default
+    assert "WARN" in capsys.readouterr().out
+    assert neurofmu([*missing_unit, "--policy", "strict"]) == 1
     assert "failed: VtSpringMissingUnit" in capsys.readouterr().out
+    assert neurofmu([*missing_unit, "--strict"]) == 1
+
+
+def test_an_archive_without_model_description_is_reported_once(tmp_path, capsys):
+    fmu = tmp_path / "Empty.fmu"
+    with zipfile.ZipFile(fmu, "w") as archive:
+        archive.writestr("binaries/linux64/Empty.so", b"")
+    assert main([str(fmu), "--json", str(tmp_path / "r.json")]) == 1
+    out = capsys.readouterr().out
+    assert out.count("the archive has no modelDescription.xml at its root") == 1
+    assert "neurofmu-validate-" not in out  # no temporary paths
+    (report,) = json.loads((tmp_path / "r.json").read_text())["fmus"]
+    verdicts = [c["verdict"] for c in report["checks"]]
+    assert verdicts[0] == "fail"
+    assert report["checks"][0]["name"] == "fmu-archive"
+    assert set(verdicts[1:]) == {"not-run"}
+    assert len(verdicts) == len(load_all())
+
+
+def test_a_file_that_is_not_a_zip_is_one_archive_failure(tmp_path):
+    fmu = tmp_path / "Text.fmu"
+    fmu.write_text("not a zip")
+    report = validate_fmu(fmu, ["units", "smoke-run"])
+    assert [(r.name, r.verdict) for r in report.results] == [
+        ("fmu-archive", "fail"),
+        ("units", "not-run"),
+        ("smoke-run", "not-run"),
+    ]
+    assert report.results[0].detail.startswith("not a readable ZIP archive")
+
+
+def _workers_of(job_root: Path) -> list[int]:
+    """Pids of the worker processes whose job file lies under ``job_root``."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"cosim.validation.worker" in argv and any(str(job_root).encode() in a for a in argv):
+            pids.append(int(entry.name))
+    return pids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="reads /proc")
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_stopping_the_gate_kills_its_workers_and_removes_its_temporary_folder(
+    extra_fmus, tmp_path, signum
+):
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch), "PYTHONPATH": str(Path.cwd())}
+    argv = [sys.executable, "-m", "cosim.validation", str(extra_fmus["hang"]), "-j", "2"]
+    argv += ["--check", "smoke-run", "--check", "lifecycle-twice", "--timeout", "600"]
+    gate = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while True:  # until both workers hang inside fmi2DoStep (t >= 0.05 s)
+        progress = list(scratch.glob("neurofmu-validate-*/*/progress"))
+        if len(progress) == 2 and all(CallTracker.read(p) == "fmi2DoStep" for p in progress):
+            break
+        assert gate.poll() is None, "the gate ended before its workers hung"
+        assert time.monotonic() < deadline, "the workers never hung"
+        time.sleep(0.2)
+    workers = _workers_of(scratch)
+    assert len(workers) == 2
+    gate.send_signal(signum)
+    _, err = gate.communicate(timeout=60)
+    assert gate.returncode == 128 + signum
+    name = signal.Signals(signum).name
+    assert f"interrupted by {name}: workers stopped, temporary files removed" in err.decode()
+    assert [pid for pid in workers if _alive(pid)] == []
+    assert list(scratch.iterdir()) == []
