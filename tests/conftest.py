@@ -21,3 +21,11 @@ def controller_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from fmu_controller.build import build_controller_fmu
 
     return build_controller_fmu(tmp_path_factory.mktemp("dist-controller"), n=2)
+
+
+@pytest.fixture(scope="session")
+def native_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``NeuroControllerNative.fmu`` (n = 2), the Python-free twin of ``NeuroController.fmu``."""
+    from fmu_controller.native_fmu.build import build_native_controller_fmu
+
+    return build_native_controller_fmu(tmp_path_factory.mktemp("dist-native"), n=2)

@@ -28,13 +28,5 @@ def unpacked_n3(controller_fmu_n3: Path, tmp_path_factory: pytest.TempPathFactor
 
 
 @pytest.fixture(scope="session")
-def native_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """``NeuroControllerNative.fmu`` (n = 2), the Python-free twin of ``NeuroController.fmu``."""
-    from fmu_controller.native_fmu.build import build_native_controller_fmu
-
-    return build_native_controller_fmu(tmp_path_factory.mktemp("dist-native"), n=2)
-
-
-@pytest.fixture(scope="session")
 def unpacked_native(native_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> Unpacked:
     return Unpacked.of(native_fmu, tmp_path_factory.mktemp("native-unpacked"))

@@ -45,13 +45,23 @@ def reference_dir() -> Path:
 
 
 @pytest.fixture(scope="session")
-def our_fmu_reports(plant_fmu: Path, controller_fmu: Path) -> dict[str, FmuReport]:
-    """The full gate, ``--policy strict``, on our FMUs; regression against ``tests/reference``."""
-    options = Options(reference=str(REFERENCE_DIR), policy="strict")
-    return {
-        fmu.stem: validate_fmu(fmu, options=options, jobs=JOBS)
+def our_fmu_reports(
+    plant_fmu: Path, controller_fmu: Path, native_fmu: Path
+) -> dict[str, FmuReport]:
+    """The full gate, ``--policy strict``, on our three FMUs.
+
+    The plant and the Python controller are compared with their references in
+    ``tests/reference``; the native controller has none of its own (its regression check is not
+    applicable: its agreement with the Python FMU is tested in ``tests/fmu``).
+    """
+    strict = Options(reference=str(REFERENCE_DIR), policy="strict")
+    reports = {
+        fmu.stem: validate_fmu(fmu, options=strict, jobs=JOBS)
         for fmu in (plant_fmu, controller_fmu)
     }
+    native = validate_fmu(native_fmu, options=Options(policy="strict"), jobs=JOBS)
+    reports[native.model] = native
+    return reports
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ import pytest
 from cosim.validation import FmuReport
 from cosim.validation.regression import find_reference, read_csv
 
-MODELS = ("TwoLinkRobot", "NeuroController")
+MODELS = ("TwoLinkRobot", "NeuroController")  # the ones with a reference of their own
 
 
 def _problems(report: FmuReport) -> list[str]:
@@ -24,11 +24,14 @@ def _problems(report: FmuReport) -> list[str]:
     return [f"{r.name}: {r.detail}" for r in report.results if not r.passed]
 
 
-@pytest.mark.parametrize("model", MODELS)
-def test_our_fmu_passes_every_check(our_fmu_reports, model):
+@pytest.mark.parametrize("model", [*MODELS, "NeuroControllerNative"])
+def test_our_fmu_passes_every_check_with_policy_strict(our_fmu_reports, model):
     report = our_fmu_reports[model]
     assert _problems(report) == []
     assert report.passed
+    verdicts = report.verdicts()
+    expected_skips = {"regression"} if model == "NeuroControllerNative" else set()
+    assert {name for name, v in verdicts.items() if v != "pass"} == expected_skips
 
 
 @pytest.mark.parametrize("model", MODELS)
