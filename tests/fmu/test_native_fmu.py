@@ -369,3 +369,78 @@ def test_misuse_of_the_fmi_api_is_an_error_not_a_crash(unpacked_native: Unpacked
         assert c.status(c.slave.doStep, 0.0, -1.0) == 3
         assert dll.fmi2SerializeFMUstate(component, None, None, 0) == 3
         advance(c, 2)
+
+
+# ----------------------------------------------------------------------------------------
+# other sizes and the closed loop through our master
+# ----------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def unpacked_native_n3(tmp_path_factory: pytest.TempPathFactory) -> Unpacked:
+    """n = 3 with m = 2 QP rows, like the pythonfmu ``controller_fmu_n3``."""
+    fmu = build_native_controller_fmu(tmp_path_factory.mktemp("native-n3"), n=3, n_constraints=2)
+    assert validate_fmu(str(fmu)) == []
+    return Unpacked.of(fmu, tmp_path_factory.mktemp("native-n3-unpacked"))
+
+
+def test_n3_constrained_local_optimal_77_equals_the_pythonfmu_fmu(
+    unpacked_n3: Unpacked, unpacked_native_n3: Unpacked
+):
+    """Structural sizes and the QP of (77) (daqp in C): same interface and outputs as the
+    pythonfmu FMU, and A0 (U1 + U2) ≤ B0 holds."""
+    assert attributes(unpacked_native_n3) == attributes(unpacked_n3)
+    a0 = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    b0 = np.array([0.5, 0.5])
+    values = {"compensator": LOCAL_OPTIMAL, "k_local_optimal": -1.0, "b0[1]": 0.5, "b0[2]": 0.5}
+    values |= {f"a0[{i},{j}]": a0[i - 1, j - 1] for i in (1, 2) for j in (1, 2, 3)}
+
+    def inputs(t: float) -> dict[str, float]:
+        out = {f"x[{i}]": 0.3 * math.sin(t + i) for i in (1, 2, 3)}
+        return out | {f"x_ref[{i}]": 1.0 for i in (1, 2, 3)}
+
+    rows = {}
+    for fmu in (unpacked_n3, unpacked_native_n3):
+        with controller(fmu, logging=False) as c:
+            assert c.initialize(values, inputs(0.0)) == 0, c.errors()
+            rows[fmu.path.name] = []
+            for k in range(40):
+                c.set(inputs(0.01 * k))
+                assert c.step(0.01) == 0, c.errors()
+                u1, u2 = c.vector("u1", 3), c.vector("u2", 3)
+                assert np.all(a0 @ (u1 + u2) <= b0 + 1e-9)
+                rows[fmu.path.name].append(c.outputs())
+    python, native = (np.array(r, dtype=float) for r in rows.values())
+    scale = np.maximum(np.max(np.abs(python), axis=0), 1e-300)
+    np.testing.assert_allclose(native / scale, python / scale, rtol=0, atol=1e-10)
+
+
+def test_velocity_level_loop_through_our_master_is_the_same_with_either_fmu(
+    controller_fmu: Path, native_fmu: Path, plant_fmu: Path, tmp_path: Path
+):
+    """The velocity-level scenario with frozen weights (robot FMU, 1-ms steps, 2 s): the same
+    closed loop, to 1e-12, with either controller FMU. (With learning on, this scenario reaches
+    the projection's fallback to W2⁰ at t ≈ 0.24 s, a discontinuity that the C and NumPy cores
+    take one or two steps apart; learning is compared on bounded open-loop runs above.)"""
+    from cosim.master import Master
+    from cosim.scenario import load_scenario
+
+    for fmu in (controller_fmu, native_fmu, plant_fmu):
+        (tmp_path / fmu.name).write_bytes(fmu.read_bytes())
+    results = []
+    for name in ("NeuroController.fmu", "NeuroControllerNative.fmu"):
+        scenario = load_scenario(
+            "velocity_frozen",
+            overrides=[f'components.controller.fmu="{name}"'],
+            dist=tmp_path,
+            stop_time=2.0,
+        )
+        with Master(scenario.system) as master:
+            outcome = master.run(2.0, scenario.simulation.step_size, 0.01, progress=False)
+        assert not outcome.diverged, outcome.reason
+        results.append(outcome.result)
+    python, native = results
+    assert python.dtype.names == native.dtype.names
+    for column in python.dtype.names:
+        scale = max(float(np.max(np.abs(python[column]))), 1e-300)
+        np.testing.assert_allclose(native[column] / scale, python[column] / scale, atol=1e-12)
