@@ -20,6 +20,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 TARGETS = ("controller", "native", "plant")
+PRESETS = ("paper", "velocity")  # fmu_controller.variables.PRESETS (not imported: no numpy here)
+COMPENSATORS = ("pd", "exact", "approximate", "sliding", "local_optimal", "none")
 
 
 class BuildError(RuntimeError):
@@ -36,7 +38,12 @@ def validate(fmu: Path) -> None:
 
 
 def build(
-    dist: Path, n: int = 2, only: Sequence[str] = TARGETS, n_constraints: int | None = None
+    dist: Path,
+    n: int = 2,
+    only: Sequence[str] = TARGETS,
+    n_constraints: int | None = None,
+    preset: str = "paper",
+    compensator: str | None = None,
 ) -> list[Path]:
     """Build the requested FMUs into ``dist`` and validate them.
 
@@ -51,6 +58,11 @@ def build(
     n_constraints : int, optional
         Rows of the controller's QP constraint ``A0 (U1 + U) <= B0`` of (77) (structural);
         default: none, the paper's unconstrained configuration.
+    preset : {"paper", "velocity"}
+        Parameter defaults of both controller FMUs: the paper's printed (position-level)
+        configuration, or ``ControllerConfig.velocity_level(compensator)`` for a robot.
+    compensator : str, optional
+        The velocity preset's compensator (default: local optimal).
 
     Returns
     -------
@@ -66,12 +78,20 @@ def build(
     if "controller" in only:
         from fmu_controller.build import build_controller_fmu
 
-        built.append(build_controller_fmu(dist, n=n, n_constraints=n_constraints))
+        built.append(
+            build_controller_fmu(
+                dist, n=n, n_constraints=n_constraints, preset=preset, compensator=compensator
+            )
+        )
     if "native" in only:
         from fmu_controller.native_fmu.build import NativeBuildError, build_native_controller_fmu
 
         try:
-            built.append(build_native_controller_fmu(dist, n=n, n_constraints=n_constraints))
+            built.append(
+                build_native_controller_fmu(
+                    dist, n=n, n_constraints=n_constraints, preset=preset, compensator=compensator
+                )
+            )
         except NativeBuildError as error:
             raise BuildError(str(error)) from error
     for fmu in built:
@@ -90,6 +110,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--only", choices=TARGETS, action="append", help="build only this FMU (repeatable)"
     )
+    parser.add_argument(
+        "--preset",
+        choices=PRESETS,
+        default="paper",
+        help="parameter defaults of the controller FMUs: the paper's printed position-level "
+        "configuration (default), or velocity level, the one to use on a robot",
+    )
+    parser.add_argument(
+        "--compensator",
+        choices=COMPENSATORS,
+        default=None,
+        help="compensator of the velocity preset (default: local_optimal)",
+    )
     args = parser.parse_args(argv)
     if args.n < 1:
         print(f"build_fmu: --n: must be a positive integer, got {args.n}", file=sys.stderr)
@@ -99,13 +132,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"build_fmu: --n-constraints: must be >= 0, got {args.n_constraints}", file=sys.stderr
         )
         return 2
+    if args.compensator is not None and args.preset != "velocity":
+        print("build_fmu: --compensator: only with --preset velocity", file=sys.stderr)
+        return 2
     try:
         targets = args.only or TARGETS
-        for fmu in build(args.dist, n=args.n, only=targets, n_constraints=args.n_constraints):
+        for fmu in build(
+            args.dist,
+            n=args.n,
+            only=targets,
+            n_constraints=args.n_constraints,
+            preset=args.preset,
+            compensator=args.compensator,
+        ):
             print(f"built and validated {fmu}")
     except BuildError as error:
         print(f"build_fmu: {error}", file=sys.stderr)
         return 1
+    except ValueError as error:  # e.g. the velocity preset for n != 2
+        print(f"build_fmu: {error}", file=sys.stderr)
+        return 2
     return 0
 
 

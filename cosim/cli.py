@@ -8,10 +8,12 @@ non-zero exit code; results written before an error are kept. A diverged run is 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 from .errors import ScenarioError, SimulationError
 
@@ -55,17 +57,24 @@ def _cmd_build(args: argparse.Namespace) -> int:
         argv += ["--n", str(args.n)]
     if args.n_constraints is not None:
         argv += ["--n-constraints", str(args.n_constraints)]
+    argv += ["--preset", args.preset]
+    if args.compensator is not None:
+        argv += ["--compensator", args.compensator]
     return build_fmu.main(argv)
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from .scenario import find_scenario, list_scenarios, read_scenario_data
+    from .scenario import list_scenarios, read_scenario_data
 
-    del find_scenario
+    rows = []
     for path in list_scenarios():
         data = read_scenario_data(path)
         stop = data.get("simulation", {}).get("stop_time", "?")
-        print(f"{path.stem:<16} T = {stop:>6} s  {data.get('description', '')}")
+        rows.append((path.stem, f"T = {stop} s", str(data.get("description", ""))))
+    name_width = max(len(r[0]) for r in rows)
+    stop_width = max(len(r[1]) for r in rows)
+    for name, stop, description in rows:
+        print(f"{name:<{name_width}}  {stop:>{stop_width}}  {description}")
     return 0
 
 
@@ -145,17 +154,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .plots import plot_overview, plot_tracking
-    from .results import read_result
+    from .results import ResultFileError, read_result
 
     path = Path(args.result)
-    if not path.is_file():
-        return _fail(f"{path}: no such result file")
-    result = read_result(path)
+    try:  # both files are read before any figure is drawn
+        result = read_result(path)
+        runs = [(path.stem, result)]
+        if args.baseline:
+            runs.append((Path(args.baseline).stem, read_result(Path(args.baseline))))
+    except ResultFileError as error:
+        return _fail(str(error))
+    if not len(result):
+        return _fail(f"{path}: no rows to plot (the run failed before its first step)")
     out = Path(args.out) if args.out else path.parent / "figures"
     written = plot_overview(result, out / f"{path.stem}_overview", title=path.stem)
-    runs = [(path.stem, result)]
-    if args.baseline:
-        runs.append((Path(args.baseline).stem, read_result(Path(args.baseline))))
     for joint in (1, 2):
         written += plot_tracking(runs, joint, out / f"{path.stem}_theta{joint}", title=path.stem)
     for p in written:
@@ -247,16 +259,20 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(f"demo: {len(jobs)} scenarios on {args.jobs} worker(s) -> {out}", flush=True)
     from tqdm import tqdm
 
-    with tqdm(total=len(jobs), desc="demo", unit="run", delay=1.0, disable=None) as bar:
+    bar = tqdm(total=len(jobs), desc="demo", unit="run", disable=None)
+    done = [0]  # scenarios finished (a disabled bar does not count)
+    with bar, _heartbeat(bar, started, lambda: f"{done[0]}/{len(jobs)} scenarios done"):
         if args.jobs > 1:
             with ProcessPoolExecutor(max_workers=args.jobs) as pool:
                 futures = {pool.submit(_run_one, job): job[0] for job in jobs}
                 for future in _as_completed(futures):
                     failures += _report_one(futures[future], future, write=bar.write)
+                    done[0] += 1
                     bar.update()
         else:
             for job in jobs:
                 failures += _report_one(job[0], None, job, write=bar.write)
+                done[0] += 1
                 bar.update()
     if args.learning_map:
         from .learning_map import run_learning_map
@@ -270,6 +286,44 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     index = write_report(out, report, title="Reproduction of Section 4")
     print(f"wrote {index}; demo took {time.perf_counter() - started:.0f} s", flush=True)
     return 1 if failures else 0
+
+
+#: Seconds between the demo's progress lines when stderr is not a terminal (no bar there).
+HEARTBEAT_SECONDS = 30.0
+
+
+@contextlib.contextmanager
+def _heartbeat(
+    bar: Any, started: float, state: Callable[[], str], every: float | None = None
+) -> Iterator[None]:
+    """Keep the demo's progress visible while scenarios run (a run can take minutes).
+
+    On a terminal the bar is redrawn every second, so its elapsed time moves from the start;
+    elsewhere (a CI log) a line ``demo: 3/17 scenarios done, 95 s`` is printed every
+    :data:`HEARTBEAT_SECONDS`.
+    """
+    import threading
+
+    every = HEARTBEAT_SECONDS if every is None else every
+    stop = threading.Event()
+
+    def tick() -> None:
+        last = time.perf_counter()
+        while not stop.wait(1.0 if not bar.disable else min(every, 1.0)):
+            now = time.perf_counter()
+            if not bar.disable:
+                bar.refresh()
+            elif now - last >= every:
+                print(f"demo: {state()}, {now - started:.0f} s", flush=True)
+                last = now
+
+    thread = threading.Thread(target=tick, name="demo-progress", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
 
 
 def _as_completed(futures: dict):
@@ -337,6 +391,8 @@ def _version() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``neurofmu``."""
+    from build_fmu import COMPENSATORS, PRESETS, TARGETS
+
     from .options import count, positive_float, positive_int
 
     parser = argparse.ArgumentParser(
@@ -378,8 +434,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--only",
         action="append",
-        choices=("controller", "plant"),
-        help="build only this FMU (repeatable; default: both)",
+        choices=TARGETS,
+        help="build only this FMU (repeatable; default: all)",
+    )
+    p.add_argument(
+        "--preset",
+        choices=PRESETS,
+        default="paper",
+        help="parameter defaults of the controller FMUs (default: paper, the printed "
+        "position-level configuration; velocity: the one to use on a robot, see docs/fmu.md)",
+    )
+    p.add_argument(
+        "--compensator",
+        choices=COMPENSATORS,
+        default=None,
+        help="compensator of the velocity preset (default: local_optimal)",
     )
     p.set_defaults(func=_cmd_build)
 
@@ -503,6 +572,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(str(error), 1)
     except KeyboardInterrupt:
         return _fail("interrupted; results written so far are kept", 130)
+    except BrokenPipeError:  # `neurofmu info X | head`: the reader left, that is all
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except Exception as error:  # one line; NEUROFMU_DEBUG=1 shows the traceback
         import os
 

@@ -178,7 +178,11 @@ class _Slave:
         self.component = component
         path = component.fmu
         if not path.is_file():
-            raise ScenarioError(f"components.{self.name}.fmu", f"no such file {str(path)!r}")
+            raise ScenarioError(
+                f"components.{self.name}.fmu",
+                f"no such file {str(path)!r} (build the FMUs with `python build_fmu.py`, or "
+                "pass --dist FOLDER where they are)",
+            )
         try:
             self.model_description = read_model_description(str(path), validate=False)
         except Exception as error:
@@ -392,6 +396,30 @@ class Master:
         slave = self.slaves[element]
         return [f"{element}.{v}" for v in slave.resolve(variable, where)]
 
+    def _size_mismatch(self, connection: Any, ends: list[str], starts: list[str]) -> str:
+        """Which FMU has which size, and how to rebuild the one that does not fit."""
+        sides = []
+        hint = ""
+        for signal, count in ((connection.end, len(ends)), (connection.start, len(starts))):
+            element = split_signal(signal)[0]
+            if element not in self.slaves:
+                sides.append(f"{signal} has {count}")
+                continue
+            slave = self.slaves[element]
+            n = slave.variables.get("n")
+            structural = n is not None and n.variability == "constant" and n.start is not None
+            size = f" (built with n = {n.start})" if structural else ""
+            sides.append(f"{signal} of {slave.component.fmu} has {count}{size}")
+            if structural:
+                other = len(starts) if signal == connection.end else len(ends)
+                folder = slave.component.fmu.parent
+                hint = (
+                    f"; rebuild {slave.component.fmu.name} for n = {other} (python build_fmu.py "
+                    f"--only controller --n {other} --dist {folder}) or point --dist at FMUs "
+                    "built for each other"
+                )
+        return "sizes differ: " + ", ".join(sides) + hint
+
     def _plan(self) -> None:
         system = self.system
         pairs: list[tuple[str, str]] = []  # (end, start) full signal names
@@ -400,9 +428,7 @@ class Master:
             ends = self._signal_names(connection.end, where)
             starts = self._signal_names(connection.start, where)
             if len(ends) != len(starts):
-                raise ScenarioError(
-                    where, f"{len(ends)} inputs but {len(starts)} outputs in {connection.start}"
-                )
+                raise ScenarioError(where, self._size_mismatch(connection, ends, starts))
             if len(ends) > 1 and [_indices(e) for e in ends] != [_indices(s) for s in starts]:
                 raise ScenarioError(where, f"indices do not match those of {connection.start}")
             pairs.extend(zip(ends, starts, strict=True))

@@ -105,15 +105,49 @@ class ResultFiles:
             self.discard()
 
 
+class ResultFileError(ValueError):
+    """A file that is not a result CSV of :func:`write_result` (the message names the file)."""
+
+
 def read_result(path: Path) -> np.ndarray:
-    """Read a CSV written by :func:`write_result` back into a structured array."""
-    with Path(path).open(newline="") as handle:
-        names = next(csv.reader(handle))
-        rest = handle.read()
+    """Read a CSV written by :func:`write_result` back into a structured array.
+
+    Raises
+    ------
+    ResultFileError
+        For a missing file, a folder, an empty file, a file that is not such a CSV (no header
+        starting with ``time``, non-numeric rows) -- one line naming the file.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ResultFileError(f"{path}: is a folder, not a result CSV")
+    if not path.is_file():
+        raise ResultFileError(f"{path}: no such result file")
+    try:
+        with path.open(newline="") as handle:
+            names = next(csv.reader(handle), None)
+            rest = handle.read()
+    except (UnicodeDecodeError, csv.Error):
+        raise ResultFileError(f"{path}: not a result CSV (not text)") from None
+    if not names:
+        raise ResultFileError(f"{path}: empty file, not a result CSV")
+    if names[0] != "time":
+        raise ResultFileError(
+            f"{path}: not a result CSV: its first column is {names[0][:40]!r}, not 'time'"
+        )
     dtype = np.dtype([(n, np.float64) for n in names])
     if not rest.strip():  # a run that failed before its first row
         return np.empty(0, dtype=dtype)
-    data = np.loadtxt(io.StringIO(rest), delimiter=",", ndmin=2)
+    try:
+        data = np.loadtxt(io.StringIO(rest), delimiter=",", ndmin=2)
+    except ValueError as error:
+        detail = str(error).splitlines()[0]
+        raise ResultFileError(f"{path}: not a result CSV: {detail}") from None
+    if data.shape[1] != len(names):
+        raise ResultFileError(
+            f"{path}: not a result CSV: {len(names)} columns in the header, "
+            f"{data.shape[1]} in the rows"
+        )
     out = np.empty(len(data), dtype=dtype)
     out.view(np.float64).reshape(len(data), len(names))[:] = data
     return out

@@ -221,7 +221,12 @@ def parse_value(text: str) -> Any:
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        return text
+        pass
+    # TOML spells the special floats in lower case only; NaN, Inf, -INF mean the same
+    special = text.strip().lower()
+    if special.lstrip("+-") in ("nan", "inf", "infinity"):
+        return float(special.replace("infinity", "inf"))
+    return text
 
 
 def parse_override(item: str) -> tuple[list[str], Any]:

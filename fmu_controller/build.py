@@ -145,7 +145,12 @@ def _compile_status_shim(staging: Path) -> bytes | None:
 
 
 def _stage(
-    staging: Path, n: int, n_constraints: int | None, status_shim: bool
+    staging: Path,
+    n: int,
+    n_constraints: int | None,
+    status_shim: bool,
+    preset: str = "paper",
+    compensator: str | None = None,
 ) -> tuple[Path, list[Path], dict]:
     """Write the slave, the renamed core package and the build info into ``staging``."""
     digest = source_digest()
@@ -164,6 +169,8 @@ def _stage(
     info = {
         "n": n,
         "n_constraints": n_constraints,
+        "preset": preset,
+        "compensator": compensator,
         "core_package": core_package,
         "source_digest": digest,
         "status_shim": status_shim,
@@ -231,7 +238,13 @@ def _make_reproducible(fmu: Path, guid: str, shim: bytes | None) -> None:
     tmp.replace(fmu)
 
 
-def build_controller_fmu(dist: Path, n: int = 2, n_constraints: int | None = None) -> Path:
+def build_controller_fmu(
+    dist: Path,
+    n: int = 2,
+    n_constraints: int | None = None,
+    preset: str = "paper",
+    compensator: str | None = None,
+) -> Path:
     """Build ``NeuroController.fmu`` for an ``n``-dimensional neural state into ``dist``.
 
     Parameters
@@ -244,6 +257,12 @@ def build_controller_fmu(dist: Path, n: int = 2, n_constraints: int | None = Non
     n_constraints : int, optional
         Number ``m`` of rows of the QP constraint ``A0 (U1 + U) ≤ B0`` of (77) (structural:
         parameters ``a0[k,j]``, ``b0[k]``). Default: the row count of the paper configuration.
+    preset : {"paper", "velocity"}
+        The parameter defaults (:func:`fmu_controller.variables.default_configuration`): the
+        paper's printed configuration, or the velocity-level one for a robot.
+    compensator : str, optional
+        The velocity preset's compensator (``exact``, ``approximate``, ``sliding``,
+        ``local_optimal``, ``none``; default local optimal).
 
     Returns
     -------
@@ -253,9 +272,11 @@ def build_controller_fmu(dist: Path, n: int = 2, n_constraints: int | None = Non
     Raises
     ------
     ValueError
-        If ``n < 1`` or ``n_constraints < 0``.
+        If ``n < 1`` or ``n_constraints < 0``, or for an invalid preset or compensator.
     """
     from pythonfmu import FmuBuilder
+
+    from fmu_controller.variables import variable_table
 
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"n: must be a positive integer, got {n!r}")
@@ -263,13 +284,16 @@ def build_controller_fmu(dist: Path, n: int = 2, n_constraints: int | None = Non
         isinstance(n_constraints, bool) or not isinstance(n_constraints, int) or n_constraints < 0
     ):
         raise ValueError(f"n_constraints: must be a non-negative integer, got {n_constraints!r}")
+    variable_table(n, n_constraints, preset, compensator)  # refuse a bad preset now
     dist = Path(dist)
     dist.mkdir(parents=True, exist_ok=True)
     target = dist / f"{FMU_NAME}.fmu"
     with tempfile.TemporaryDirectory(prefix="neurofmu_controller_build_") as tmp:
         staging = Path(tmp)
         shim = _compile_status_shim(staging)
-        script, project_files, info = _stage(staging, n, n_constraints, shim is not None)
+        script, project_files, info = _stage(
+            staging, n, n_constraints, shim is not None, preset, compensator
+        )
         if shim is not None:
             project_files += _stage_python_record(staging)
         try:

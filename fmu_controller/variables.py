@@ -360,7 +360,7 @@ class ParameterError(ValueError):
         self.reason = reason
 
 
-def default_configuration(n: int, preset: str = "paper") -> Any:
+def default_configuration(n: int, preset: str = "paper", compensator: str | None = None) -> Any:
     """The core configuration whose values are the FMU's parameter defaults.
 
     ``preset="paper"``, n = 2: the paper's Section 4 configuration ``ControllerConfig.paper()``
@@ -368,12 +368,14 @@ def default_configuration(n: int, preset: str = "paper") -> Any:
     the same settings channel by channel (A = −diag(1.5, 1, 1.5, ...), K1P = K2P =
     diag(5, 2, 5, ...), a = b = 2, c = 1/2, η = 0.1, Q0 = I) with W1⁰ = 0, W2⁰ = 3·I and r = 1
     (the paper's weights exist for n = 2 only). ``preset="velocity"`` (n = 2 only): the
-    velocity-level defaults ``ControllerConfig.velocity_level()``.
+    velocity-level defaults ``ControllerConfig.velocity_level(compensator)`` (``level = 1``;
+    compensator by name or number, default: local optimal).
 
     Raises
     ------
     ValueError
-        For an unknown preset, or the velocity preset with n ≠ 2.
+        For an unknown preset, the velocity preset with n ≠ 2, or a compensator given to the
+        paper preset.
     """
     if preset not in PRESETS:
         raise ValueError(f"preset: must be one of {', '.join(PRESETS)}, got {preset!r}")
@@ -382,7 +384,11 @@ def default_configuration(n: int, preset: str = "paper") -> Any:
         if preset == "velocity":
             if n != 2:
                 raise ValueError(f"preset velocity: defined for n = 2 only, got n = {n}")
-            return _controller.ControllerConfig.velocity_level()
+            if compensator is None:
+                return _controller.ControllerConfig.velocity_level()
+            return _controller.ControllerConfig.velocity_level(compensator)
+        if compensator is not None:
+            raise ValueError("compensator: only the velocity preset takes one")
         if n == 2:
             return _controller.ControllerConfig.paper()
         pattern = np.resize(np.array([1.5, 1.0]), n)
@@ -635,9 +641,9 @@ def _group_value(shape: tuple[int, ...], flat: list) -> Any:
 
 @functools.cache
 def variable_table(
-    n: int, n_constraints: int | None = None, preset: str = "paper"
+    n: int, n_constraints: int | None = None, preset: str = "paper", compensator: str | None = None
 ) -> VariableTable:
-    """The variable table of a controller FMU (cached per ``n, n_constraints, preset``).
+    """The variable table of a controller FMU (cached per ``n, n_constraints, preset, ...``).
 
     Parameters
     ----------
@@ -647,12 +653,14 @@ def variable_table(
         Rows of A0, B0 of (77) (structural); default: the preset configuration's rows.
     preset : {"paper", "velocity"}
         Which parameter defaults (:func:`default_configuration`).
+    compensator : str, optional
+        The velocity preset's compensator (:func:`default_configuration`).
 
     Returns
     -------
     VariableTable
     """
-    config = default_configuration(n, preset)
+    config = default_configuration(n, preset, compensator)
     m = config.n_constraints if n_constraints is None else n_constraints
     groups = interface(n, m)
     defaults = parameter_defaults(config, groups)

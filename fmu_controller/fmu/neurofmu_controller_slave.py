@@ -60,6 +60,29 @@ LOG_EVENTS = "logEvents"
 # ------------------------------------------------------------------------------------------
 
 
+#: Logged once at initialization when the paper preset runs its printed configuration.
+PRINTED_CONFIGURATION_WARNING = (
+    "this is the paper's printed position-level configuration (x = θ, its A, W1⁰, W2⁰ with a "
+    "compensator), which is known to diverge on a robot: the torque acts on θ̈, so a "
+    "first-order neural model of θ cannot represent the plant (docs/controller.md, 'Position "
+    "level, exactly as printed'); for a robot use level = 1 (build with --preset velocity, "
+    "docs/fmu.md 'Presets')"
+)
+
+
+def printed_position_level(config: Any, paper: Any) -> bool:
+    """Is ``config`` the paper's printed position-level neurocontrol (A, W1⁰, W2⁰ of ``paper``)?"""
+    ident, printed = config.identifier, paper.identifier
+    return bool(
+        config.level == _controller.ControlLevel.POSITION
+        and config.mode == _controller.Mode.CONTROL
+        and config.compensator != _controller.Compensator.PD
+        and np.array_equal(ident.a_matrix, printed.a_matrix)
+        and np.array_equal(ident.w1_0, printed.w1_0)
+        and np.array_equal(ident.w2_0, printed.w2_0)
+    )
+
+
 class _RealVariable(Real):
     """pythonfmu ``Real`` with a ``unit`` attribute and exact start values."""
 
@@ -129,7 +152,9 @@ class NeuroController(Fmi2Slave):
             _forget_duplicate_path(self.resources)
             info = self._read_build_info()
             self._n = int(info["n"])
-            self._setup_variables(info.get("n_constraints"), info.get("preset", "paper"))
+            self._setup_variables(
+                info.get("n_constraints"), info.get("preset", "paper"), info.get("compensator")
+            )
         except Exception as exc:  # never let an exception reach pythonfmu
             self._error = f"instantiation failed: {type(exc).__name__}: {exc}"
             self._log_error(self._error)
@@ -146,9 +171,12 @@ class NeuroController(Fmi2Slave):
                 return json.loads(path.read_text())
         return {"n": 2, "n_constraints": None}
 
-    def _setup_variables(self, n_constraints: int | None, preset: str) -> None:
+    def _setup_variables(
+        self, n_constraints: int | None, preset: str, compensator: str | None = None
+    ) -> None:
         """Register every variable of the shared table (:mod:`fmu_controller.variables`)."""
-        table = _variables.variable_table(self._n, n_constraints, preset)
+        table = _variables.variable_table(self._n, n_constraints, preset, compensator)
+        self._preset = preset
         self._base = table.config
         self._m = table.n_constraints
         self._groups = list(table.groups)
@@ -385,6 +413,8 @@ class NeuroController(Fmi2Slave):
             output = _controller.initial_output(self._config, state, measurement)
             self._state = state
             self._publish(_controller.flat_outputs(output))
+            if self._preset == "paper" and printed_position_level(self._config, self._base):
+                self._log_warning(PRINTED_CONFIGURATION_WARNING)
             self._log_event(
                 f"initialized: n = {self._n}, compensator = {self._config.compensator.name}, "
                 f"mode = {_enum_name(self._config.mode)}, level = {self._config.level.name}, "

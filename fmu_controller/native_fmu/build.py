@@ -270,7 +270,11 @@ def _compile(workdir: Path, c_files: list[str], defines: list[str], output: Path
 
 
 def build_native_controller_fmu(
-    dist: Path, n: int = 2, n_constraints: int | None = None, preset: str = "paper"
+    dist: Path,
+    n: int = 2,
+    n_constraints: int | None = None,
+    preset: str = "paper",
+    compensator: str | None = None,
 ) -> Path:
     """Build ``dist/NeuroControllerNative.fmu`` and return its path.
 
@@ -282,6 +286,8 @@ def build_native_controller_fmu(
         Structural sizes, as for ``NeuroController.fmu``.
     preset : str
         Parameter defaults (:data:`fmu_controller.variables.PRESETS`).
+    compensator : str, optional
+        The velocity preset's compensator (default: local optimal).
 
     Raises
     ------
@@ -293,7 +299,7 @@ def build_native_controller_fmu(
     """
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"n: must be a positive integer, got {n!r}")
-    table = variable_table(n, n_constraints, preset)
+    table = variable_table(n, n_constraints, preset, compensator)
     daqp = native_core.daqp_sources()
     if daqp is None and table.n_constraints > 0:
         raise NativeBuildError(
