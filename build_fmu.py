@@ -69,6 +69,10 @@ def build(
     list of Path
         The built and validated FMUs.
     """
+    if "controller" in only or "native" in only:  # a bad preset fails before anything is built
+        from fmu_controller.variables import variable_table
+
+        variable_table(n, n_constraints, preset, compensator)
     dist.mkdir(parents=True, exist_ok=True)
     built = []
     if "plant" in only:

@@ -465,7 +465,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--set",
         action="append",
         metavar="KEY=VALUE",
-        help="override, e.g. plant.D=2 or components.plant.fmu=my_robot.fmu (repeatable)",
+        help="override, e.g. plant.D=2 or components.plant.fmu=my_robot.fmu (repeatable; "
+        "default: none)",
     )
     p.add_argument(
         "--stop-time",
@@ -485,7 +486,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plot", help="figures of a result CSV")
     p.add_argument("result", help="results/<name>.csv")
-    p.add_argument("--baseline", help="a second result CSV to overlay, e.g. the PD run")
+    p.add_argument(
+        "--baseline", help="a second result CSV to overlay, e.g. the PD run (default: none)"
+    )
     p.add_argument("--out", help="output folder (default: figures/ beside the result)")
     p.set_defaults(func=_cmd_plot)
 

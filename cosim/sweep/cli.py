@@ -40,7 +40,7 @@ def build_parser(prog: str = "neurofmu sweep") -> argparse.ArgumentParser:
         default=[],
         metavar="KEY=VALUE",
         help="override: plant.D=2 (every run), grid.plant.D=[0,1,2], random.X={...}, "
-        "campaign.samples=50, scenario=NAME",
+        "campaign.samples=50, scenario=NAME (repeatable; default: none)",
     )
     parser.add_argument(
         "--stop-time",

@@ -1,0 +1,101 @@
+"""Build presets: the defaults of both controller FMUs, and the paper preset's warning."""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+from cosim.master import Master
+from cosim.system import Component, System
+from fmu_controller.controller_config import Compensator, ControllerConfig, ControlLevel
+
+WARNING = "printed position-level configuration"
+
+
+@pytest.fixture(scope="module")
+def velocity_dist(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Both controller FMUs built with ``--preset velocity --compensator sliding``."""
+    import build_fmu
+
+    dist = tmp_path_factory.mktemp("dist-velocity")
+    argv = ["--dist", str(dist), "--preset", "velocity", "--compensator", "sliding"]
+    assert build_fmu.main([*argv, "--only", "controller", "--only", "native"]) == 0
+    return dist
+
+
+def _starts(fmu: Path) -> dict[str, str]:
+    return {v.name: v.start for v in read_model_description(str(fmu)).modelVariables}
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("name", ["NeuroController.fmu", "NeuroControllerNative.fmu"])
+def test_the_velocity_preset_sets_both_fmus_defaults_to_velocity_level(velocity_dist, name):
+    expected = ControllerConfig.velocity_level(Compensator.SLIDING)
+    starts = _starts(velocity_dist / name)
+    assert int(starts["level"]) == ControlLevel.VELOCITY == 1
+    assert int(starts["compensator"]) == Compensator.SLIDING
+    ident = expected.identifier
+    for prefix, matrix in (("A", ident.a_matrix), ("W2_0", ident.w2_0), ("W1_0", ident.w1_0)):
+        got = [[float(starts[f"{prefix}[{i},{j}]"]) for j in (1, 2)] for i in (1, 2)]
+        np.testing.assert_array_equal(got, matrix, err_msg=prefix)
+    assert float(starts["k_sliding"]) == expected.k_sliding
+    assert float(starts["r"]) == ident.r
+
+
+def test_a_bad_preset_is_refused_at_build_time(tmp_path, capsys):
+    import build_fmu
+
+    assert build_fmu.main(["--dist", str(tmp_path), "--preset", "velocity", "--n", "3"]) == 2
+    assert "n = 2 only" in capsys.readouterr().err
+    assert build_fmu.main(["--dist", str(tmp_path), "--compensator", "sliding"]) == 2
+    assert "--preset velocity" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def _messages(fmu: Path, parameters: dict) -> list[str]:
+    system = System([Component("controller", fmu, parameters)], [], {}, outputs=["controller.u"])
+    with Master(system) as master:
+        return master.run(0.01, 0.005, progress=False).messages
+
+
+def test_the_paper_preset_warns_once_when_it_runs_its_printed_configuration(controller_fmu):
+    printed = [m for m in _messages(controller_fmu, {}) if WARNING in m]
+    assert len(printed) == 1
+    assert "[warning]" in printed[0]
+    assert "docs/controller.md" in printed[0]
+    for changed in ({"level": 1}, {"compensator": 0}, {"mode": 0}):  # not the printed one
+        assert not [m for m in _messages(controller_fmu, changed) if WARNING in m], changed
+
+
+@pytest.mark.timeout(600)
+def test_the_velocity_preset_needs_no_parameter_to_warn_nothing_and_track(
+    velocity_dist, plant_fmu, tmp_path
+):
+    """Dropped into a robot loop as built (no parameter set), it stays bounded and tracks."""
+    from cosim.runner import run_scenario
+    from cosim.scenario import load_scenario
+
+    dist = tmp_path / "dist"
+    dist.mkdir()
+    shutil.copy(velocity_dist / "NeuroController.fmu", dist)
+    shutil.copy(plant_fmu, dist / "TwoLinkRobot.fmu")
+    scenario = load_scenario("velocity", dist=dist, stop_time=10.0)
+    bare = [
+        dataclasses.replace(c, parameters={}) if c.name == "controller" else c
+        for c in scenario.system.components
+    ]
+    scenario = dataclasses.replace(
+        scenario, system=dataclasses.replace(scenario.system, components=bare)
+    )
+    record = run_scenario(scenario)
+    assert not record.outcome.diverged, record.outcome.reason
+    assert not [m for m in record.outcome.messages if WARNING in m]
+    # the outer loop θ̇ → θ̇* − Λ(θ − θ*), Λ = 2/s, closes a 3-rad initial error within a few
+    # seconds; after 10 s what is left is the inner loop's velocity error (measured: ~4e-3 rad)
+    for joint in (1, 2):
+        assert abs(record.metrics[f"final_error_theta{joint}"]) < 0.05
