@@ -31,6 +31,7 @@ from fmu_controller import identifier_config as _identifier_config
 
 __all__ = [
     "PRESETS",
+    "PRINTED_CONFIGURATION_WARNING",
     "UNITS",
     "Group",
     "ParameterError",
@@ -45,6 +46,17 @@ __all__ = [
 
 #: Build presets of the parameter defaults (``build_fmu.py --preset``).
 PRESETS = ("paper", "velocity")
+
+#: Logged once at initialization by both controller FMUs when the paper preset runs its printed
+#: position-level configuration (level 0, mode 1, a compensator, the preset's A, W1⁰, W2⁰).
+PRINTED_CONFIGURATION_WARNING = (
+    "this is the paper's printed position-level configuration (x = θ, its A, W1⁰, W2⁰ with a "
+    "compensator), which is known to diverge on a robot: the torque acts on θ̈, so a "
+    "first-order neural model of θ cannot represent the plant (docs/controller.md, 'Position "
+    "level, exactly as printed'); for a robot use level = 1 (build with --preset velocity, "
+    "docs/fmu.md 'Presets')"
+)
+
 
 #: Unit definitions: name → exponents of the SI base units (FMI 2.0 ``BaseUnit``).
 UNITS: dict[str, dict[str, str]] = {

@@ -61,13 +61,7 @@ LOG_EVENTS = "logEvents"
 
 
 #: Logged once at initialization when the paper preset runs its printed configuration.
-PRINTED_CONFIGURATION_WARNING = (
-    "this is the paper's printed position-level configuration (x = θ, its A, W1⁰, W2⁰ with a "
-    "compensator), which is known to diverge on a robot: the torque acts on θ̈, so a "
-    "first-order neural model of θ cannot represent the plant (docs/controller.md, 'Position "
-    "level, exactly as printed'); for a robot use level = 1 (build with --preset velocity, "
-    "docs/fmu.md 'Presets')"
-)
+PRINTED_CONFIGURATION_WARNING = _variables.PRINTED_CONFIGURATION_WARNING
 
 
 def printed_position_level(config: Any, paper: Any) -> bool:

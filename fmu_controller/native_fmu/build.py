@@ -25,7 +25,13 @@ from xml.sax.saxutils import quoteattr
 
 from fmu_controller import native_core
 from fmu_controller.native_fmu import SOURCE_DIR
-from fmu_controller.variables import UNITS, VariableTable, variable_table, xml_double
+from fmu_controller.variables import (
+    PRINTED_CONFIGURATION_WARNING,
+    UNITS,
+    VariableTable,
+    variable_table,
+    xml_double,
+)
 from plant_models.build import platform_folder, write_fmu_zip
 
 __all__ = [
@@ -123,6 +129,8 @@ def variables_header(table: VariableTable, guid: str) -> str:
             f"#define NV_COUNT {len(table.variables)}u",
             f"#define NV_INPUT_COUNT {len(inputs)}u",
             f"#define NV_OUTPUT_COUNT {len(outputs)}u",
+            f"#define NV_PRESET_PAPER {int(table.preset == 'paper')}",
+            f"#define NV_PRINTED_CONFIGURATION_WARNING {_c_string(PRINTED_CONFIGURATION_WARNING)}",
             *[f"#define {name} {vr}u" for name, vr in macros.items()],
             "static const NativeVariable NV_TABLE[NV_COUNT] = {",
             *rows,

@@ -540,7 +540,7 @@ static int check_controller(context *c, const neurofmu_design_parameters *p) {
 static int sliding_design(context *c, const neurofmu_design_parameters *p,
                           neurofmu_design_derived *out) {
     size_t n = c->n;
-    static const char *equation = "Lyapunov (59)";
+    static const char *const equation = "Lyapunov (59)";
     double *identity = c->mat2;
     for (size_t i = 0; i < n * n; i++) identity[i] = (i % (n + 1) == 0) ? 1.0 : 0.0;
     if (neurofmu_solve_lyapunov(p->a_matrix, identity, out->p3, n, c->work) != 0)

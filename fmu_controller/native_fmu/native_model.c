@@ -9,6 +9,7 @@
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "native_design.h"
@@ -38,6 +39,19 @@ static int say(char *message, size_t size, const char *format, ...) {
     vsnprintf(message, size, format, args);
     va_end(args);
     return 1;
+}
+
+/* x as Python's repr(float) writes it: the shortest text that reads back as x, with ".0" for
+ * integral values (so that messages read like those of the pythonfmu twin). */
+static const char *python_repr(double x, char *text, size_t size) {
+    if (isnan(x)) return "nan";
+    if (isinf(x)) return x > 0 ? "inf" : "-inf";
+    for (int digits = 1; digits <= 17; digits++) {
+        snprintf(text, size, "%.*g", digits, x);
+        if (strtod(text, NULL) == x) break;
+    }
+    if (strpbrk(text, ".en") == NULL && strlen(text) + 3 <= size) strcat(text, ".0");
+    return text;
 }
 
 NativeModel *native_model_create(const fmi2CallbackFunctions *functions) {
@@ -172,11 +186,11 @@ static int configure(NativeModel *model, const double *v, size_t capacity, neuro
     if (status != NEUROFMU_DESIGN_OK)
         return say(message, size, "infeasible design: %s", reason);
     if (derived.singular_weight_warning && log != NULL) {
-        char text[512];
+        char text[512], r[32];
         snprintf(text, sizeof text,
-                 "configuration: r = %g >= σmin(W2⁰) = %.6g: W2 stays nonzero but may become "
+                 "configuration: r = %s >= σmin(W2⁰) = %.6g: W2 stays nonzero but may become "
                  "singular inside the projection ball; r < σmin(W2⁰) keeps it invertible",
-                 p.r, derived.sigma_min_w2_0);
+                 python_repr(p.r, r, sizeof r), derived.sigma_min_w2_0);
         log->log(log->context, fmi2Warning, "logStatusWarning", text);
     }
     model->dead_zone_threshold = derived.dead_zone_threshold;
@@ -254,6 +268,19 @@ static void publish(NativeModel *model, double *values) {
     memcpy(&values[NV_VR_U], model->outputs, NV_OUTPUT_COUNT * sizeof(double));
 }
 
+/* The paper preset's printed position-level configuration (the rule of the pythonfmu twin):
+ * level 0, mode 1, a compensator other than PD, and A, W1⁰, W2⁰ at the preset's values. */
+static int printed_configuration(const double *v) {
+    if (!NV_PRESET_PAPER || v[NV_VR_LEVEL] != 0.0 || v[NV_VR_MODE] != 1.0 ||
+        v[NV_VR_COMPENSATOR] == 0.0)
+        return 0;
+    const size_t groups[3] = {NV_VR_A, NV_VR_W1_0, NV_VR_W2_0};
+    for (int g = 0; g < 3; g++)
+        for (size_t vr = groups[g]; vr < groups[g] + NN; vr++)
+            if (v[vr] != NV_TABLE[vr].start) return 0;
+    return 1;
+}
+
 /* ---- the FMI-facing functions --------------------------------------------------------------- */
 
 static const char *choice_name(int value, const char *const names[], int count) {
@@ -281,6 +308,8 @@ int native_model_initialize(NativeModel *model, double *values, const NativeLog 
     }
     adopt(model, core, capacity, values);
     publish(model, values);
+    if (log != NULL && printed_configuration(values))
+        log->log(log->context, fmi2Warning, "logStatusWarning", NV_PRINTED_CONFIGURATION_WARNING);
     if (log != NULL) {
         char text[256];
         snprintf(text, sizeof text,

@@ -444,3 +444,26 @@ def test_velocity_level_loop_through_our_master_is_the_same_with_either_fmu(
     for column in python.dtype.names:
         scale = max(float(np.max(np.abs(python[column]))), 1e-300)
         np.testing.assert_allclose(native[column] / scale, python[column] / scale, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "parameters",
+    [{}, {"compensator": PD}, {"level": 1}, {"r": 0.3}, {"compensator": SLIDING, "r": 0.25}],
+    ids=["defaults", "pd", "velocity level", "r < sigma_min", "sliding"],
+)
+def test_both_fmus_log_the_same_warnings_at_initialization(
+    unpacked: Unpacked, unpacked_native: Unpacked, parameters: dict
+):
+    """The paper preset's printed-configuration warning and the r ≥ σmin(W2⁰) warning of (16):
+    the same texts from both FMUs, and only when their rule holds."""
+    logged = []
+    for fmu in (unpacked, unpacked_native):
+        with controller(fmu) as c:
+            assert c.initialize(parameters, open_loop_inputs(0.0)) == 0, c.errors()
+            logged.append([r.message for r in c.log if r.status == "warning"])
+    assert logged[0] == logged[1]
+    printed = any("printed position-level configuration" in m for m in logged[1])
+    assert printed == (
+        parameters.get("compensator", LOCAL_OPTIMAL) != PD and not parameters.get("level")
+    )
+    assert any("σmin(W2⁰)" in m for m in logged[1]) == ("r" not in parameters)
