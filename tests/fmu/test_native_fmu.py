@@ -96,6 +96,8 @@ SCENARIOS = {
     "pd": {"compensator": PD},
     "exact": {"compensator": EXACT},
     "approximate": {"compensator": APPROXIMATE, "difference_interval": 0.004},
+    # τ of (46) = 150 samples: the native history grows past its first capacity (64) mid-run
+    "approximate, long τ": {"compensator": APPROXIMATE, "difference_interval": 0.3},
     "sliding (61)": {"compensator": SLIDING, "sliding_p3_inverse": True, "boundary_layer": 0.1},
     "local optimal LQ": {"compensator": LOCAL_OPTIMAL, "k_local_optimal": -1.0},
     "none, velocity level": {"compensator": NONE, "level": 1},
@@ -242,6 +244,27 @@ def test_serialized_state_continues_in_a_new_instance(unpacked_native: Unpacked)
         d.slave.freeFMUstate(restored)
         d.time = t
         assert advance(d, 40) == expected
+
+
+def test_state_with_a_long_difference_history_restores_in_a_new_instance(
+    unpacked_native: Unpacked,
+):
+    """Compensator (B) with τ = 100 samples: the history of (46) travels in the state."""
+    parameters = BOUNDED | {"compensator": APPROXIMATE, "difference_interval": 0.2}
+    with controller(unpacked_native) as c:
+        assert c.initialize(parameters, open_loop_inputs(0.0)) == 0, c.errors()
+        advance(c, 150)
+        state = c.slave.getFMUstate()
+        blob = bytes(c.slave.serializeFMUstate(state))
+        c.slave.freeFMUstate(state)
+        t = c.time
+        expected = advance(c, 60)
+    with controller(unpacked_native, name="second") as d:
+        restored = d.slave.deSerializeFMUstate(blob)
+        d.slave.setFMUstate(restored)
+        d.slave.freeFMUstate(restored)
+        d.time = t
+        assert advance(d, 60) == expected
 
 
 def _blob(unpacked_native: Unpacked) -> bytes:
