@@ -22,8 +22,12 @@ jobs:
       - name: Validate (fails the job when any check fails)
         run: >
           neurofmu validate dist/TwoLinkRobot.fmu dist/NeuroController.fmu
-          --reference tests/reference --jobs 2
+          --reference tests/reference --policy strict --jobs 2
           --junit reports/validate.xml --json reports/validate.json
+      - name: Validate the native controller (no reference results of its own)
+        run: >
+          neurofmu validate dist/NeuroControllerNative.fmu --policy strict --jobs 2
+          --junit reports/validate-native.xml
       - name: Keep the reports
         if: always()
         uses: actions/upload-artifact@v4
