@@ -279,7 +279,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
         print("demo: learning map (cosim/campaigns/learning_matters.toml)", flush=True)
         try:
-            run_learning_map(dist, out / "learning_map", workers=args.jobs, progress=True)
+            run_learning_map(
+                dist, out / "learning_map", workers=args.jobs, progress=sys.stderr.isatty()
+            )
         except (ScenarioError, SimulationError, OSError, ValueError) as error:
             print(f"demo: learning map: error: {error}", flush=True)
             failures += 1

@@ -537,17 +537,19 @@ def _identification_section(
         "**What the identifier can and cannot represent.** The model (84) is first order, "
         "dx̂/dt = Ax̂ + W1σ(x) + W2φ(x)u with σ, φ of the measured x. At position level (x = θ) "
         "it says θ̇ is a function of θ and τ, but on the robot τ acts on θ̈ and θ̇ is a state of "
-        "its own: no weights make (84) a model of the arm, and the error ‖Δ‖ is only held "
-        "near the dead zone by learning that never stops adapting to the same periodic "
-        "excitation — the weights fit the trajectory, not the dynamics. At velocity level "
+        "its own: no weights make (84) a model of the arm. What the Remark-4 search achieves "
+        "is a small error on the one periodic excitation it is run on (RMS ‖Δ‖ down to the "
+        "dead zone's size, where learning stops): the weights fit that trajectory, not the "
+        "arm's second-order dynamics. At velocity level "
         "(x = θ̇) the structure is right (τ acts on dx/dt), yet W2φ(θ̇) depends on the rates, "
         "while M(θ)⁻¹ depends on θ2 and spans a 40:1 range of eigenvalues, and W1σ(θ̇) cannot "
         "represent gravity G(θ), a function of the angles; the projection (16) also keeps W2 "
         "within r of W2⁰ (‖W2 − W2⁰‖_F ≤ r < ‖W2⁰‖_F), so a W2⁰ off by a factor of two or more "
         "stays off. The identifier learns an average input gain and a rate-dependent drift "
-        "that absorbs what the feedback leaves; it does not identify M(θ)⁻¹ (the figure's "
-        "relative error stays of order 1), and it does not need to where the compensator "
-        "cancels the model error with the measured acceleration.",
+        "that absorbs what the feedback leaves; it does not identify M(θ)⁻¹ (the relative "
+        "error above never comes near 0, with or without learning), and it does not need to "
+        "where the compensator cancels the model error with the measured acceleration: the "
+        "exact compensator tracks best with the largest input-gain error.",
         "",
     ]
     return out
@@ -634,7 +636,16 @@ def _paper_comparison(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
     for name, meta in runs.items():
         rep = meta.get("report", {})
         base = rep.get("baseline")
-        if base in runs:
+        if base not in runs:
+            continue
+        frozen = meta.get("components", {}).get("controller", {}).get("parameters", {})
+        if frozen.get("learning") is False:  # a comparison, not the paper's adaptive law
+            verdict = _verdict(meta, runs[base]).split(": ", 1)[-1]
+            out.append(
+                f"- `{name}` ({rep.get('title', name)}; learning frozen, so not the paper's "
+                f"adaptive controller and no verdict): {verdict}"
+            )
+        else:
             out.append(f"- `{name}` ({rep.get('title', name)}): {_verdict(meta, runs[base])}")
     out.append("")
     return out
