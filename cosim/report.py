@@ -259,12 +259,13 @@ def _headline(
     if cells:
         helped = [k for k, c in cells.items() if c.ratio < 0.5]
         hurt = [k for k, c in cells.items() if c.ratio > 2.0]
-        comps = sorted({COMPENSATORS[_letter(s)][0] for s, _ in helped})
+        counts = ", ".join(
+            f"{c}: {sum(1 for s, _ in helped if _letter(s) == c)}" for c in COMPENSATORS
+        )
         sentences.append(
             f"Over the {len(cells)}-cell sweep (4 compensators × {len(cells) // 4} conditions, "
             f"short horizon) learning more than halves the error in {len(helped)} cells "
-            f"(compensators {', '.join(comps) or 'none'}) and more than doubles it in "
-            f"{len(hurt)}."
+            f"({counts}) and more than doubles it in {len(hurt)}."
         )
     out.append(" ".join(sentences) if sentences else "No runs to summarise.")
     out.append("")
