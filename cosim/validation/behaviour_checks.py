@@ -87,7 +87,7 @@ def instantiate(ctx: CheckContext) -> Outcome:
     instance = fut.new_instance()
     try:
         instance.slave.instantiate(callbacks=fut.log.callbacks, loggingOn=True)
-    except FMICallException:
+    except (FMICallException, CheckFailure):
         raise
     except Exception as error:  # fmpy: "Failed to instantiate model" on NULL
         message = fut.log.last_problem()

@@ -112,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
         width = max(len(name) for name in registry)
         for name, check in registry.items():
             print(f"{name:<{width}}  {check.group:<10} {check.kind:<10} {check.summary}")
+            if check.clause:
+                print(f"{'':<{width}}  {check.clause}")
         return 0
     problems = []
     if not args.fmus:

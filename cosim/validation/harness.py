@@ -456,7 +456,7 @@ class Instance:
         fut = self.fut
         try:
             self.slave.instantiate(callbacks=fut.log.callbacks, loggingOn=True)
-        except FMICallException:
+        except (FMICallException, CheckFailure):
             raise
         except Exception as error:  # fmpy: "Failed to instantiate model" on NULL
             if not fut.ever_instantiated:

@@ -193,10 +193,12 @@ def set_fixed_parameter(ctx: CheckContext) -> Outcome:
             "fmi2SetReal", _vr_array(vr), 1, _real_array((value,))
         )
         logged = len(fut.log.messages) > len(before)
+        if status in _REFUSED or status == 4:
+            answer = _answer(fut, status)
+            _free(instance)
+            return status != 4, answer
         read = instance.slave.getReal([parameter.valueReference])[0]
         _free(instance)
-        if status in _REFUSED or status == 4:
-            return status != 4, _answer(fut, status)
         applied = read == value
         answer = f"{_status_name(status)}, then {parameter.name} reads {read:.6g}"
         if applied:

@@ -44,6 +44,7 @@ class CheckResult:
     duration: float = 0.0
     data: dict = field(default_factory=dict)
     kind: str = "compliance"
+    clause: str = ""
 
     @property
     def passed(self) -> bool:
@@ -186,6 +187,7 @@ def _result(check: Check, outcome: dict, options: Options, duration: float) -> C
         duration,
         outcome.get("data") or {},
         check.kind,
+        check.clause,
     )
 
 
@@ -292,7 +294,15 @@ def _run_in_process(check: Check, ctx: CheckContext, options: Options) -> CheckR
 
 
 def _not_run(check: Check, detail: str) -> CheckResult:
-    return CheckResult(check.name, check.group, check.summary, "not-run", detail, kind=check.kind)
+    return CheckResult(
+        check.name,
+        check.group,
+        check.summary,
+        "not-run",
+        detail,
+        kind=check.kind,
+        clause=check.clause,
+    )
 
 
 def validate_fmu(

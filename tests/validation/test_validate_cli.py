@@ -111,7 +111,11 @@ def test_python_dash_m_lists_every_check():
         text=True,
         check=True,
     ).stdout
-    rows = [line.split() for line in listing.splitlines()]
+    rows = [line.split() for line in listing.splitlines() if not line.startswith(" ")]
+    clauses = [line.strip() for line in listing.splitlines() if line.startswith(" ")]
+    compliance = [c for c in load_all().values() if c.kind == "compliance"]
+    assert len(clauses) >= len(compliance)
+    assert all(clause.startswith("FMI 2.0 §") for clause in clauses)
     assert [row[0] for row in rows] == list(load_all())
     kinds = {row[0]: row[2] for row in rows}
     assert kinds["units"] == kinds["non-finite-inputs"] == kinds["default-experiment"] == "policy"
