@@ -1,8 +1,11 @@
 """``neurofmu validate``: a compliance and regression gate for FMI 2.0 co-simulation FMUs.
 
-Checks the model description (fmpy's validation and our rules), the behaviour (life cycle,
-reset, FMU state, non-finite inputs, finite outputs) and regressions against stored reference
-results, each check in a fresh worker process. See ``docs/validate.md``.
+Checks the archive and the model description (fmpy's validation and our rules), the behaviour
+(instantiation, life cycle with the library held loaded, unloading, a clean exit, reset, FMU
+state, non-finite inputs, finite outputs), probes of the calling sequence, and regressions
+against stored reference results, each check in a fresh worker process. Compliance checks (the
+FMI 2.0 standard, each citing its clause) fail the gate; policy checks and probes warn unless
+``Options(policy="strict")``. See ``docs/validate.md``.
 
 Examples
 --------

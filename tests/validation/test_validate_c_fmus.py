@@ -11,6 +11,8 @@ import pytest
 
 from cosim.validation import FmuReport, Options, validate_fmu
 
+pytestmark = pytest.mark.timeout(300)  # every test starts worker processes
+
 PROBES = (
     "probe-step-before-init",
     "probe-step-after-terminate",
@@ -37,7 +39,6 @@ def test_sound_c_fmu_passes_every_check_even_strict(sound_c_reports, c_fmus):
     assert strict.passed
 
 
-@pytest.mark.timeout(300)
 def test_a_slave_that_terminates_with_discard_passes_and_says_where(sound_c_reports):
     report = sound_c_reports["terminates"]
     assert report.passed, not_passing(report)
