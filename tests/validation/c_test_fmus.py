@@ -10,6 +10,9 @@ with one ``VT_*`` macro (a behaviour or a defect) or changes the model descripti
 ``terminates``
     sound: ends the run at t = 0.305 s with ``fmi2Discard`` and ``fmi2Terminated`` = true (the way
     the Reference-FMUs' Stair ends its run).
+``discards``
+    sound: a step past t = 0.305 s is completed only up to 0.305 s (``fmi2Discard`` without
+    ``fmi2Terminated``).
 ``feedthrough``
     sound but without units: ``y = u``, non-finite inputs passed on with ``fmi2OK`` (the way the
     Reference-FMUs' Feedthrough behaves).
@@ -48,6 +51,7 @@ GUID = "{8c4e810f-3df3-4a00-8276-176fa3c9f000}"
 MACROS: dict[str, list[str]] = {
     "sound": [],
     "terminates": ["VT_TERMINATES"],
+    "discards": ["VT_DISCARDS"],
     "feedthrough": ["VT_FEEDTHROUGH"],
     "globals": ["VT_GLOBALS"],
     "guid": [],

@@ -51,6 +51,19 @@ def test_a_slave_that_terminates_with_discard_passes_and_says_where(sound_c_repo
     assert report.result("state-get-set").verdict == "pass"  # its snapshot at t=0.25 is earlier
 
 
+def test_a_discard_without_termination_ends_the_run_there_and_says_so(c_fmus):
+    checks = ["lifecycle-twice", "reset", "state-get-set", "smoke-run", "variable-step"]
+    report = validate_fmu(c_fmus["discards"], checks, Options(policy="strict"), jobs=2)
+    assert report.passed, not_passing(report)
+    ended = (
+        "fmi2DoStep(t=0.3, h=0.01) returned fmi2Discard without fmi2Terminated (last successful "
+        "time 0.305); the run ends there (a retry with a smaller step needs a state recorded "
+        "before the step)"
+    )
+    for name in ("lifecycle-twice", "reset", "state-get-set", "smoke-run"):
+        assert report.result(name).detail.endswith(ended), name
+
+
 def test_a_feedthrough_without_units_accepting_nan_warns_by_default(sound_c_reports, c_fmus):
     report = sound_c_reports["feedthrough"]
     assert report.passed

@@ -238,6 +238,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     double end;
+    int discarded = 0;
 #if defined(VT_STEP_BEFORE_INIT) || defined(VT_STEP_AFTER_TERMINATE)
     unsigned allowed = ALLOWED(STEPPING);
 #endif
@@ -272,16 +273,21 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         return fmi2Error;
     }
     end = t + h;
-#ifdef VT_TERMINATES /* sound: the slave ends the run at t = 0.305 s, as FMI 2.0 section 4.2.3 allows */
+#if defined(VT_TERMINATES) || defined(VT_DISCARDS)
+    /* sound: the step is computed only up to t = 0.305 s (FMI 2.0 section 4.2.2); with
+       VT_TERMINATES the slave also asks to end the run (fmi2Terminated, section 4.2.3) */
     if (end > 0.305) {
         h = 0.305 - t;
         end = 0.305;
+        discarded = 1;
+#ifdef VT_TERMINATES
         inst->v.terminated = 1;
+#endif
     }
 #endif
     inst->v.y += (inst->v.u - inst->v.y) * (1.0 - exp(-h / inst->v.tau));
     inst->v.time = end;
-    return inst->v.terminated ? fmi2Discard : fmi2OK;
+    return discarded ? fmi2Discard : fmi2OK;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
