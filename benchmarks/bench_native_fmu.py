@@ -9,8 +9,11 @@ plumbing and fmpy's call overhead).
   ``FMU2Slave`` (one batched call each), identify mode, n = 2 and n = 6 (targets ≤ 1.5× the
   do-nothing FMU);
 - **closed loop**: the velocity-level scenario (``cosim/scenarios/velocity.toml``, 1-ms steps,
-  our Gauss–Seidel master, recording included) with the native controller, against the same
-  loop with the do-nothing FMU in its place (target ≤ 1.3×).
+  10 s, our Gauss–Seidel master, recording included) with the native controller, against the
+  same loop with the do-nothing FMU in its place, best of 5 interleaved runs (target ≤ 1.3×).
+
+Times are CPU time of this process (fmpy, the master and the FMUs all run in it), so other jobs
+on a shared machine do not count.
 
 Usage: ``python -m benchmarks native_fmu`` (about a minute: it builds three FMUs).
 """
@@ -124,10 +127,12 @@ def _loop_cost(dist: Path) -> float:
     )
     sim = scenario.simulation
     with Master(scenario.system) as master:
+        start = time.process_time()  # the FMUs run in this process: CPU time, not wall-clock
         outcome = master.run(LOOP_STOP_TIME, sim.step_size, sim.output_interval, progress=False)
+        cpu = time.process_time() - start
     if outcome.diverged:
         print(f"  (diverged at {outcome.diverged_at}: {outcome.reason})")
-    return outcome.us_per_step
+    return cpu / outcome.steps * 1e6
 
 
 def main() -> None:
@@ -159,7 +164,7 @@ def main() -> None:
         build_plant_fmu(dist)
         shutil.copy(dist / "TwoLinkRobot.fmu", folder / "n2" / "null" / "TwoLinkRobot.fmu")
         loops = [math.inf, math.inf]
-        for _ in range(3):  # interleaved rounds, the best of each kept
+        for _ in range(5):  # interleaved rounds, the best of each kept
             loops[0] = min(loops[0], _loop_cost(dist))
             loops[1] = min(loops[1], _loop_cost(dist / "null"))
         print(f"velocity-level closed loop through cosim.master, {LOOP_STOP_TIME:g} s at 1 ms")
