@@ -205,10 +205,21 @@ def _headline(
         pd = runs.get(printed[0][1]["report"]["baseline"], {})
         if len(diverged) == len(printed):
             times = ", ".join(f"`{n}` at {_fmt(m.get('diverged_at'))} s" for n, m in diverged)
+            matched = [
+                m
+                for m in runs.values()
+                if m.get("matched_pd", {}).get("reference") in dict(printed)
+            ]
+            linear = ""
+            if matched and matched[0].get("diverged"):
+                linear = (
+                    f", and so does a PD with its linearised (indefinite) gains (at "
+                    f"{_fmt(matched[0].get('diverged_at'))} s)"
+                )
             sentences.append(
                 "**As printed, the paper's claim does not reproduce**: the position-level "
                 f"neurocontrol (x = θ, compensators B, C, D of (89), (90), (92)) diverges in every "
-                f"run ({times}), while PD 10/5 stays bounded (RMS ‖e‖ after the change "
+                f"run ({times}){linear}, while PD 10/5 stays bounded (RMS ‖e‖ after the change "
                 f"{_fmt(rms_norm(pd, 'after'))} rad)."
             )
         else:
@@ -436,6 +447,7 @@ def _identification_section(
     runs: Mapping[str, Mapping[str, Any]], figures: Path, manifest: dict[str, Any]
 ) -> list[str]:
     out = ["## Identification verdict", ""]
+    out += _identification_summary(runs)
     search = next((m for m in runs.values() if "weight_search" in m), None)
     if search:
         ws = search["weight_search"]
@@ -540,8 +552,8 @@ def _identification_section(
         "it says θ̇ is a function of θ and τ, but on the robot τ acts on θ̈ and θ̇ is a state of "
         "its own: no weights make (84) a model of the arm. What the Remark-4 search achieves "
         "is a small error on the one periodic excitation it is run on (RMS ‖Δ‖ down to the "
-        "dead zone's size, where learning stops): the weights fit that trajectory, not the "
-        "arm's second-order dynamics. At velocity level "
+        "dead zone's size, where learning stops): a first-order model can at best fit that "
+        "trajectory; it cannot hold the arm's second-order dynamics. At velocity level "
         "(x = θ̇) the structure is right (τ acts on dx/dt), yet W2φ(θ̇) depends on the rates, "
         "while M(θ)⁻¹ depends on θ2 and spans a 40:1 range of eigenvalues, and W1σ(θ̇) cannot "
         "represent gravity G(θ), a function of the angles; the projection (16) also keeps W2 "
@@ -554,6 +566,35 @@ def _identification_section(
         "",
     ]
     return out
+
+
+def _identification_summary(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """The verdict in one bold sentence with the numbers behind it."""
+    parts = []
+    ident = runs.get("identification")
+    if ident and not ident.get("diverged"):
+        m = ident.get("metrics", {})
+        parts.append(
+            f"with the paper's W⁰ the estimate misses θ by RMS {_fmt(m.get('rms_theta1_before'))}"
+            f" / {_fmt(m.get('rms_theta2_before'))} rad (θ1 / θ2)"
+        )
+    search = runs.get("weight_search", {}).get("weight_search")
+    if search:
+        last = search["windows"][search["accepted_loop"] - 1]
+        parts.append(
+            f"the Remark-4 search reaches RMS ‖Δ‖ = {_fmt(last['rms_error'])} with the dead zone "
+            f"active {_fmt(last.get('dead_zone_fraction'))} of the time, on the excitation it "
+            "was run on"
+        )
+    if not parts:
+        return []
+    return [
+        "**Verdict: the identifier does not identify the robot.** "
+        + "; ".join(parts)
+        + "; at velocity level the learned input gain W2φ stays far from M(θ)⁻¹ (figure below)"
+        ", and the controllers that work best do not rely on it.",
+        "",
+    ]
 
 
 # -------------------------------------------------------------------------- summary
