@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from pathlib import Path
@@ -49,7 +50,15 @@ def build_parser(prog: str = "neurofmu validate") -> argparse.ArgumentParser:
     parser.add_argument(
         "--skip", action="append", metavar="NAME", help="do not run this check or group"
     )
-    parser.add_argument("--jobs", "-j", type=int, default=1, help="worker processes at once")
+    parser.add_argument(
+        "--jobs",
+        "--workers",
+        "-j",
+        dest="jobs",
+        type=int,
+        default=1,
+        help="worker processes at once (default 1); --workers is the same option",
+    )
     parser.add_argument(
         "--timeout", type=float, default=300.0, help="seconds allowed per check (default 300)"
     )
@@ -121,8 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     problems += [f"{fmu}: no such file" for fmu in args.fmus if not fmu.is_file()]
     if args.update_reference and args.reference is None:
         problems.append("--update-reference needs --reference DIR")
-    if args.jobs < 1 or args.steps < 1 or args.max_steps < 1 or args.timeout <= 0:
-        problems.append("--jobs, --steps, --max-steps and --timeout must be positive")
+    timeout_ok = math.isfinite(args.timeout) and args.timeout > 0
+    if args.jobs < 1 or args.steps < 1 or args.max_steps < 1 or not timeout_ok:
+        problems.append("--jobs, --steps, --max-steps and --timeout must be positive (and finite)")
     try:
         checks = _select(args.check, args.skip)
     except ValueError as error:

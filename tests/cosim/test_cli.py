@@ -328,3 +328,30 @@ def test_nan_special_floats_parse_in_any_case():
     assert parse_value("INF") == math.inf
     assert parse_value("Infinity") == math.inf
     assert parse_value("nano") == "nano"
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["validate", "x.fmu", "--jobs", "-2"],
+        ["validate", "x.fmu", "--workers", "0"],
+        ["validate", "x.fmu", "--timeout", "0"],
+        ["validate", "x.fmu", "--timeout", "nan"],
+        ["validate", "x.fmu", "--steps", "0"],
+        ["validate", "x.fmu", "--max-steps", "-5"],
+        ["build", "--n", "0"],
+        ["build", "--n-constraints", "-1"],
+        ["run", "pd_b", "--stop-time", "0"],
+    ],
+)
+def test_every_numeric_option_refuses_a_bad_value_in_one_line(capsys, argv):
+    try:
+        code = main(argv)
+    except SystemExit as stop:  # argparse's own usage error
+        code = stop.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "error" in err[-1] or "must be" in err[-1]
+    named = argv[-2] in err[-1] or (argv[-2] == "--workers" and "--jobs" in err[-1])
+    assert named, err[-1]
+    assert "Traceback" not in "\n".join(err)
