@@ -58,3 +58,20 @@ def test_every_test_has_a_timeout():
     dev = pyproject["project"]["optional-dependencies"]["dev"]
     assert any(d.startswith("pytest-timeout") for d in dev)
     assert 0 < int(pyproject["tool"]["pytest"]["ini_options"]["timeout"]) <= 900
+
+
+def test_the_readme_builds_other_sizes_elsewhere():
+    """A README line that builds a non-default size must not replace dist/ (--dist)."""
+    lines = [x for x in (ROOT / "README.md").read_text().splitlines() if "build_fmu.py --n" in x]
+    assert lines
+    assert all("--dist" in line for line in lines), lines
+
+
+def test_readme_and_fmu_docs_show_the_robot_preset_and_its_wiring():
+    for doc in ("README.md", "docs/fmu.md"):
+        text = (ROOT / doc).read_text()
+        assert "--preset velocity" in text, doc
+        for symbol in ("θ̇*", "θ̈*", "θ*", "θ̈", "θ̇"):
+            assert symbol in text, (doc, symbol)
+    readme = (ROOT / "README.md").read_text()
+    assert "components.plant.fmu=" in readme  # running it against your own plant FMU

@@ -355,3 +355,20 @@ def test_every_numeric_option_refuses_a_bad_value_in_one_line(capsys, argv):
     named = argv[-2] in err[-1] or (argv[-2] == "--workers" and "--jobs" in err[-1])
     assert named, err[-1]
     assert "Traceback" not in "\n".join(err)
+
+
+def test_the_readme_command_runs_the_controller_against_another_plant_fmu(
+    plant_fmu, controller_fmu, tmp_path, capsys
+):
+    """``--set components.plant.fmu=...`` (README, "your own plant FMU") swaps the plant."""
+    other = tmp_path / "elsewhere" / "my_arm.fmu"
+    other.parent.mkdir()
+    shutil.copy(plant_fmu, other)
+    dist = tmp_path / "dist"
+    dist.mkdir()
+    shutil.copy(controller_fmu, dist / "NeuroController.fmu")  # no TwoLinkRobot.fmu here
+    args = ["run", "velocity", "--set", f"components.plant.fmu={other}", "--set", "plant.D=0"]
+    args += ["--dist", str(dist), "--stop-time", "0.05", "--out", str(tmp_path / "r")]
+    assert main([*args, "--no-progress"]) == 0
+    meta = json.loads((tmp_path / "r" / "velocity.json").read_text())
+    assert meta["components"]["plant"]["path"] == str(other)
