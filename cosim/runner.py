@@ -123,9 +123,12 @@ def _finish(
     out_dir: Path | None,
     extra: dict[str, Any],
     files: ResultFiles | None = None,
+    metrics: dict[str, Any] | None = None,
 ) -> RunRecord:
     """The record of a run kept in memory (``outcome.result``), written if ``out_dir``."""
-    record = RunRecord(scenario, outcome, outcome_metrics(scenario, outcome), extra=extra)
+    if metrics is None:
+        metrics = outcome_metrics(scenario, outcome)
+    record = RunRecord(scenario, outcome, metrics, extra=extra)
     if out_dir is None:
         return record
     names = list(outcome.result.dtype.names or ())
@@ -213,12 +216,15 @@ def _stream(
             return RunRecord(scenario, failed, metrics, extra={**extra, "failed": True})
         kept = out_dir is not None or keep_result  # a sweep's metrics need no figure
         fine = _record_every_step(master, scenario, outcome) if kept else None
-        if fine is not None:  # its figure needs every step: the re-run replaces the rows
-            files.discard()
-            return _finish(scenario, fine, out_dir, {**extra, "recorded_every_step": True})
         if keep_result:
             sink(outcome.result.view(np.float64).reshape(len(outcome.result), len(names)))
+        # the metrics are the run's own (at its output interval, as in a sweep's row), also
+        # when the rows of a diverged run are re-recorded at every step for its figure
         metrics = _with_run_facts(accumulator.metrics(), outcome)
+        if fine is not None:
+            files.discard()
+            every_step = {**extra, "recorded_every_step": True}
+            return _finish(scenario, fine, out_dir, every_step, metrics=metrics)
         record = RunRecord(scenario, outcome, metrics, extra=dict(extra))
         if out_dir is None:
             return record
