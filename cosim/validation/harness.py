@@ -351,6 +351,8 @@ class FmuUnderTest:
         return [by_name[n] for n in names]
 
     def _load_library(self) -> ctypes.CDLL:
+        if not self.library.is_file():
+            raise NotRun("not run: no binary for this platform (see co-simulation-binary)")
         self.tracker.mark("loading the shared library")
         try:
             handle = ctypes.CDLL(str(self.library))
