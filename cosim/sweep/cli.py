@@ -152,6 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _dry_run(campaign, store)
         runner = resolve_runner(campaign, args.dist)
         _check_metric(campaign, runner)
+        if hasattr(runner, "check"):
+            runner.check(campaign)
     except (CampaignError, ValueError, FileNotFoundError) as exc:
         print(f"neurofmu sweep: {exc}", file=sys.stderr)
         return 2

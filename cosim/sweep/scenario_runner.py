@@ -164,6 +164,30 @@ class ScenarioRunner:
         [*RUN_METRICS.names, "rms_before", "rms_after", "reused_instances", "diverged_reason"]
     )
 
+    def check(self, campaign: Campaign) -> None:
+        """Raise, before any run, the errors every run would have: each scenario's timing
+        (stop time a whole number of steps, output interval a multiple of the step) with the
+        campaign's fixed values (``[base]``, ``--stop-time``); axis values stay per-run rows.
+
+        Raises
+        ------
+        cosim.errors.ScenarioError
+        """
+        from cosim.errors import ScenarioError
+        from cosim.master import _step_counts
+
+        seen: set[str] = set()
+        for spec in expand_runs(campaign):
+            if spec.scenario in seen:
+                continue
+            seen.add(spec.scenario)
+            base = {k: v for k, v in spec.parameters.items() if k not in spec.axes}
+            sim = self.scenario(spec.scenario, base).simulation
+            try:
+                _step_counts(sim.start_time, sim.stop_time, sim.step_size, sim.output_interval)
+            except ScenarioError as error:
+                raise ScenarioError(f"{spec.scenario}: {error.field}", error.reason) from None
+
     def metadata(self) -> dict[str, Any]:
         """FMU names and digests and the scenarios (for the results' metadata)."""
         return {

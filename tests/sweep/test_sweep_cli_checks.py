@@ -108,3 +108,27 @@ def test_two_campaigns_with_the_same_name_do_not_share_a_table(tmp_path, capsys)
     assert "another campaign" in err
     assert "a.toml" in err
     assert main([str(second), *argv, "--fresh"]) == 0
+
+
+def test_a_stop_time_that_is_not_a_whole_number_of_steps_is_refused_before_any_run(
+    tmp_path, capsys, plant_fmu, controller_fmu
+):
+    import shutil
+
+    dist = tmp_path / "dist"
+    dist.mkdir()
+    shutil.copy(plant_fmu, dist / "TwoLinkRobot.fmu")
+    shutil.copy(controller_fmu, dist / "NeuroController.fmu")
+    path = tmp_path / "c.toml"
+    path.write_text(
+        '[campaign]\nname = "timing"\nscenario = "pd_b"\n'
+        f'output = "{tmp_path / "t.parquet"}"\n[grid]\n"plant.D" = [0.0, 1.0]\n'
+    )
+    argv = [str(path), "--dist", str(dist), "--serial", "--no-progress", "--no-plots"]
+    assert main([*argv, "--stop-time", "1.0003"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err
+    assert "simulation.stop_time" in err
+    assert "whole number of steps" in err
+    assert not (tmp_path / "t.parquet").exists()
+    assert not (tmp_path / "t.parquet.journal.jsonl").exists()
