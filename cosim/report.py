@@ -4,7 +4,8 @@ The report reads every ``<run>.json`` / ``<run>.csv`` pair in a results folder (
 map's table, if the demo wrote one) and writes, in this order: a headline of five or six
 sentences with numbers (does the claim reproduce as printed; at velocity level, by how much
 against PD 10/5 and the gain-matched PD; how much of it is learning), the velocity-level
-ablation (:mod:`cosim.ablation`), the "where learning matters" heat map
+ablation (:mod:`cosim.ablation`), the "where learning matters" heat map (sections in
+:mod:`cosim.report_findings`)
 (:mod:`cosim.learning_map`), the identification verdict (:mod:`cosim.identification`), a summary
 bar figure, the metrics of every run with its columns explained, the paper's claim run by run,
 and one figure per run (θ with θ*, e, log |e|, τ; a diverged run over its own lifetime).
@@ -20,41 +21,19 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from .ablation import COMPENSATORS, AblationRow, ablation_rows, on_frozen_ratio, rms_norm
-from .identification import input_gain_error, inverse_inertia_range
-from .learning_map import COMPENSATORS as LM_COMPENSATORS
-from .learning_map import CONDITIONS, TABLE, ratio_cells, read_learning_map
+from .ablation import ablation_rows
 from .metrics import columns
-from .plots import (
-    Saved,
-    plot_control_run,
-    plot_overview,
-    plot_ratio_heatmap,
-    plot_relative_error,
-    plot_rms_summary,
+from .plots import plot_control_run, plot_overview
+from .report_findings import (
+    ablation_section,
+    headline,
+    identification_section,
+    learning_cells,
+    learning_section,
+    summary_figure,
 )
+from .report_format import fmt, manifest_entry, matrix, status, t_change
 from .results import read_metadata, read_result
-
-
-def _fmt(value: Any) -> str:
-    if value is None:
-        return "–"
-    if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            return value
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "–"
-        return f"{value:.4g}"
-    return str(value)
 
 
 def load_runs(results: Path) -> dict[str, dict[str, Any]]:
@@ -86,7 +65,7 @@ def _verdict(neuro: Mapping[str, Any], pd: Mapping[str, Any]) -> str:
     if neuro.get("diverged"):
         return (
             f"**not reproduced**: the neurocontrol run diverged at t = "
-            f"{_fmt(neuro.get('diverged_at'))} s ({neuro.get('reason', '')})"
+            f"{fmt(neuro.get('diverged_at'))} s ({neuro.get('reason', '')})"
         )
     parts, better = [], []
     for joint in (1, 2):
@@ -98,7 +77,7 @@ def _verdict(neuro: Mapping[str, Any], pd: Mapping[str, Any]) -> str:
             window = "[0, T]"
         else:
             window = "[t_change, T]"
-        parts.append(f"θ{joint}: RMS {_fmt(a)} vs PD {_fmt(b)} rad over {window}")
+        parts.append(f"θ{joint}: RMS {fmt(a)} vs PD {fmt(b)} rad over {window}")
         better.append(a < b)
     word = (
         "**reproduced**"
@@ -149,9 +128,9 @@ def write_report(results: Path, out: Path, *, title: str = "neurofmu report") ->
     figures.mkdir(parents=True, exist_ok=True)
     manifest: dict[str, Any] = {}
     rows = ablation_rows(runs)
-    cells = _learning_cells(Path(results))
+    cells = learning_cells(Path(results))
     lines = [f"# {title}", ""]
-    lines += _headline(runs, rows, cells)
+    lines += headline(runs, rows, cells)
     lines += [
         "",
         f"Results from `{Path(results).name}`: {len(runs)} runs, produced by `neurofmu report`. "
@@ -159,10 +138,10 @@ def write_report(results: Path, out: Path, *, title: str = "neurofmu report") ->
         "summary figure, the metrics of every run, one figure per run.",
         "",
     ]
-    lines += _ablation_section(rows)
-    lines += _learning_section(cells, figures, manifest)
-    lines += _identification_section(runs, figures, manifest)
-    lines += _summary_figure(runs, figures, manifest)
+    lines += ablation_section(rows)
+    lines += learning_section(cells, figures, manifest)
+    lines += identification_section(runs, figures, manifest)
+    lines += summary_figure(runs, figures, manifest)
     lines += _metrics_section(runs)
     lines += _paper_comparison(runs)
     lines += _run_figures(runs, figures, manifest)
@@ -171,466 +150,6 @@ def write_report(results: Path, out: Path, *, title: str = "neurofmu report") ->
     index = out / "index.md"
     index.write_text("\n".join(lines))
     return index
-
-
-# ------------------------------------------------------------------------------- headline
-
-
-def _position_runs(runs: Mapping[str, Mapping[str, Any]]) -> list[tuple[str, Mapping[str, Any]]]:
-    """The paper's position-level neurocontrol runs as printed (those with a PD baseline)."""
-    return [
-        (n, m)
-        for n, m in runs.items()
-        if m.get("report", {}).get("baseline") in runs
-        and not m.get("report", {}).get("variant")
-        and m.get("report", {}).get("figure")
-    ]
-
-
-def _times(value: float) -> str:
-    return f"{value:.2g}×" if value < 10 else f"{value:.0f}×"
-
-
-def _headline(
-    runs: Mapping[str, Mapping[str, Any]],
-    rows: list[AblationRow],
-    cells: Mapping[tuple[str, str], Any],
-) -> list[str]:
-    """Five or six sentences with numbers: as printed, at velocity level, and learning."""
-    out = ["## Headline", ""]
-    sentences = []
-    printed = _position_runs(runs)
-    if printed:
-        diverged = [(n, m) for n, m in printed if m.get("diverged")]
-        pd = runs.get(printed[0][1]["report"]["baseline"], {})
-        if len(diverged) == len(printed):
-            times = ", ".join(f"`{n}` at {_fmt(m.get('diverged_at'))} s" for n, m in diverged)
-            matched = [
-                m
-                for m in runs.values()
-                if m.get("matched_pd", {}).get("reference") in dict(printed)
-            ]
-            linear = ""
-            if matched and matched[0].get("diverged"):
-                linear = (
-                    f", and so does a PD with its linearised (indefinite) gains (at "
-                    f"{_fmt(matched[0].get('diverged_at'))} s)"
-                )
-            sentences.append(
-                "**As printed, the paper's claim does not reproduce**: the position-level "
-                f"neurocontrol (x = θ, compensators B, C, D of (89), (90), (92)) diverges in every "
-                f"run ({times}){linear}, while PD 10/5 stays bounded (RMS ‖e‖ after the change "
-                f"{_fmt(rms_norm(pd, 'after'))} rad)."
-            )
-        else:
-            names = ", ".join(f"`{n}`" for n, m in printed if not m.get("diverged"))
-            sentences.append(
-                f"As printed, {len(diverged)} of {len(printed)} position-level neurocontrol runs "
-                f"diverge; bounded: {names}."
-            )
-    by = {(r.compensator, r.variant): r for r in rows}
-    pd = by.get(("A", "PD 10/5"))
-    on = [by.get((c, "learning on")) for c in COMPENSATORS]
-    if pd and pd.meta:
-        finite = [r for r in on if r and r.meta and math.isfinite(r.after)]
-        if finite:
-            best, worst = min(finite, key=lambda r: r.after), max(finite, key=lambda r: r.after)
-            sentences.append(
-                "**At velocity level it reproduces**: after the robot changes, the neurocontrol "
-                f"tracks with RMS ‖e‖ = {_fmt(best.after)} rad ({COMPENSATORS[best.compensator]})"
-                f" to {_fmt(worst.after)} rad ({COMPENSATORS[worst.compensator]}) against "
-                f"{_fmt(pd.after)} rad for PD 10/5, {_times(pd.after / worst.after)} to "
-                f"{_times(pd.after / best.after)} smaller."
-            )
-        matched = [
-            (c, by[(c, "learning on")], by.get((c, "gain-matched PD"))) for c in COMPENSATORS
-        ]
-        parts = [
-            f"{c}: {_fmt(m.after)} rad vs {_fmt(o.after)}"
-            for c, o, m in matched
-            if m is not None and m.meta is not None and math.isfinite(m.after)
-        ]
-        if parts:
-            sentences.append(
-                "A PD with each controller's own linearised gains (the gain-matched PD, run as an "
-                "explicitly requested linear law) gives " + "; ".join(parts) + " rad for the "
-                "neurocontrol, so the advantage is not proportional-derivative gain alone."
-            )
-    ratios = {c: on_frozen_ratio(rows, c) for c in COMPENSATORS}
-    if any(math.isfinite(v) for v in ratios.values()):
-        text = ", ".join(f"{c} {_fmt(v)}" for c, v in ratios.items() if math.isfinite(v))
-        sentences.append(
-            "**How much of it is learning** (RMS after the change, learning on / frozen at W⁰: "
-            f"{text}): as configured, almost none for the exact and finite-difference "
-            "compensators (43), (47), "
-            "whose measured or differenced θ̈ cancels the model error whatever the weights; most "
-            "of it for the sliding-mode and local-optimal compensators (61), (78), which rely on "
-            "the learned model W1σ + W2φ."
-        )
-    if cells:
-        helped = [k for k, c in cells.items() if c.ratio < 0.5]
-        hurt = [k for k, c in cells.items() if c.ratio > 2.0]
-        counts = ", ".join(
-            f"{c}: {sum(1 for s, _ in helped if _letter(s) == c)}" for c in COMPENSATORS
-        )
-        sentences.append(
-            f"Over the {len(cells)}-cell sweep (4 compensators × {len(cells) // 4} conditions, "
-            f"short horizon) learning more than halves the error in {len(helped)} cells "
-            f"({counts}) and more than doubles it in {len(hurt)}."
-        )
-    out.append(" ".join(sentences) if sentences else "No runs to summarise.")
-    out.append("")
-    return out
-
-
-def _letter(scenario: str) -> str:
-    return {"velocity": "A", "velocity_b": "B", "velocity_c": "C", "velocity_d": "D"}.get(
-        scenario, "A"
-    )
-
-
-# ------------------------------------------------------------------------------- ablation
-
-
-def _ablation_section(rows: list[AblationRow]) -> list[str]:
-    if not any(r.meta for r in rows):
-        return []
-    out = [
-        "## Ablation at velocity level: what the neural network adds",
-        "",
-        "Same robot, smoothed reference and change at 480 s (800 s, D = 1) for each compensator: "
-        "the neurocontroller with learning on, with learning frozen at W⁰, a PD with the "
-        "controller's own linearised gains, and PD 10/5 as printed (one run, repeated in each "
-        "block). RMS ‖e‖ = (RMS e1² + RMS e2²)^½ in rad.",
-        "",
-        "| compensator | variant | run | RMS ‖e‖ [0,t_c) | RMS ‖e‖ [t_c,T] | max \\|τ\\| (N·m) "
-        "| on / frozen | outcome |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for row in rows:
-        ratio = on_frozen_ratio(rows, row.compensator) if row.variant == "learning on" else None
-        out.append(
-            f"| {COMPENSATORS[row.compensator]} | {row.variant} | "
-            + (f"`{row.run}`" if row.run else "–")
-            + f" | {_fmt(row.before)} | {_fmt(row.after)} | {_fmt(row.max_torque)} | "
-            f"{_fmt(ratio)} | {_outcome(row)} |"
-        )
-    out += [
-        "",
-        "on / frozen < 1: learning improves the tracking after the change; ≈ 1: it adds "
-        "nothing. The gain-matched PD's gains are Kp = −∂τ/∂θ, Kd = −∂τ/∂θ̇ of the controller "
-        "at θ = θ*, θ̇ = 0 with W = W⁰ (`docs/cosim.md`, effective linear gains); it has the "
-        "neurocontroller's 50 N·m torque limit, PD 10/5 has none. For (43) and (47) the law is "
-        "incremental (τ_k = τ_{k−1} + [W2φ]⁻¹(…), feeding back the measured or differenced θ̈): "
-        "its one-sample linearisation is what such a PD can copy, and no constant-gain PD "
-        "reproduces the acceleration feedback — that PD is the comparison asked for, not an "
-        "equivalent.",
-        "",
-    ]
-    return out
-
-
-def _outcome(row: AblationRow) -> str:
-    meta = row.meta
-    if meta is None:
-        return "not run"
-    text = _status(meta)
-    mp = meta.get("matched_pd")
-    if mp:
-        eig = min(mp.get("kp_eigenvalues", [0.0]) + mp.get("kd_eigenvalues", [0.0]))
-        kind = "indefinite" if eig < 0 else "positive semi-definite"
-        text += f"; Kp = {_matrix(mp['kp'])}, Kd = {_matrix(mp['kd'])} ({kind})"
-        if meta.get("diverged"):
-            text += ": no stabilising PD with these gains"
-    return text
-
-
-# ------------------------------------------------------------------------ learning map
-
-
-def _learning_cells(results: Path) -> dict[tuple[str, str], Any]:
-    table = results / "learning_map" / TABLE
-    return ratio_cells(read_learning_map(table)) if table.is_file() else {}
-
-
-def _learning_section(
-    cells: Mapping[tuple[str, str], Any], figures: Path, manifest: dict[str, Any]
-) -> list[str]:
-    if not cells:
-        return []
-    scenarios = [s for s in LM_COMPENSATORS if any(k[0] == s for k in cells)]
-    conditions = [c for c in CONDITIONS if any(k[1] == c.name for k in cells)]
-    ratios = np.full((len(scenarios), len(conditions)), np.nan)
-    notes = [["" for _ in conditions] for _ in scenarios]
-    for i, s in enumerate(scenarios):
-        for j, c in enumerate(conditions):
-            cell = cells.get((s, c.name))
-            if cell is not None:
-                ratios[i, j], notes[i][j] = cell.ratio, cell.note
-    stem = figures / "learning_map"
-    saved = plot_ratio_heatmap(
-        ratios,
-        notes,
-        [LM_COMPENSATORS[s] for s in scenarios],
-        [c.label for c in conditions],
-        stem,
-        title="RMS ‖e‖ after the change: learning on / frozen (blue: learning helps)",
-    )
-    manifest[stem.name] = _manifest(saved)
-    out = [
-        "## Where learning matters",
-        "",
-        "A sweep with the sweep engine (`cosim/campaigns/learning_matters.toml`, one campaign "
-        "per condition, 2 Dask workers): each velocity-level compensator with learning on and "
-        "frozen at W⁰, under each condition. Short horizon: the robot changes at 20 s, the RMS "
-        "after the change is over [20 s, 40 s] (1 ms steps). Conditions: the compensator's own "
-        "settings; W2⁰ = s·I for s = 0.1, 1, 10, 100 with r = s/2 (the robot's M(θ)⁻¹ has "
-        "eigenvalues ≈ 1.6–65 before and 0.4–16 after the change); sensor noise σ = 0.01 on θ, "
-        "θ̇, θ̈; a lower outer-loop gain Λ = 0.5·I (2·I otherwise).",
-        "",
-        f"![learning on / frozen](figures/{stem.name}.png)",
-        "",
-        "| compensator | " + " | ".join(c.label for c in conditions) + " |",
-        "|---" * (len(conditions) + 1) + "|",
-    ]
-    for s in scenarios:
-        cellrow = []
-        for c in conditions:
-            cell = cells.get((s, c.name))
-            cellrow.append(
-                "–" if cell is None else f"{cell.note} ({_fmt(cell.on)} / {_fmt(cell.frozen)})"
-            )
-        out.append(f"| {LM_COMPENSATORS[s]} | " + " | ".join(cellrow) + " |")
-    out += [
-        "",
-        "Each cell: on / frozen (RMS ‖e‖ after the change with learning on / frozen, rad).",
-        "",
-        _learning_paragraph(cells),
-        "",
-    ]
-    return out
-
-
-def _learning_paragraph(cells: Mapping[tuple[str, str], Any]) -> str:
-    def ratio(s: str, c: str) -> str:
-        cell = cells.get((s, c))
-        return cell.note if cell is not None else "–"
-
-    return (
-        "**Why.** The exact compensator (43) and its finite-difference form (47) cancel the "
-        "model error with the measured (or differenced) acceleration: substituting (39)–(40) "
-        "makes the law incremental, x̂ and W1 drop out, and only the input gain W2φ remains, "
-        "which the projection (16) keeps within r of W2⁰. So the model's quality hardly "
-        f"matters there: on / frozen is {ratio('velocity', 'configured')} (A) and "
-        f"{ratio('velocity_b', 'configured')} (B) as configured and stays near 1 with noise "
-        f"({ratio('velocity', 'noise')}) or Λ = 0.5·I ({ratio('velocity', 'low_gain')}); a W2⁰ "
-        "too small for the incremental iteration to contract (1·I) makes learning worse "
-        f"({ratio('velocity', 'w2_1')}), and no learning can repair it because W2 cannot leave "
-        "the ball. The sliding-mode (61) and local-optimal (78) compensators do not use θ̈: "
-        "U1 = [W2φ]⁻¹[ϕ − Ax* − W1σ] must itself cancel gravity, the changed inertia and the "
-        "disturbance, and with W1 frozen at W1⁰ = 0 nothing does except the feedback U2. "
-        "Learning W1 (unbounded by the projection) supplies that cancellation, so the ratio is "
-        f"far below 1: {ratio('velocity_c', 'configured')} (C) and "
-        f"{ratio('velocity_d', 'configured')} (D) as configured, "
-        f"{ratio('velocity_c', 'noise')} and {ratio('velocity_d', 'noise')} with noise, "
-        f"{ratio('velocity_c', 'low_gain')} and {ratio('velocity_d', 'low_gain')} with the "
-        "lower outer-loop gain. Where W2⁰ = 100·I the input gain is far too large for C and D "
-        "and learning, confined to the ball, cannot bring it down "
-        f"({ratio('velocity_c', 'w2_100')}, {ratio('velocity_d', 'w2_100')})."
-    )
-
-
-# ---------------------------------------------------------------------- identification
-
-
-def _identification_section(
-    runs: Mapping[str, Mapping[str, Any]], figures: Path, manifest: dict[str, Any]
-) -> list[str]:
-    out = ["## Identification verdict", ""]
-    out += _identification_summary(runs)
-    search = next((m for m in runs.values() if "weight_search" in m), None)
-    if search:
-        ws = search["weight_search"]
-        out += [
-            f"Remark-4 search (`{search['scenario']}`: windows of T0 = {_fmt(ws.get('window'))} s "
-            "of identification with τ1 = 7 sin t from "
-            "seeded random weights; each window starts from the previous window's end weights):",
-            "",
-            "| window | ‖W2⁰‖_F | RMS ‖Δ‖ over the window | dead-zone fraction | note |",
-            "|---|---|---|---|---|",
-        ]
-        for w in ws["windows"]:
-            norm = float(np.linalg.norm(np.array(w["W2_0"], dtype=float)))
-            note = []
-            if w.get("projected_from_norm") is not None:
-                note.append(
-                    f"W2(T0) of the previous window had ‖·‖_F = {_fmt(w['projected_from_norm'])}"
-                    " ≤ r, projected to 1.1·r"
-                )
-            if w.get("reason"):
-                note.append(str(w["reason"]))
-            out.append(
-                f"| {w['loop']} | {_fmt(norm)} | {_fmt(w['rms_error'])} | "
-                f"{_fmt(w.get('dead_zone_fraction'))} | {'; '.join(note) or '–'} |"
-            )
-        out += [
-            "",
-            f"Accepted: the initial weights of window {ws['accepted_loop']} "
-            f"(W1⁰ = {_matrix(ws['accepted_W1_0'])}, W2⁰ = {_matrix(ws['accepted_W2_0'])}); "
-            f"the search stopped because {ws.get('stop_reason', 'the error stopped decreasing')}"
-            ". The paper's W1⁰ = [[0.51, 3.8], [−2.3, 1.51]], W2⁰ = [[3.12, −2.78], "
-            "[5.52, −4.021]]. A rising dead-zone fraction means the error sits inside the dead "
-            "zone (17) and learning has stopped: the search converges to its own dead zone.",
-            "",
-        ]
-    ident = next(
-        (
-            m
-            for m in runs.values()
-            if m.get("report", {}).get("group") == "identification" and "weight_search" not in m
-        ),
-        None,
-    )
-    if ident:
-        m = ident.get("metrics", {})
-        out += [
-            f"The identification run `{ident['scenario']}` (the paper's W⁰, "
-            f"{_fmt(ident.get('simulation', {}).get('stop_time'))} s): RMS θ1 − θ̂1 = "
-            f"{_fmt(m.get('rms_theta1_before'))} rad, θ2 − θ̂2 = "
-            f"{_fmt(m.get('rms_theta2_before'))} rad, dead zone active in "
-            f"{_fmt(m.get('dead_zone_fraction'))} of the samples.",
-            "",
-        ]
-    curves = {}
-    t_change = None
-    for name in ("velocity", "velocity_frozen", "velocity_c", "velocity_d"):
-        meta = runs.get(name)
-        if meta is None or meta.get("diverged"):
-            continue
-        result = read_result(Path(meta["_csv"]))
-        if not columns(result, "controller.w2"):
-            continue
-        comps = meta.get("components", {})
-        curves[meta.get("report", {}).get("title", name)] = input_gain_error(
-            result,
-            comps.get("plant", {}).get("parameters", {}),
-            comps.get("controller", {}).get("parameters", {}),
-        )
-        t_change = _t_change(meta)
-    if curves:
-        stem = figures / "input_gain_error"
-        saved = plot_relative_error(
-            curves,
-            stem,
-            ylabel="‖W2φ − M⁻¹‖_F / ‖M⁻¹‖_F",
-            t_change=t_change,
-            title="Learned input gain W2φ(θ̇) against the robot's M(θ)⁻¹ (velocity level)",
-        )
-        manifest[stem.name] = _manifest(saved)
-        stats = []
-        for label, (t, value) in curves.items():
-            pre = value[t < (t_change or math.inf)]
-            post = value[t >= (t_change or math.inf)]
-            stats.append(
-                f"{label}: median {_fmt(float(np.median(pre)) if pre.size else math.nan)} "
-                f"before, {_fmt(float(np.median(post)) if post.size else math.nan)} after"
-            )
-        lo, hi = inverse_inertia_range({}, after=False)
-        lo2, hi2 = inverse_inertia_range({}, after=True)
-        out += [
-            f"![input gain error](figures/{stem.name}.png)",
-            "",
-            "Relative error of the learned input gain, ‖W2φ(θ̇) − M(θ)⁻¹‖_F / ‖M(θ)⁻¹‖_F: "
-            + "; ".join(stats)
-            + f". M(θ)⁻¹ has eigenvalues from {_fmt(lo)} to {_fmt(hi)} (rad/s²)/(N·m) for the "
-            f"nominal arm and {_fmt(lo2)} to {_fmt(hi2)} after the change.",
-            "",
-        ]
-    out += [
-        "**What the identifier can and cannot represent.** The model (84) is first order, "
-        "dx̂/dt = Ax̂ + W1σ(x) + W2φ(x)u with σ, φ of the measured x. At position level (x = θ) "
-        "it says θ̇ is a function of θ and τ, but on the robot τ acts on θ̈ and θ̇ is a state of "
-        "its own: no weights make (84) a model of the arm. What the Remark-4 search achieves "
-        "is a small error on the one periodic excitation it is run on (RMS ‖Δ‖ down to the "
-        "dead zone's size, where learning stops): a first-order model can at best fit that "
-        "trajectory; it cannot hold the arm's second-order dynamics. At velocity level "
-        "(x = θ̇) the structure is right (τ acts on dx/dt), yet W2φ(θ̇) depends on the rates, "
-        "while M(θ)⁻¹ depends on θ2 and spans a 40:1 range of eigenvalues, and W1σ(θ̇) cannot "
-        "represent gravity G(θ), a function of the angles; the projection (16) also keeps W2 "
-        "within r of W2⁰ (‖W2 − W2⁰‖_F ≤ r < ‖W2⁰‖_F), so a W2⁰ off by a factor of two or more "
-        "stays off. The identifier learns an average input gain and a rate-dependent drift "
-        "that absorbs what the feedback leaves; it does not identify M(θ)⁻¹ (the relative "
-        "error above never comes near 0, with or without learning), and it does not need to "
-        "where the compensator cancels the model error with the measured acceleration: the "
-        "exact compensator tracks best with the largest input-gain error.",
-        "",
-    ]
-    return out
-
-
-def _identification_summary(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
-    """The verdict in one bold sentence with the numbers behind it."""
-    parts = []
-    ident = runs.get("identification")
-    if ident and not ident.get("diverged"):
-        m = ident.get("metrics", {})
-        parts.append(
-            f"with the paper's W⁰ the estimate misses θ by RMS {_fmt(m.get('rms_theta1_before'))}"
-            f" / {_fmt(m.get('rms_theta2_before'))} rad (θ1 / θ2)"
-        )
-    search = runs.get("weight_search", {}).get("weight_search")
-    if search:
-        last = search["windows"][search["accepted_loop"] - 1]
-        parts.append(
-            f"the Remark-4 search reaches RMS ‖Δ‖ = {_fmt(last['rms_error'])} with the dead zone "
-            f"active {_fmt(last.get('dead_zone_fraction'))} of the time, on the excitation it "
-            "was run on"
-        )
-    if not parts:
-        return []
-    return [
-        "**Verdict: the identifier does not identify the robot.** "
-        + "; ".join(parts)
-        + "; at velocity level the learned input gain W2φ stays far from M(θ)⁻¹ (figure below)"
-        ", and the controllers that work best do not rely on it.",
-        "",
-    ]
-
-
-# -------------------------------------------------------------------------- summary
-
-
-def _summary_figure(
-    runs: Mapping[str, Mapping[str, Any]], figures: Path, manifest: dict[str, Any]
-) -> list[str]:
-    entries = []
-    for name, meta in runs.items():
-        if meta.get("report", {}).get("group") == "identification":
-            continue
-        value = rms_norm(meta, "after")
-        if meta.get("failed"):
-            note = "failed at start-up"
-        elif meta.get("diverged") and not math.isfinite(value):
-            note = f"diverged at {_fmt(meta.get('diverged_at'))} s"
-        else:
-            note = ""
-        entries.append((name, value, note))
-    pd = runs.get("pd_velocity")
-    reference = rms_norm(pd, "after") if pd else None
-    if not any(math.isfinite(v) for _, v, _ in entries):
-        return []
-    stem = figures / "rms_after_change"
-    saved = plot_rms_summary(entries, stem, reference=reference)
-    manifest[stem.name] = _manifest(saved)
-    return [
-        "## Summary: RMS after the robot change",
-        "",
-        f"![RMS after the change](figures/{stem.name}.png)",
-        "",
-        "RMS ‖e‖ over [t_c, T] of every control run (log scale); the dashed line is PD 10/5 "
-        "at velocity level. Runs that diverged before the change have no bar.",
-        "",
-    ]
 
 
 # -------------------------------------------------------------------------- metrics
@@ -661,13 +180,13 @@ def _metrics_section(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
         ended = (
             "failed at start-up"
             if meta.get("failed")
-            else (f"{_fmt(meta.get('diverged_at'))} s" if meta.get("diverged") else "T")
+            else (f"{fmt(meta.get('diverged_at'))} s" if meta.get("diverged") else "T")
         )
         error = "θ − θ̂" if meta.get("report", {}).get("group") == "identification" else "θ − θ*"
-        cells = [_fmt(m.get(key)) for key, _ in _COLUMNS]
+        cells = [fmt(m.get(key)) for key, _ in _COLUMNS]
         out.append(
             f"| {name} | {error} | " + " | ".join(cells) + f" | {ended} | "
-            f"{_fmt(m.get('us_per_step'))} |"
+            f"{fmt(m.get('us_per_step'))} |"
         )
     out += ["", "Columns:", ""] + [f"- {note}" for note in METRIC_NOTES] + [""]
     return out
@@ -696,10 +215,6 @@ def _paper_comparison(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
 # --------------------------------------------------------------------------- figures
 
 
-def _manifest(saved: Saved) -> dict[str, Any]:
-    return {"x_range": list(saved.x_range), "points": saved.points}
-
-
 def _run_figures(
     runs: Mapping[str, Mapping[str, Any]], figures: Path, manifest: dict[str, Any]
 ) -> list[str]:
@@ -709,7 +224,7 @@ def _run_figures(
         result = read_result(Path(meta["_csv"]))
         label = rep.get("title", name)
         if not len(result):
-            out += [f"### {label}", "", f"No figure: {_status(meta)}.", ""]
+            out += [f"### {label}", "", f"No figure: {status(meta)}.", ""]
             continue
         stem = figures / f"{name}"
         if columns(result, "reference.theta"):
@@ -726,18 +241,18 @@ def _run_figures(
             saved = plot_control_run(
                 pair,
                 stem,
-                t_change=_t_change(meta),
+                t_change=t_change(meta),
                 title=f"{label}"
                 + (
-                    f" (diverged at {_fmt(meta.get('diverged_at'))} s)"
+                    f" (diverged at {fmt(meta.get('diverged_at'))} s)"
                     if meta.get("diverged")
                     else ""
                 ),
             )
-            manifest[stem.name] = _manifest(saved)
+            manifest[stem.name] = manifest_entry(saved)
             out += [f"### {label}", "", meta.get("description", ""), ""]
             if lifetime:
-                out += [f"Drawn {lifetime} (t = 0 … {_fmt(saved.x_range[1])} s).", ""]
+                out += [f"Drawn {lifetime} (t = 0 … {fmt(saved.x_range[1])} s).", ""]
         else:
             plot_overview(result, stem, title=label)
             out += [f"### {label}", "", meta.get("description", ""), ""]
@@ -759,60 +274,27 @@ def _runs_list(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
         if sim.get("algorithm"):
             settings.append(str(sim["algorithm"]))
         out.append(
-            f"- `{name}`: {', '.join(settings)}, wall {_fmt(meta.get('wall_time_s'))} s; {comps}"
+            f"- `{name}`: {', '.join(settings)}, wall {fmt(meta.get('wall_time_s'))} s; {comps}"
             + (f"; overrides {meta['overrides']}" if meta.get("overrides") else "")
         )
     out.append("")
     return out
 
 
-def _t_change(meta: Mapping[str, Any]) -> float | None:
-    for comp in meta.get("components", {}).values():
-        value = comp.get("parameters", {}).get("t_change")
-        if isinstance(value, int | float):
-            return float(value)
-    return None
-
-
 def _extra(meta: Mapping[str, Any]) -> str:
     if "weight_search" in meta:
         ws = meta["weight_search"]
         rows = ", ".join(
-            f"window {w['loop']}: RMS ‖Δ‖ = {_fmt(w['rms_error'])}"
+            f"window {w['loop']}: RMS ‖Δ‖ = {fmt(w['rms_error'])}"
             + (f" ({w['reason']})" if w.get("reason") else "")
             for w in ws["windows"]
         )
         return (
             f"Remark-4 search: {rows}; accepted the weights of window {ws['accepted_loop']}: "
-            f"W1⁰ = {_matrix(ws['accepted_W1_0'])}, W2⁰ = {_matrix(ws['accepted_W2_0'])} "
+            f"W1⁰ = {matrix(ws['accepted_W1_0'])}, W2⁰ = {matrix(ws['accepted_W2_0'])} "
             "(paper: W1⁰ = [[0.51, 3.8], [−2.3, 1.51]], W2⁰ = [[3.12, −2.78], [5.52, −4.021]])."
         )
-    if "matched_pd" in meta:
-        mp = meta["matched_pd"]
-        return (
-            f"Effective gains of `{mp['reference']}`: Kp = {_matrix(mp['kp'])}, "
-            f"Kd = {_matrix(mp['kd'])}."
-        )
     return ""
-
-
-def _matrix(rows: list[list[float]]) -> str:
-    return (
-        "["
-        + ", ".join(
-            "[" + ", ".join(f"{v if abs(v) > 1e-9 else 0.0:.3g}" for v in row) + "]" for row in rows
-        )
-        + "]"
-    )
-
-
-def _status(meta: Mapping[str, Any]) -> str:
-    """How a run ended, in a few words."""
-    if meta.get("failed"):
-        return f"failed at initialization ({meta.get('reason', '')})"
-    if meta.get("diverged"):
-        return f"diverged at t = {_fmt(meta.get('diverged_at'))} s"
-    return "completed"
 
 
 # -- report folders: one results folder each ----------------------------------------------------

@@ -81,8 +81,6 @@ _REPORT_KEYS = {
     "baseline",
     "title",
     "figure",
-    "compare_with",
-    "note",
     "compensator",
     "variant",
 }
