@@ -4,11 +4,11 @@ The report reads every ``<run>.json`` / ``<run>.csv`` pair in a results folder (
 map's table, if the demo wrote one) and writes, in this order: a headline of five or six
 sentences with numbers (does the claim reproduce as printed; at velocity level, by how much
 against PD 10/5 and the gain-matched PD; how much of it is learning), the velocity-level
-ablation (:mod:`cosim.ablation`), the "where learning matters" heat map (sections in
-:mod:`cosim.report_findings`)
+ablation (:mod:`cosim.ablation`), the "where learning matters" heat map
 (:mod:`cosim.learning_map`), the identification verdict (:mod:`cosim.identification`), a summary
-bar figure, the metrics of every run with its columns explained, the paper's claim run by run,
-and one figure per run (θ with θ*, e, log |e|, τ; a diverged run over its own lifetime).
+bar figure (these sections are written by :mod:`cosim.report_findings`), the metrics of every
+run with its columns explained, the paper's claim run by run, and one figure per run (θ with θ*,
+e, log |e|, τ; a diverged run over its own lifetime).
 ``figures/manifest.json`` records each figure's time range and points per panel.
 """
 
