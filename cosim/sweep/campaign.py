@@ -309,7 +309,7 @@ class Campaign:
             "metric": self.metric,
             "group_by": self.group_axis,
             "description": self.description,
-            "source": str(self.source) if self.source else None,
+            "source": str(Path(self.source).resolve()) if self.source else None,
         }
 
 
