@@ -73,7 +73,13 @@ def test_report_figures_show_data_and_a_diverged_run_spans_its_lifetime(dist, tm
     index = write_report(results, tmp_path / "report", title="t")
     text = index.read_text()
     assert text.startswith("# t\n\n## Headline")
-    assert "**As printed, the paper's claim does not reproduce**" in text
+    headline = text.split("## Headline\n\n", 1)[1].split("\n\n", 1)[0]
+    # the three questions, answered in the first paragraph with numbers
+    assert "**As printed, the paper's claim does not reproduce**" in headline
+    assert "**At velocity level it reproduces**" in headline
+    assert "**How much of it is learning**" in headline
+    assert headline.count(". ") + 1 <= 6
+    assert any(ch.isdigit() for ch in headline)
     assert "None" not in text
     assert text.count("| A: exact (43) |") == 4  # four variants of compensator A
     manifest = json.loads((index.parent / "figures" / "manifest.json").read_text())
