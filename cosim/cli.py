@@ -106,9 +106,9 @@ def _print_metrics(name: str, metrics: dict) -> None:
         "dead_zone_fraction",
         "us_per_step",
     ]
-    from .report import _fmt
+    from .report_format import fmt
 
-    print(f"{name}: " + ", ".join(f"{k} = {_fmt(metrics.get(k))}" for k in keys))
+    print(f"{name}: " + ", ".join(f"{k} = {fmt(metrics.get(k))}" for k in keys))
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

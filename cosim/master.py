@@ -1030,10 +1030,12 @@ def _gatherer(signals: Any, index: list[int], buffer: Any) -> Callable[[], None]
 
 @contextlib.contextmanager
 def _sigint_flag(flag: list[bool]) -> Any:
-    """While active, Ctrl-C sets ``flag[0]`` instead of raising inside an FMU callback.
+    """While active, Ctrl-C (SIGINT) and SIGTERM set ``flag[0]`` instead of ending the process.
 
     A KeyboardInterrupt raised inside a pythonfmu callback would become an FMI error (or a
     fatal state); the master instead stops at the end of the current step and keeps the rows.
+    SIGTERM (``kill``, a CI job's timeout) is handled the same way, so a run ended from outside
+    renames its result files into place instead of leaving temporary files behind.
     """
     import signal
     import threading
@@ -1046,11 +1048,12 @@ def _sigint_flag(flag: list[bool]) -> Any:
     def handler(signum: int, frame: Any) -> None:
         flag[0] = True
 
-    previous = signal.signal(signal.SIGINT, handler)
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for signum, old in previous.items():
+            signal.signal(signum, old)
 
 
 def _stderr_is_tty() -> bool:

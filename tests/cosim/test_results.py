@@ -147,7 +147,9 @@ def test_ssp_export_is_run_identically_by_fmpy(tmp_path, lag_loop):
 
 
 @pytest.mark.timeout(120)
-def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus):
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus, signame):
+    """Ctrl-C or a SIGTERM from outside: the rows so far are renamed into place, nothing else."""
     import os
     import select
     import signal
@@ -171,10 +173,10 @@ def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus):
         ready, _, _ = select.select([proc.stderr], [], [], 1.0)
         if ready:
             seen += os.read(proc.stderr.fileno(), 4096).decode(errors="replace")
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(getattr(signal, signame))
     _, err = proc.communicate(timeout=60)
     err = seen + err
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err
     assert "partial results kept" in err
     meta = json.loads((out / "loop.json").read_text())
     assert meta["interrupted"] is True
@@ -182,6 +184,7 @@ def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus):
     result = read_result(out / "loop.csv")
     assert 1 < len(result) < 1_000_000
     assert result["time"][-1] == meta["diverged_at"]
+    assert sorted(p.name for p in out.iterdir()) == ["loop.csv", "loop.json"]  # no .tmp left
 
 
 def test_plot_and_report_write_figures_and_index(tmp_path, test_fmus, capsys):
