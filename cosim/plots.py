@@ -266,8 +266,11 @@ def plot_control_run(
                 lw=lw,
                 label=f"τ{j + 1}: {label}",
             )
-    if ax_tau.lines and max(np.nanmax(np.abs(ln.get_ydata())) for ln in ax_tau.lines) > 1e3:
-        ax_tau.set_yscale("symlog", linthresh=10.0)  # a diverging torque would flatten the rest
+    # a diverging run would flatten the rest of its panel: symmetric log beyond the usual range
+    for ax, usual, linear in ((ax_theta, 50.0, 5.0), (ax_err, 50.0, 5.0), (ax_tau, 1e3, 10.0)):
+        top = max((_abs_max(ln) for ln in ax.lines), default=0.0)
+        if top > usual:
+            _symlog(ax, linear, top)
     ax_theta.set_ylabel("θ (rad)")
     ax_err.set_ylabel("e = θ − θ* (rad)")
     ax_log.set_ylabel("|e| (rad, log)")
@@ -292,6 +295,27 @@ def plot_control_run(
             color="0.3",
         )
     return _checked_save(fig, stem, (start, end))
+
+
+def _symlog(ax: plt.Axes, linear: float, top: float) -> None:
+    """Symmetric log y axis, linear within ±``linear``, a few ticks up to ±``top``."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter
+
+    ax.set_yscale("symlog", linthresh=linear)
+    first, last = math.ceil(math.log10(linear)), math.ceil(math.log10(top))
+    step = max(1, math.ceil((last - first) / 3))
+    powers = [10.0**k for k in range(first, last + 1, step)]
+    ax.yaxis.set_major_locator(FixedLocator([-p for p in reversed(powers)] + [0.0] + powers))
+    ax.yaxis.set_minor_locator(FixedLocator([]))
+    ax.yaxis.set_major_formatter(
+        FuncFormatter(lambda v, _: f"{v:.0e}" if abs(v) >= 1e3 else f"{v:g}")
+    )
+
+
+def _abs_max(line: plt.Line2D) -> float:
+    values = np.abs(np.asarray(line.get_ydata(), dtype=float))
+    values = values[np.isfinite(values)]
+    return float(values.max()) if values.size else 0.0
 
 
 def plot_rms_summary(

@@ -21,6 +21,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .ablation import ablation_rows
 from .metrics import columns
 from .plots import plot_control_run, plot_overview
@@ -230,13 +232,17 @@ def _run_figures(
         if columns(result, "reference.theta"):
             pair = [(label, result)]
             base = rep.get("baseline")
+            coarse = ""
             if base in runs and base != name:
-                pair.append(
-                    (
-                        runs[base].get("report", {}).get("title", base),
-                        read_result(Path(runs[base]["_csv"])),
+                baseline = read_result(Path(runs[base]["_csv"]))
+                shown = np.count_nonzero(baseline["time"] <= result["time"][-1])
+                if shown >= MIN_BASELINE_POINTS:
+                    pair.append((runs[base].get("report", {}).get("title", base), baseline))
+                else:  # a 0.1-s record over a sub-second lifetime would be a few segments
+                    coarse = (
+                        f" `{base}` is not overlaid: it has only {shown} recorded samples in "
+                        "this window (see its own figure)."
                     )
-                )
             lifetime = "over its lifetime, every step recorded" if meta.get("diverged") else ""
             saved = plot_control_run(
                 pair,
@@ -252,7 +258,7 @@ def _run_figures(
             manifest[stem.name] = manifest_entry(saved)
             out += [f"### {label}", "", meta.get("description", ""), ""]
             if lifetime:
-                out += [f"Drawn {lifetime} (t = 0 … {fmt(saved.x_range[1])} s).", ""]
+                out += [f"Drawn {lifetime} (t = 0 … {fmt(saved.x_range[1])} s).{coarse}", ""]
         else:
             plot_overview(result, stem, title=label)
             out += [f"### {label}", "", meta.get("description", ""), ""]
@@ -261,6 +267,10 @@ def _run_figures(
                 out += [extra, ""]
         out += [f"![{name}](figures/{stem.name}.png)", ""]
     return out
+
+
+MIN_BASELINE_POINTS = 20
+"""A baseline is overlaid on a run's figure only with at least this many samples in its window."""
 
 
 def _runs_list(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
