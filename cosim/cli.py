@@ -229,23 +229,21 @@ def _cmd_fmu_python(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
-    from .report import write_report
+    from .report import ReportError, claim_report_folder, write_report
 
     started = time.perf_counter()
     dist = Path(args.dist)
+    out = Path(args.out)
+    report = Path(args.reports) / "paper"
+    try:  # before anything: a report folder of other results is refused now, not minutes later
+        claim_report_folder(out, report, force=args.force)
+    except ReportError as error:
+        return _fail(str(error))
     if not (dist / "NeuroController.fmu").is_file() or not (dist / "TwoLinkRobot.fmu").is_file():
         import build_fmu
 
         if build_fmu.main(["--dist", str(dist)]):
             return _fail("building the FMUs failed", 1)
-    out = Path(args.out)
-    report = Path(args.reports) / "paper"
-    from .report import ReportError, claim_report_folder
-
-    try:  # before the runs: a report folder of other results is refused now, not minutes later
-        claim_report_folder(out, report, force=args.force)
-    except ReportError as error:
-        return _fail(str(error))
     names = list(args.only or DEMO_SCENARIOS)
     if args.learning_map is None:
         args.learning_map = not args.only

@@ -219,6 +219,7 @@ def test_the_demo_refuses_a_report_folder_of_other_results_before_running(tmp_pa
     assert main(args) == 2
     assert "--force" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
+    assert not (tmp_path / "dist").exists()  # not even the FMUs were built
 
 
 # -- the demo's progress ------------------------------------------------------------------------
