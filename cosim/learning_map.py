@@ -171,12 +171,14 @@ def _float(value: Any) -> float:
 
 @dataclass(frozen=True)
 class Cell:
-    """One heat-map cell: the two runs and their ratio (NaN unless both are bounded)."""
+    """One heat-map cell: RMS ‖e‖ after (and before) the change with learning on and frozen."""
 
     on: float
     frozen: float
     on_status: str
     frozen_status: str
+    on_before: float = math.nan
+    frozen_before: float = math.nan
 
     @property
     def ratio(self) -> float:
@@ -207,6 +209,11 @@ def ratio_cells(rows: Iterable[Mapping[str, Any]]) -> dict[tuple[str, str], Cell
             continue
         on, frozen = runs[(scenario, condition, True)], runs[(scenario, condition, False)]
         cells[(scenario, condition)] = Cell(
-            on["rms_after"], frozen["rms_after"], on["status"], frozen["status"]
+            on["rms_after"],
+            frozen["rms_after"],
+            on["status"],
+            frozen["status"],
+            on.get("rms_before", math.nan),
+            frozen.get("rms_before", math.nan),
         )
     return cells

@@ -265,6 +265,12 @@ def _learning_paragraph(cells: Mapping[tuple[str, str], Any]) -> str:
         cell = cells.get((s, c))
         return cell.note if cell is not None else "–"
 
+    def before(s: str, c: str) -> str:
+        cell = cells.get((s, c))
+        if cell is None:
+            return "–"
+        return f"{fmt(cell.on_before)} with learning, {fmt(cell.frozen_before)} frozen"
+
     return (
         "**Why.** The exact compensator (43) and its finite-difference form (47) cancel the "
         "model error with the measured (or differenced) acceleration: substituting (39)–(40) "
@@ -285,7 +291,11 @@ def _learning_paragraph(cells: Mapping[tuple[str, str], Any]) -> str:
         f"{ratio('velocity_c', 'low_gain')} and {ratio('velocity_d', 'low_gain')} with the "
         "lower outer-loop gain. Where W2⁰ = 100·I the input gain is far too large for C and D "
         "and learning, confined to the ball, cannot bring it down "
-        f"({ratio('velocity_c', 'w2_100')}, {ratio('velocity_d', 'w2_100')})."
+        f"({ratio('velocity_c', 'w2_100')}, {ratio('velocity_d', 'w2_100')}). The map is of "
+        "the error after the change, on the heavy arm; before it, on the light arm, a small "
+        "W2⁰ behaves differently: with W2⁰ = 10·I the RMS ‖e‖ before the change of (43) is "
+        f"{before('velocity', 'w2_10')}, so the ratio below 1 in that column is the heavy "
+        "arm's alone."
     )
 
 
