@@ -134,9 +134,15 @@ def daqp_sources(cache: Path | None = None) -> Path | None:
 
 
 def compile_core(
-    output: Path, *, daqp: Path | None = None, sanitize: bool = False, extra: Sequence[str] = ()
+    output: Path,
+    *,
+    daqp: Path | None = None,
+    sanitize: bool = False,
+    extra: Sequence[str] = (),
+    shared: bool = True,
 ) -> Path:
-    """Compile the core (and daqp's sources, when given) into the shared library ``output``.
+    """Compile the core (and daqp's sources, when given) into the shared library ``output``
+    (or, with ``shared=False``, an executable whose ``main`` is among the ``extra`` sources).
 
     Raises
     ------
@@ -151,7 +157,8 @@ def compile_core(
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(f".{output.name}.{os.getpid()}.tmp")
-    command = [_compiler(), *flags, "-shared", "-o", str(tmp), *sources, *extra, "-lm"]
+    link = ["-shared"] if shared else []
+    command = [_compiler(), *flags, *link, "-o", str(tmp), *sources, *extra, "-lm"]
     done = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
     if done.returncode != 0:
         raise NativeCoreError(7, f"compiling the native core failed:\n{done.stderr}")

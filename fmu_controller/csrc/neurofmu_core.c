@@ -466,23 +466,22 @@ static neurofmu_control control_buffers(neurofmu_core *c) {
     return ctl;
 }
 
-static double norm(size_t count, const double *v) {
-    double s = 0.0;
-    size_t i;
-    for (i = 0; i < count; ++i) {
-        s += v[i] * v[i];
-    }
-    return sqrt(s);
-}
-
+/* ‖a − b‖ (b may be NULL for ‖a‖), scaled so that it overflows only when the result does */
 static double distance(size_t count, const double *a, const double *b) {
-    double s = 0.0;
+    double scale = 0.0, s = 0.0;
     size_t i;
     for (i = 0; i < count; ++i) {
-        double e = a[i] - b[i];
+        double e = fabs(b != NULL ? a[i] - b[i] : a[i]);
+        scale = e > scale ? e : scale;
+    }
+    if (scale == 0.0 || !isfinite(scale)) {
+        return scale;
+    }
+    for (i = 0; i < count; ++i) {
+        double e = (b != NULL ? a[i] - b[i] : a[i]) / scale;
         s += e * e;
     }
-    return sqrt(s);
+    return scale * sqrt(s);
 }
 
 static void write_outputs(const neurofmu_core *c, const neurofmu_control *ctl,
@@ -495,19 +494,39 @@ static void write_outputs(const neurofmu_core *c, const neurofmu_control *ctl,
     memcpy(out + l.u1, ctl->u1, n * sizeof(double));
     memcpy(out + l.u2, ctl->u2, n * sizeof(double));
     out[l.identification_error] = error;
-    out[l.tracking_error] = norm(n, ctl->delta_star);
+    out[l.tracking_error] = distance(n, ctl->delta_star, NULL);
     out[l.dead_zone_active] = dead_zone ? 1.0 : 0.0;
     out[l.w2_distance] = distance(nn, w2, c->w2_0);
     out[l.w2phi_condition] = ctl->condition;
     memcpy(out + l.w1, w1, nn * sizeof(double));
     memcpy(out + l.w2, w2, nn * sizeof(double));
-    out[l.position_error] = norm(n, ctl->position_error);
+    out[l.position_error] = distance(n, ctl->position_error, NULL);
     out[l.qp_exitflag] = (double)ctl->qp_exitflag;
     memcpy(out + l.delta_star, ctl->delta_star, n * sizeof(double));
     out[l.status_flags] = 0.0;
 }
 
-static const char *const OUTPUT_NAMES[] = {"u", "x_hat", "u1", "u2"};
+/* the name of output entry i (for messages) */
+static const char *output_name(size_t i, size_t n) {
+    static const char *const vectors[] = {"u", "x_hat", "u1", "u2"};
+    static const char *const scalars[] = {"identification_error", "tracking_error",
+                                          "dead_zone_active", "w2_distance", "w2phi_condition"};
+    neurofmu_output_layout l = neurofmu_core_output_layout(n);
+    if (i < l.identification_error) {
+        return vectors[i / n];
+    }
+    if (i < l.w1) {
+        return scalars[i - l.identification_error];
+    }
+    if (i < l.w2) {
+        return "w1";
+    }
+    if (i < l.fmu_count) {
+        return "w2";
+    }
+    return i == l.position_error ? "position_error" : i == l.qp_exitflag ? "qp_exitflag"
+                                                                         : "delta_star";
+}
 
 /* every output finite except w2phi_condition, which may be +inf (a singular W2φ) */
 static int check_outputs(neurofmu_core *c, const double *out) {
@@ -515,12 +534,8 @@ static int check_outputs(neurofmu_core *c, const double *out) {
     neurofmu_output_layout l = neurofmu_core_output_layout(n);
     for (i = 0; i < l.count; ++i) {
         if (i == l.w2phi_condition ? isnan(out[i]) : !isfinite(out[i])) {
-            const char *name = i < 4 * n                     ? OUTPUT_NAMES[i / n]
-                               : i < l.w1                    ? "a scalar output"
-                               : i < l.w2                    ? "w1"
-                               : i < l.fmu_count             ? "w2"
-                                                             : "delta_star";
-            neurofmu_set_message(c, "output %s would not be finite; step rejected", name);
+            neurofmu_set_message(c, "output %s would not be finite; step rejected",
+                                 output_name(i, n));
             return NEUROFMU_E_DIVERGED;
         }
     }

@@ -220,7 +220,7 @@ int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, dou
         d2 += e * e;
     }
     *dead_zone = d2 <= c->dead_zone_threshold; /* (17) at t */
-    *error = sqrt(d2);
+    *error = sqrt(d2); /* as numpy.linalg.norm: overflows beyond ~1e154 */
 
     h = dt / (double)c->substeps;
     sixth = h / 6.0;
