@@ -90,7 +90,7 @@ def source_digest() -> str:
     """
     digest = hashlib.sha256()
     for path in [_SLAVE_SOURCE, _SHIM_SOURCE, *_PYTHON_SETUP_SOURCES, _RECORD_SCRIPT,
-                 *_core_sources()]:  # fmt: skip
+                 *_core_sources(), *sorted((_PACKAGE_DIR / "csrc").glob("*.[ch]"))]:  # fmt: skip
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
@@ -128,12 +128,13 @@ def _compile_status_shim(staging: Path) -> bytes | None:
     sources = [_SHIM_SOURCE, *_PYTHON_SETUP_SOURCES]
     for source in sources:
         shutil.copy2(source, staging / source.name)
+    core_sources, core_flags = _stage_native_core(staging)
     command = [
         compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-s",
         "-std=c99", "-Wall", "-Wextra", "-Werror",
-        f'-DNEUROFMU_INNER_LIBRARY="{_INNER_LIBRARY}"',
-        "-o", "status_shim.so", *(p.name for p in sources if p.suffix == ".c"),
-        "-ldl", "-lpthread",
+        f'-DNEUROFMU_INNER_LIBRARY="{_INNER_LIBRARY}"', *core_flags,
+        "-o", "status_shim.so", *(p.name for p in sources if p.suffix == ".c"), *core_sources,
+        "-ldl", "-lpthread", "-lm",
     ]  # fmt: skip
     done = subprocess.run(command, cwd=staging, capture_output=True, text=True, check=False)
     if done.returncode != 0:
@@ -141,7 +142,43 @@ def _compile_status_shim(staging: Path) -> bytes | None:
     data = (staging / "status_shim.so").read_bytes()
     for leftover in ("status_shim.so", *(p.name for p in sources)):
         (staging / leftover).unlink()
+    shutil.rmtree(staging / _NATIVE_STAGING)
     return data
+
+
+_NATIVE_STAGING = "native_core"
+
+
+def _stage_native_core(staging: Path) -> tuple[list[str], list[str]]:
+    """Copy the native controller core (``csrc/``, and daqp's C sources for (77) when they can
+    be obtained) into ``staging`` for the shim's library; its sources and flags, relative.
+
+    The facade's ``doStep`` calls the core through this library (``native_core``), so the
+    FMU's binary holds the shim and the core.
+    """
+    from fmu_controller import native_core
+
+    folder = staging / _NATIVE_STAGING
+    shutil.copytree(native_core.CSRC, folder / "csrc")
+    sources = [f"{_NATIVE_STAGING}/csrc/{name}" for name in native_core.CORE_SOURCES]
+    flags = []
+    daqp = native_core.daqp_sources()
+    if daqp is not None:
+        shutil.copytree(daqp, folder / "daqp")
+        sources += [f"{_NATIVE_STAGING}/daqp/src/{p.name}" for p in sorted(daqp.glob("src/*.c"))]
+        flags = ["-DNEUROFMU_WITH_DAQP", f"-I{_NATIVE_STAGING}/daqp/include"]
+    return sources, flags
+
+
+def _daqp_licence() -> dict[str, bytes]:
+    """``documentation/daqp_LICENSE`` for an FMU whose library includes daqp (MIT)."""
+    from fmu_controller import native_core
+
+    daqp = native_core.daqp_sources()
+    licence = None if daqp is None else daqp.parent / "LICENSE"
+    if licence is None or not licence.is_file():
+        return {}
+    return {"documentation/daqp_LICENSE.txt": licence.read_bytes()}
 
 
 def _stage(
@@ -222,6 +259,7 @@ def _make_reproducible(fmu: Path, guid: str, shim: bytes | None) -> None:
     with zipfile.ZipFile(fmu) as archive:
         entries = {info.filename: archive.read(info) for info in archive.infolist()}
     if shim is not None:
+        entries.update(_daqp_licence())
         entries[f"binaries/linux64/{_INNER_LIBRARY}"] = entries.pop(_BINARY)
         entries[_BINARY] = shim
     xml = entries["modelDescription.xml"].decode("utf-8")

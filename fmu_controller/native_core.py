@@ -282,6 +282,8 @@ def load_library(path: Path | str | None = None) -> ctypes.CDLL:
     if key in _LIBRARIES:
         return _LIBRARIES[key]
     lib = ctypes.CDLL(key)
+    if not hasattr(lib, "neurofmu_core_create"):
+        raise NativeCoreError(8, f"{key} does not contain the native core")
     vp, sz, i = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int
     prototypes = {
         "neurofmu_core_create": (vp, [ctypes.POINTER(_Sizes), vp, vp, ctypes.POINTER(i)]),

@@ -18,7 +18,8 @@
 
 /*
  * One-sided (Hestenes) Jacobi SVD of the n×n matrix a (row-major): on return the columns of
- * b = a V are orthogonal, b_j = s_j u_j; b and v are stored column by column (b[j*n + i]).
+ * b = a V are orthogonal, b_j = s_j u_j, and s holds the s_j. b and v are stored column by
+ * column (b[j*n + i]); v may be NULL when only the singular values are needed.
  */
 static void jacobi_svd(size_t n, const double *a, double *b, double *v, double *s) {
     size_t i, j, p, q;
@@ -26,18 +27,25 @@ static void jacobi_svd(size_t n, const double *a, double *b, double *v, double *
     for (j = 0; j < n; ++j) {
         for (i = 0; i < n; ++i) {
             b[j * n + i] = a[i * n + j];
-            v[j * n + i] = i == j ? 1.0 : 0.0;
+            if (v != NULL) {
+                v[j * n + i] = i == j ? 1.0 : 0.0;
+            }
         }
     }
     for (sweep = 0; sweep < JACOBI_MAX_SWEEPS; ++sweep) {
         int rotated = 0;
+        for (j = 0; j < n; ++j) { /* squared column norms, exact at the start of a sweep */
+            double sum = 0.0;
+            for (i = 0; i < n; ++i) {
+                sum += b[j * n + i] * b[j * n + i];
+            }
+            s[j] = sum;
+        }
         for (p = 0; p + 1 < n; ++p) {
             for (q = p + 1; q < n; ++q) {
-                double alpha = 0.0, beta = 0.0, gamma = 0.0, zeta, t, cs, sn;
-                double *bp = b + p * n, *bq = b + q * n, *vp = v + p * n, *vq = v + q * n;
+                double alpha = s[p], beta = s[q], gamma = 0.0, zeta, t, cs, sn;
+                double *bp = b + p * n, *bq = b + q * n;
                 for (i = 0; i < n; ++i) {
-                    alpha += bp[i] * bp[i];
-                    beta += bq[i] * bq[i];
                     gamma += bp[i] * bq[i];
                 }
                 if (gamma == 0.0 || fabs(gamma) <= DBL_EPSILON * sqrt(alpha * beta)) {
@@ -52,10 +60,17 @@ static void jacobi_svd(size_t n, const double *a, double *b, double *v, double *
                     double x = bp[i], y = bq[i];
                     bp[i] = cs * x - sn * y;
                     bq[i] = sn * x + cs * y;
-                    x = vp[i], y = vq[i];
-                    vp[i] = cs * x - sn * y;
-                    vq[i] = sn * x + cs * y;
                 }
+                if (v != NULL) {
+                    double *vp = v + p * n, *vq = v + q * n;
+                    for (i = 0; i < n; ++i) {
+                        double x = vp[i], y = vq[i];
+                        vp[i] = cs * x - sn * y;
+                        vq[i] = sn * x + cs * y;
+                    }
+                }
+                s[p] = alpha - t * gamma; /* the rotated squared norms */
+                s[q] = beta + t * gamma;
             }
         }
         if (!rotated) {
@@ -69,6 +84,57 @@ static void jacobi_svd(size_t n, const double *a, double *b, double *v, double *
         }
         s[j] = sqrt(sum);
     }
+}
+
+/* inverse = a⁻¹ / scale by Gauss–Jordan with partial pivoting; 0 when a pivot vanishes */
+static int exact_inverse(size_t n, const double *a, double scale, double *inverse,
+                         double *work) {
+    size_t i, j, k, w = 2 * n;
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j) {
+            work[i * w + j] = a[i * n + j];
+            work[i * w + n + j] = i == j ? 1.0 : 0.0;
+        }
+    }
+    for (k = 0; k < n; ++k) {
+        size_t pivot = k;
+        double best = fabs(work[k * w + k]), inv;
+        for (i = k + 1; i < n; ++i) {
+            if (fabs(work[i * w + k]) > best) {
+                best = fabs(work[i * w + k]);
+                pivot = i;
+            }
+        }
+        if (!(best > 0.0)) {
+            return 0;
+        }
+        if (pivot != k) {
+            for (j = 0; j < w; ++j) {
+                double tmp = work[k * w + j];
+                work[k * w + j] = work[pivot * w + j];
+                work[pivot * w + j] = tmp;
+            }
+        }
+        inv = 1.0 / work[k * w + k];
+        for (j = 0; j < w; ++j) {
+            work[k * w + j] *= inv;
+        }
+        for (i = 0; i < n; ++i) {
+            double f = work[i * w + k];
+            if (i == k || f == 0.0) {
+                continue;
+            }
+            for (j = 0; j < w; ++j) {
+                work[i * w + j] -= f * work[k * w + j];
+            }
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j) {
+            inverse[i * n + j] = work[i * w + n + j] / scale;
+        }
+    }
+    return 1;
 }
 
 double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int method,
@@ -89,13 +155,25 @@ double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int 
     for (i = 0; i < n * n; ++i) {
         a[i] = m[i] / scale;
     }
+    /* cutoff with every σ ≥ ε is the exact inverse: the singular values decide, no vectors */
+    if (method == NEUROFMU_INVERSE_CUTOFF) {
+        jacobi_svd(n, a, b, NULL, s);
+        for (j = 0; j < n; ++j) {
+            s_max = s[j] > s_max ? s[j] : s_max;
+            s_min = s[j] < s_min ? s[j] : s_min;
+        }
+        if (scale * s_min >= threshold && exact_inverse(n, a, scale, inverse, b)) {
+            return s_min > 0.0 ? s_max / s_min : INFINITY;
+        }
+        s_max = 0.0, s_min = INFINITY;
+    }
     jacobi_svd(n, a, b, v, s);
     for (j = 0; j < n; ++j) {
         s_max = s[j] > s_max ? s[j] : s_max;
         s_min = s[j] < s_min ? s[j] : s_min;
     }
     for (j = 0; j < n; ++j) {
-        double sigma = scale * s[j];         /* may overflow to inf: compared only */
+        double sigma = scale * s[j];             /* may overflow to inf: compared only */
         double inv_sigma = (1.0 / scale) / s[j]; /* used only where σ is not small */
         double g;
         if (method == NEUROFMU_INVERSE_PSEUDO) {

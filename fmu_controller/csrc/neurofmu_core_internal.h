@@ -54,7 +54,7 @@ void neurofmu_activations(const neurofmu_core *c, const double *z, double *sigma
 double neurofmu_saturate(double value, double bound);
 /* Identifier (2)/(84) + (15)–(17) over [t, t + dt]: x̂, W1, W2 given and replaced in place.
  * Returns NEUROFMU_OK or an error; work holds NEUROFMU_IDENTIFIER_WORK(n) doubles. */
-#define NEUROFMU_IDENTIFIER_WORK(n) (11 * (n) + 9 * (n) * (n))
+#define NEUROFMU_IDENTIFIER_WORK(n) (11 * (n) + 10 * (n) * (n))
 int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, double *w2,
                                 const double *x, const double *u, const double *dx, double dt,
                                 double *work, int *dead_zone, double *error);

@@ -177,6 +177,75 @@ static int all_finite(size_t count, const double *v) {
     return 1;
 }
 
+/*
+ * One RK4 sub-step in series-parallel form (84). σ(x) and v = φ(x)γ(u) are constant over the
+ * step, so the weight rates of (15) are rank one and W1σ + W2v = y obeys
+ * ẏ = −s (‖σ‖² K1P + ‖v‖² K2P) Δ. RK4 of the full system (x̂, W1, W2) then equals RK4 of
+ * (x̂, y) followed by W1 −= K1P E σᵀ, W2 −= K2P E vᵀ with E = h/6 (Δ1 + 2Δ2 + 2Δ3 + Δ4), the
+ * weighted stage errors: the same numbers to rounding, in O(n²) instead of O(n²) per stage
+ * with 2n² stage weights.
+ */
+static void series_parallel_substep(const neurofmu_core *c, const plant_t *p, double *x_hat,
+                                    double *w1, double *w2, const double *mm, double tau,
+                                    double h, int learn, double *work) {
+    size_t i, j, n = c->sizes.n;
+    double *y = work, *d = work + n, *z = work + 2 * n, *e = work + 3 * n, *sum = work + 4 * n;
+    double *big_e = work + 5 * n, *stage = work + 6 * n, *stage_y = work + 7 * n;
+    double half = 0.5 * h, sixth = h / 6.0;
+    int k;
+    mat_vec(n, w1, p->sigma, y);
+    mat_vec(n, w2, p->v, z);
+    for (i = 0; i < n; ++i) {
+        y[i] += z[i];
+        e[i] = x_hat[i] - (p->x[i] + tau * p->dx[i]);
+        big_e[i] = e[i];
+    }
+    /* stage 1 */
+    mat_vec(n, c->a_matrix, x_hat, d);
+    for (i = 0; i < n; ++i) {
+        d[i] += y[i];
+        sum[i] = d[i];
+    }
+    for (k = 0; k < 3; ++k) { /* stages 2, 3 at τ + h/2 and the state of stage 4 at τ + h */
+        double step = k < 2 ? half : h, at = tau + step;
+        if (learn) {
+            mat_vec(n, mm, e, z); /* −z */
+        }
+        for (i = 0; i < n; ++i) {
+            stage[i] = x_hat[i] + step * d[i];
+            stage_y[i] = y[i] - (learn ? step * z[i] : 0.0);
+            e[i] = stage[i] - (p->x[i] + at * p->dx[i]);
+        }
+        mat_vec(n, c->a_matrix, stage, d);
+        for (i = 0; i < n; ++i) {
+            d[i] += stage_y[i];
+        }
+        if (k < 2) {
+            for (i = 0; i < n; ++i) {
+                big_e[i] += 2.0 * e[i];
+                sum[i] += 2.0 * d[i];
+            }
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        x_hat[i] += sixth * (sum[i] + d[i]);
+    }
+    if (!learn) {
+        return;
+    }
+    for (i = 0; i < n; ++i) {
+        big_e[i] = sixth * (big_e[i] + e[i]);
+    }
+    mat_vec(n, c->k1p, big_e, z);
+    mat_vec(n, c->k2p, big_e, d);
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j) {
+            w1[i * n + j] -= z[i] * p->sigma[j];
+            w2[i * n + j] -= d[i] * p->v[j];
+        }
+    }
+}
+
 int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, double *w2,
                                 const double *x, const double *u, const double *dx, double dt,
                                 double *work, int *dead_zone, double *error) {
@@ -187,7 +256,7 @@ int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, dou
     stage_t st_base, st_k, st_stage;
     plant_t p;
     int s;
-    double d2, check;
+    double d2, check, *mm;
 
     check = squared_norm(n, x) + squared_norm(n, u) + squared_norm(n, dx);
     if (!(isfinite(dt) && dt > 0.0)) {
@@ -209,9 +278,16 @@ int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, dou
     p.sigma = vectors, p.phi = vectors + n, p.v = vectors + 2 * n, p.delta = vectors + 3 * n;
     p.k1d = vectors + 4 * n, p.k2d = vectors + 5 * n, p.tmp = vectors + 6 * n;
     p.regressors_fixed = 0;
+    mm = vectors + 7 * n + nn; /* M = ‖σ‖² K1P + ‖v‖² K2P of the series-parallel kernel */
     if (c->series_parallel) {
+        double ss, vv;
         regressors(c, &p, NULL);
         p.regressors_fixed = 1;
+        ss = squared_norm(n, p.sigma);
+        vv = squared_norm(n, p.v);
+        for (i = 0; i < nn; ++i) {
+            mm[i] = ss * c->k1p[i] + vv * c->k2p[i];
+        }
     }
 
     d2 = 0.0;
@@ -234,6 +310,12 @@ int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, dou
                 e2 += e * e;
             }
             learn = !(e2 <= c->dead_zone_threshold); /* s of (17), held over the sub-step */
+        }
+        if (c->series_parallel) {
+            series_parallel_substep(c, &p, st_base.x_hat, st_base.w1, st_base.w2, mm, tau, h,
+                                    learn, k); /* k, acc, stage: 3(n + 2n²) ≥ 8n */
+            neurofmu_project_w2(c, st_base.w2, vectors + 7 * n); /* (16) after every sub-step */
+            continue;
         }
         /* classical RK4: acc = k1 + 2k2 + 2k3 + k4 in the reference's order */
         rates(c, &p, &st_base, tau, learn, &st_k);

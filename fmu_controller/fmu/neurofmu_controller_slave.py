@@ -42,6 +42,7 @@ _CORE_PACKAGE = "fmu_controller"
 _errors = importlib.import_module(f"{_CORE_PACKAGE}.errors")
 _identifier = importlib.import_module(f"{_CORE_PACKAGE}.identifier")
 _controller = importlib.import_module(f"{_CORE_PACKAGE}.controller")
+_native_core = importlib.import_module(f"{_CORE_PACKAGE}.native_core")
 _variables = importlib.import_module(f"{_CORE_PACKAGE}.variables")
 ParameterError = _variables.ParameterError
 
@@ -135,7 +136,9 @@ class NeuroController(Fmi2Slave):
         self._error: str | None = None
         self._config: Any = None
         self._config_key: tuple | None = None
-        self._state: Any = None
+        self._state: Any = None  # the NumPy core's ControllerState (when there is no native core)
+        self._core: Any = None  # the native core (fmu_controller/csrc) doStep calls
+        self._core_has_state = False  # the native core holds the controller state
         self._time = 0.0
         self._n = 0
         self._m = 0
@@ -186,6 +189,8 @@ class NeuroController(Fmi2Slave):
         # position of w2phi_condition (may be inf) in the flat outputs; dead_zone_active is
         # a bool just before it and is finite by construction
         self._condition_index = self._slices["w2phi_condition"][0] - self._output_span[0]
+        self._dead_zone_index = self._slices["dead_zone_active"][0] - self._output_span[0]
+        self._fmu_outputs = self._output_span[1] - self._output_span[0]
 
     def _register(self, variable: Any) -> None:
         group, name, vr = variable.group, variable.name, variable.value_reference
@@ -404,9 +409,16 @@ class NeuroController(Fmi2Slave):
                 self._error = "exitInitializationMode: inputs are not finite"
                 return
             state = _initial_state(self._config, measurement)
+            # the initial outputs from the NumPy reference (once; they are the model
+            # description's start values exactly), the steps from the native core
             output = _controller.initial_output(self._config, state, measurement)
-            self._state = state
             self._publish(_controller.flat_outputs(output))
+            if self._core is not None:
+                self._core.reset(measurement.x)
+                self._state = None
+                self._core_has_state = True
+            else:
+                self._state = state
             if self._preset == "paper" and printed_position_level(self._config, self._base):
                 self._log_warning(PRINTED_CONFIGURATION_WARNING)
             self._log_event(
@@ -434,11 +446,41 @@ class NeuroController(Fmi2Slave):
         else:
             for message in messages:
                 self._log_warning(f"configuration: {message}")
+            self._core = self._native_core(config)
             self._config = config
             self._config_key = key
             return True
         self._log_error(self._error)
         return False
+
+    def _native_core(self, config: Any) -> Any:
+        """The native core for ``config`` in the FMU's own library, or None (NumPy core).
+
+        The library is the FMU's binary (the status shim compiled with the core's C sources);
+        an FMU built without a compiler, or constraints (77) in a library built without daqp,
+        fall back to the NumPy core (logged once).
+        """
+        library = _native_library(self.resources)
+        if library is None:
+            self._log_event("native core not in this FMU's library: the NumPy core steps")
+            return None
+        try:
+            return _native_core.NativeCore(
+                config, library, _native_core.history_capacity_for(config)
+            )
+        except _native_core.NativeCoreError as exc:
+            self._log_event(f"native core unavailable ({exc}): the NumPy core steps")
+            return None
+
+    def _inputs(self) -> list[float]:
+        start, stop = self._input_span
+        return self._values[start:stop]
+
+    def _native_outputs(self, outputs: list[float]) -> list:
+        """The FMU outputs of the native core's output vector (dead_zone_active as a bool)."""
+        flat = outputs[: self._core.layout.fmu_count]
+        flat[self._dead_zone_index] = flat[self._dead_zone_index] != 0.0
+        return flat
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Compute u(t) from the inputs at ``current_time`` and advance to ``t + h``."""
@@ -452,14 +494,26 @@ class NeuroController(Fmi2Slave):
             if not (step_size > 0.0 and math.isfinite(step_size)):
                 self._log_error(f"doStep rejected: communication step size {step_size} <= 0")
                 return False
-            inputs = self._read_inputs()
-            if inputs is None:
+            core = self._core
+            if core is not None:  # flat values in, flat values out, one foreign call
+                start, stop = self._input_span
+                core.inputs[:] = self._values[start:stop]
+                if core.step_inputs(step_size) != 0:
+                    self._log_error(f"doStep at t = {current_time}: {core.message()}")
+                    return False
+                flat = core.outputs[: self._fmu_outputs]
+                flat[self._dead_zone_index] = flat[self._dead_zone_index] != 0.0
+                self._values[self._output_span[0] : self._output_span[1]] = flat
+                self._time = current_time + step_size
+                return True
+            measurement = self._read_measurement()
+            if measurement is None:
                 return False
-            # flat values in, flat values out: no Measurement/ControllerOutput objects
-            state, flat = _controller.controller_step_flat(
-                self._config, self._state, inputs, step_size
-            )
-            if not self._publish(flat):
+            with np.errstate(all="ignore"):  # overflow shows up as a non-finite output
+                state, output = _controller.controller_step(
+                    self._config, self._state, measurement, step_size
+                )
+            if not self._publish(_controller.flat_outputs(output)):
                 return False
             self._state = state
             self._time = current_time + step_size
@@ -513,11 +567,18 @@ class NeuroController(Fmi2Slave):
                 "error": self._error,
                 "time": self._time,
                 "values": list(self._values),
-                "controller_state": None if self._state is None else self._state.to_dict(),
+                "controller_state": self._controller_state_dict(),
             }
         except Exception as exc:
             self._log_error(f"getFMUstate failed: {type(exc).__name__}: {exc}")
             return {"format": STATE_FORMAT, "invalid": f"getFMUstate failed: {exc}"}
+
+    def _controller_state_dict(self) -> dict[str, Any] | None:
+        """``ControllerState.to_dict`` of the state of whichever core steps (None before
+        initialisation)."""
+        if self._core is not None and self._core_has_state:
+            return self._core.state_dict()
+        return None if self._state is None else self._state.to_dict()
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         """Restore a snapshot atomically; an invalid one is logged and changes nothing."""
@@ -531,16 +592,34 @@ class NeuroController(Fmi2Slave):
                 controller_state = _controller.ControllerState.from_dict(
                     state["controller_state"], self._n
                 )
-            previous = (list(self._values), self._config, self._config_key, self._error)
+            previous = (
+                list(self._values),
+                self._config,
+                self._config_key,
+                self._error,
+                self._core,
+                self._controller_state_dict(),
+            )
             self._values[:] = [
                 float(v) if k == "real" else v
                 for v, k in zip(state["values"], self._kind, strict=True)
             ]
             self._error = state["error"]
             if state["phase"] == "step" and self._error is None and not self._configure():
-                self._values[:], self._config, self._config_key, self._error = previous
+                self._restore(previous)
                 self._log_error("setFMUstate: its parameters are invalid; state unchanged")
                 return
+            if controller_state is not None and self._core is not None:
+                try:  # the values parsed by from_dict, exactly
+                    self._core.load_state_dict(controller_state.to_dict())
+                except _native_core.NativeCoreError as exc:
+                    self._restore(previous)
+                    self._log_error(f"setFMUstate: {exc}; state unchanged")
+                    return
+                controller_state = None
+                self._core_has_state = True
+            else:
+                self._core_has_state = False
             self._phase = state["phase"]
             self._time = float(state["time"])
             self._state = controller_state
@@ -549,6 +628,13 @@ class NeuroController(Fmi2Slave):
             self._log_error(
                 f"setFMUstate: invalid FMU state ({type(exc).__name__}: {exc}); state unchanged"
             )
+
+    def _restore(self, previous: tuple) -> None:
+        """Undo a partly applied setFMUstate (values, configuration, core and its state)."""
+        values, self._config, self._config_key, self._error, self._core, saved = previous
+        self._values[:] = values
+        if self._core is not None and self._core_has_state and saved is not None:
+            self._core.load_state_dict(saved)
 
     @staticmethod
     def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
@@ -580,6 +666,25 @@ _INPUTS = _controller.FLAT_INPUTS  # the value-reference order of the inputs
 
 
 _RETAINED_NAMESPACES: list[dict] = []
+
+
+def _native_library(resources: str | None) -> Any:
+    """The native core's library: this FMU's own binary (``binaries/linux64/<model>.so``, the
+    status shim with the core compiled in), else, outside an FMU, the cached build of
+    :func:`fmu_controller.native_core.default_library`; None when neither is available."""
+    if resources:
+        folder = Path(resources).resolve().parent / "binaries" / "linux64"
+        binary = folder / f"{NeuroController.__name__}.so"
+        if binary.is_file():
+            try:
+                return _native_core.load_library(binary)
+            except (OSError, _native_core.NativeCoreError):
+                return None
+        return None
+    try:
+        return _native_core.load_library()
+    except (OSError, _native_core.NativeCoreError):
+        return None
 
 
 def retain_entry_module(namespace: dict) -> None:
