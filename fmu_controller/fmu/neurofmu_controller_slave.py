@@ -472,15 +472,6 @@ class NeuroController(Fmi2Slave):
             self._log_event(f"native core unavailable ({exc}): the NumPy core steps")
             return None
 
-    def _inputs(self) -> list[float]:
-        start, stop = self._input_span
-        return self._values[start:stop]
-
-    def _native_outputs(self, outputs: list[float]) -> list:
-        """The FMU outputs of the native core's output vector (dead_zone_active as a bool)."""
-        flat = outputs[: self._core.layout.fmu_count]
-        flat[self._dead_zone_index] = flat[self._dead_zone_index] != 0.0
-        return flat
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Compute u(t) from the inputs at ``current_time`` and advance to ``t + h``."""
