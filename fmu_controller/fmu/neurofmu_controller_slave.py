@@ -472,7 +472,6 @@ class NeuroController(Fmi2Slave):
             self._log_event(f"native core unavailable ({exc}): the NumPy core steps")
             return None
 
-
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Compute u(t) from the inputs at ``current_time`` and advance to ``t + h``."""
         try:
