@@ -1,133 +1,149 @@
-"""Cost of one controller step (identifier + control law + compensator) for n = 2.
+"""Cost of one controller sample: the native C core against the NumPy reference, n = 2 and 6.
 
-Prints, per compensator, the CPU time (``time.process_time``: other jobs on the shared machine
-do not count) of :func:`fmu_controller.controller.controller_step` (fused plain-float n = 2
-step, with its wall-clock time beside it, and the NumPy path), of
-:func:`~fmu_controller.controller.controller_step_flat` (the FMU's flat-list entry point) and of
-the control part alone (:func:`~fmu_controller.controller.compute_control`), with ratios against
-two baselines measured in the same run: one 2×2 NumPy matrix–vector product and one bare
-:func:`fmu_controller.identifier.advance` call. For the constrained local optimal law (77) the
-QP cost (one ``daqp.solve``, m = 4) is stated separately. Target of issue 4: ≤ 10 µs for A, B,
-C and unconstrained D.
+Per compensator (velocity level for n = 2, the paper's position-level preset with a torque
+limit for n = 6, identify mode as a row of its own), in one run:
+
+- **C core**: ``neurofmu_core_step`` timed in a C loop (process CPU time; no foreign call per
+  sample), the figure of the issue's targets (≤ 0.5 µs for n = 2, ≤ 3 µs for n = 6);
+- **ctypes**: one :meth:`fmu_controller.native_core.NativeCore.step_inputs` call from Python
+  (what the pythonfmu facade pays per ``doStep``);
+- **NumPy**: :func:`fmu_controller.controller.controller_step`, the readable reference;
+
+and the ratios NumPy / C core and ctypes / C core. Times are process CPU time, best of several
+repeats, so other jobs on a shared machine count as little as possible.
 """
 
 from __future__ import annotations
 
+import ctypes
+import tempfile
 import time
 import timeit
 import warnings
-from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
-from fmu_controller import identifier as ident
-from fmu_controller.compensators import local_optimal_constrained
 from fmu_controller.controller import (
     Compensator,
     ControllerConfig,
     ControllerState,
     Measurement,
-    compute_control,
+    Mode,
     controller_step,
-    controller_step_flat,
 )
+from fmu_controller.native_core import (
+    CSRC,
+    NativeCore,
+    compile_core,
+    daqp_sources,
+    history_capacity_for,
+    load_library,
+)
+from fmu_controller.variables import default_configuration
 
 DT = 1e-3
+TARGET_US = {2: 0.5, 6: 3.0}
+_LOOP = Path(__file__).resolve().parent / "bench_core_loop.c"
 
 
-TARGET_US = 10.0
-
-
-def _best_us(
-    fn: Callable[[], object], number: int = 3000, repeat: int = 7, timer=time.process_time
-) -> float:
-    """Best of ``repeat`` means over ``number`` calls, in µs (robust to a noisy shared machine).
-
-    The default timer is the process CPU time: time other jobs take the CPU away does not count.
-    """
-    return min(timeit.repeat(fn, number=number, repeat=repeat, timer=timer)) / number * 1e6
-
-
-def _measurement() -> Measurement:
-    return Measurement(
-        x=np.array([0.3, -0.2]),
-        dx=np.array([0.1, 0.05]),
-        x_ref=np.array([0.0, 0.4]),
-        dx_ref=np.array([0.0, 0.1]),
-        q=np.array([2.5, 0.7]),
-        q_ref=np.array([3.0, 1.0]),
+def _cpu_us(fn, number: int, repeat: int = 5) -> float:
+    return (
+        min(timeit.repeat(fn, number=number, repeat=repeat, timer=time.process_time)) / number * 1e6
     )
 
 
-def _warm_state(config: ControllerConfig, m: Measurement) -> ControllerState:
-    state = ControllerState.initial(config, m.x)
-    for _ in range(3):
-        state, _ = controller_step(config, state, m, DT)
-    return state
+def _measurement(n: int) -> Measurement:
+    k = np.arange(n)
+    return Measurement(
+        x=0.3 * np.cos(k + 0.5),
+        dx=0.1 * np.sin(k + 1.0),
+        x_ref=0.2 * np.sin(k),
+        dx_ref=0.05 * np.cos(k),
+        u_excitation=np.sin(k + 2.0),
+        q=0.5 * np.cos(k),
+        q_ref=0.4 * np.cos(k + 0.1),
+    )
+
+
+def _cases() -> list[tuple[str, int, ControllerConfig]]:
+    cases = []
+    for n in (2, 6):
+        for comp in Compensator:
+            if n == 2:
+                config = ControllerConfig.velocity_level(comp)
+            else:
+                config = default_configuration(n).replace(compensator=comp, torque_limit=50.0)
+            cases.append((comp.name, n, config))
+        cases.append(("identify mode", n, cases[-1][2].replace(mode=Mode.IDENTIFY)))
+    a0 = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    qp = ControllerConfig.velocity_level(Compensator.LOCAL_OPTIMAL, a0=a0, b0=np.full(4, 40.0))
+    cases.append(("LOCAL_OPTIMAL+QP m=4", 2, qp))
+    return cases
+
+
+def _loop_library(folder: Path) -> ctypes.CDLL:
+    path = compile_core(
+        folder / "libneurofmu_bench.so", daqp=daqp_sources(), extra=[str(_LOOP), f"-I{CSRC}"]
+    )
+    lib = load_library(path)
+    lib.neurofmu_bench_step_ns.restype = ctypes.c_double
+    lib.neurofmu_bench_step_ns.argtypes = [
+        ctypes.c_void_p,
+        ctypes.POINTER(ctypes.c_double),
+        ctypes.c_double,
+        ctypes.POINTER(ctypes.c_double),
+        ctypes.c_long,
+    ]
+    return lib
+
+
+def _c_loop_us(lib: ctypes.CDLL, core: NativeCore, start: list[float], count: int) -> float:
+    best = float("inf")
+    for _ in range(5):
+        core.set_state(start)
+        ns = lib.neurofmu_bench_step_ns(core._handle, core.inputs, DT, core.outputs, count)
+        if ns < 0:
+            return float("nan")
+        best = min(best, ns / 1e3)
+    return best
 
 
 def main() -> None:
-    """Print the per-step costs and their ratios against the baselines."""
+    """Print µs per sample of the C core, its ctypes call and the NumPy reference."""
     warnings.simplefilter("ignore")
-    m = _measurement()
-    mat, vec = np.array([[1.0, 2.0], [3.0, 4.0]]), np.array([0.5, -0.5])
-    base_matvec = _best_us(lambda: mat @ vec, number=20000)
-    ref_cfg = ControllerConfig.velocity_level(Compensator.NONE)
-    ref_state = _warm_state(ref_cfg, m)
-    base_advance = _best_us(
-        lambda: ident.advance(ref_cfg.identifier, ref_state.identifier, m.x, m.dx, DT)
-    )
-    print(
-        f"baseline: 2x2 NumPy mat-vec {base_matvec:6.2f} us; "
-        f"identifier.advance {base_advance:6.2f} us (CPU time per call)"
-    )
-    print(
-        f"{'compensator':<22}{'step':>9}{'(wall)':>9}{'flat':>9}{'numpy':>10}{'control':>9}"
-        f"{'/matvec':>9}{'/advance':>9}  target"
-    )
-    cases: list[tuple[str, ControllerConfig]] = [
-        (comp.name, ControllerConfig.velocity_level(comp)) for comp in Compensator
-    ]
-    a0 = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
-    cases.append(
-        (
-            "LOCAL_OPTIMAL+QP(m=4)",
-            ControllerConfig.velocity_level(Compensator.LOCAL_OPTIMAL, a0=a0, b0=np.full(4, 40.0)),
-        )
-    )
-    flat_inputs = [
-        value
-        for name in ("x", "dx", "x_ref", "dx_ref", "u_excitation", "q", "q_ref")
-        for value in getattr(m, name).tolist()
-    ]
-    for label, cfg in cases:
-        state = _warm_state(cfg, m)
-        fast = _best_us(lambda cfg=cfg, state=state: controller_step(cfg, state, m, DT))
-        wall = _best_us(
-            lambda cfg=cfg, state=state: controller_step(cfg, state, m, DT),
-            timer=time.perf_counter,
-        )
-        flat = _best_us(
-            lambda cfg=cfg, state=state: controller_step_flat(cfg, state, flat_inputs, DT)
-        )
-        slow = _best_us(
-            lambda cfg=cfg, state=state: controller_step(cfg, state, m, DT, fast_path=False),
-            number=1000,
-        )
-        control = _best_us(lambda cfg=cfg, state=state: compute_control(cfg, state, m))
-        verdict = "ok" if fast <= TARGET_US else "above"
+    with tempfile.TemporaryDirectory(prefix="neurofmu_bench_") as tmp:
+        lib = _loop_library(Path(tmp))
         print(
-            f"{label:<22}{fast:7.2f}us{wall:7.2f}us{flat:7.2f}us{slow:8.2f}us{control:7.2f}us"
-            f"{fast / base_matvec:9.1f}{fast / base_advance:9.2f}  {verdict}"
+            "one controller sample, CPU time per call (C core timed in C; targets: n = 2 "
+            "<= 0.5 us, n = 6 <= 3 us)"
         )
-    qp_cfg = cases[-1][1]
-    delta, u1 = np.array([0.2, -0.1]), np.array([1.0, 2.0])
-    qp = _best_us(
-        lambda: local_optimal_constrained(
-            delta, qp_cfg.local_optimal_weight, qp_cfg.r4, u1, qp_cfg.a0, qp_cfg.b0
+        print(
+            f"{'case':<22}{'n':>3}{'C core':>10}{'ctypes':>10}{'NumPy':>11}"
+            f"{'NumPy/C':>10}{'ctypes/C':>10}  target"
         )
-    )
-    print(f"QP (77) alone, daqp, m = 4, n = 2: {qp:6.2f} us ({qp / base_matvec:.1f} mat-vecs)")
+        for label, n, config in _cases():
+            m = _measurement(n)
+            flat = np.concatenate([m.x, m.dx, m.x_ref, m.dx_ref, m.u_excitation, m.q, m.q_ref])
+            core = NativeCore(config, lib, history_capacity_for(config, DT))
+            core.reset(m.x)
+            core.inputs[:] = flat.tolist()
+            for _ in range(3):
+                core.step_inputs(DT)
+            start = core.get_state()
+            c_us = _c_loop_us(lib, core, start, 20_000 if n == 2 else 5_000)
+            core.set_state(start)
+            ctypes_us = _cpu_us(lambda core=core: core.step_inputs(DT), 5_000)
+            state = ControllerState.initial(config, m.x)
+            numpy_us = _cpu_us(
+                lambda config=config, state=state, m=m: controller_step(config, state, m, DT),
+                300 if n == 2 else 100,
+            )
+            verdict = "ok" if c_us <= TARGET_US[n] else "above"
+            print(
+                f"{label:<22}{n:>3}{c_us:8.3f}us{ctypes_us:8.2f}us{numpy_us:9.1f}us"
+                f"{numpy_us / c_us:9.0f}x{ctypes_us / c_us:9.1f}x  {verdict}"
+            )
 
 
 if __name__ == "__main__":

@@ -12,8 +12,8 @@ The paper takes ``[W2 φ]⁻¹`` as the pseudo-inverse in (88). Here it is a *ro
 inverse while ``W2 φ`` is well conditioned, stays bounded near singularity, is continuous through
 an exactly singular matrix and never produces non-finite values for finite input.
 
-All functions are pure and take NumPy arrays; :func:`robust_inverse_2x2` is a plain-float version
-of the same inverse for the n = 2 fast path.
+All functions are pure and take NumPy arrays (the native core, ``fmu_controller/csrc``, is held
+equal to them).
 """
 
 from __future__ import annotations
@@ -33,7 +33,6 @@ __all__ = [
     "outer_loop_reference",
     "pd_control",
     "robust_inverse",
-    "robust_inverse_2x2",
     "singular_value_gain",
 ]
 
@@ -131,81 +130,6 @@ def robust_inverse(
     gain = singular_value_gain(s, threshold, method, scale)
     inverse = (vt.T * gain) @ u.T
     return inverse, condition_number(float(s[0]), float(s[-1]))
-
-
-# Enum members as module constants: an attribute look-up on an Enum class costs ~70 ns.
-_CUTOFF, _PSEUDO = InverseMethod.CUTOFF, InverseMethod.PSEUDO
-
-
-def robust_inverse_2x2(
-    m11: float, m12: float, m21: float, m22: float, threshold: float, method: InverseMethod
-) -> tuple[float, float, float, float, float]:
-    """Plain-float :func:`robust_inverse` of a 2×2 matrix (same mathematics, no NumPy).
-
-    Uses ``Mᵀ h(M Mᵀ)`` with the closed-form spectrum of the symmetric 2×2 ``S = M Mᵀ``:
-    for ``CUTOFF`` with ``s_min ≥ ε`` it is the adjugate formula of the exact inverse.
-
-    Returns
-    -------
-    tuple of float
-        ``(i11, i12, i21, i22, condition)``.
-    """
-    if max(abs(m11), abs(m12), abs(m21), abs(m22)) > 1e150 or threshold < 1e-150:
-        return _via_svd_2x2(m11, m12, m21, m22, threshold, method)  # squares would overflow
-    det = m11 * m22 - m12 * m21
-    s11 = m11 * m11 + m12 * m12
-    s22 = m21 * m21 + m22 * m22
-    s12 = m11 * m21 + m12 * m22
-    half_trace = 0.5 * (s11 + s22)
-    radius = math.hypot(0.5 * (s11 - s22), s12)
-    lam_max = half_trace + radius
-    # λmin = det² / λmax is exact and free of cancellation.
-    lam_min = det * det / lam_max if lam_max > 0.0 else 0.0
-    s_max = math.sqrt(lam_max)
-    s_min = math.sqrt(lam_min)
-    cond = s_max / s_min if s_min > 0.0 else math.inf  # condition_number, inlined
-    eps2 = threshold * threshold
-    if method is _CUTOFF and lam_min >= eps2 and det != 0.0:
-        inv_det = 1.0 / det
-        return m22 * inv_det, -m12 * inv_det, -m21 * inv_det, m11 * inv_det, cond
-    if method is _PSEUDO:
-        return _via_svd_2x2(m11, m12, m21, m22, threshold, method)
-    # h(S) for the symmetric S = Q diag(λmax, λmin) Qᵀ, then M⁺ = Mᵀ h(S).
-    if method is _CUTOFF:
-        h_max = 1.0 / max(lam_max, eps2)
-        h_min = 1.0 / max(lam_min, eps2)
-    else:
-        h_max = 1.0 / (lam_max + eps2)
-        h_min = 1.0 / (lam_min + eps2)
-    # Eigenvector of λmax: (s12, λmax − s11) or (λmax − s22, s12), the better conditioned one.
-    if s11 >= s22:
-        e1, e2 = lam_max - s22, s12
-    else:
-        e1, e2 = s12, lam_max - s11
-    norm = math.hypot(e1, e2)
-    if norm > 0.0:
-        e1, e2 = e1 / norm, e2 / norm
-    else:
-        e1, e2 = 1.0, 0.0
-    dh = h_max - h_min
-    h11 = h_min + dh * e1 * e1
-    h12 = dh * e1 * e2
-    h22 = h_min + dh * e2 * e2
-    return (
-        m11 * h11 + m21 * h12,
-        m11 * h12 + m21 * h22,
-        m12 * h11 + m22 * h12,
-        m12 * h12 + m22 * h22,
-        cond,
-    )
-
-
-def _via_svd_2x2(
-    m11: float, m12: float, m21: float, m22: float, threshold: float, method: InverseMethod
-) -> tuple[float, float, float, float, float]:
-    inverse, cond = robust_inverse(np.array([[m11, m12], [m21, m22]]), threshold, method)
-    (i11, i12), (i21, i22) = inverse.tolist()
-    return i11, i12, i21, i22, cond
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,6 @@ import numpy as np
 from fmu_controller.compensators import local_optimal_design, sliding_lyapunov_matrix
 from fmu_controller.control_law import InverseMethod
 from fmu_controller.errors import ConfigurationError
-from fmu_controller.identifier import _two_channel_constants as _identifier_two_channel_constants
 from fmu_controller.identifier_config import IdentifierConfig, SingularWeightWarning
 
 __all__ = [
@@ -226,7 +225,6 @@ class ControllerConfig:
     lambda4_used: np.ndarray | None = field(init=False, repr=False)
     local_optimal_gain: np.ndarray = field(init=False, repr=False)
     local_optimal_weight: np.ndarray = field(init=False, repr=False)
-    two_channel: tuple | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.identifier, IdentifierConfig):
@@ -344,41 +342,6 @@ class ControllerConfig:
         set_(self, "local_optimal_gain", gain)
         # Ψ (72) weight P with −R4⁻¹P = −K: P4 itself for the LQ gain, R4·K for a given gain.
         set_(self, "local_optimal_weight", self.r4 @ gain if p4 is None else p4)
-        set_(self, "two_channel", self._two_channel_constants() if n == 2 else None)
-
-    def _two_channel_constants(self) -> tuple:
-        """The configuration as plain floats and flags for the n = 2 kernel of the controller.
-
-        ``(A, activation a, b, c, Kp, Kd, Λ, kP3⁻¹ or kI, K, min(input bound, torque limit),
-        input bound, identifier constants, velocity level, series-parallel, identify mode,
-        compensator, ε and method of the robust inverse, boundary layer, constrained (77),
-        identifier uses dx)``, matrices as row-major 4-tuples; the identifier constants are the
-        identifier's own tuple (:mod:`fmu_controller.identifier`). Computed once here: the
-        arrays of a configuration are read-only, so the floats cannot go stale.
-        """
-        idc = self.identifier
-        p = idc.activation
-        return (
-            tuple(idc.a_matrix.ravel().tolist()),
-            (*p.a.tolist(), *p.b.tolist(), *p.c.tolist()),
-            tuple(self.kp.ravel().tolist()),
-            tuple(self.kd.ravel().tolist()),
-            tuple(self.lambda_outer.ravel().tolist()),
-            tuple(self.sliding_gain_matrix.ravel().tolist()),
-            tuple(self.local_optimal_gain.ravel().tolist()),
-            min(idc.input_bound, self.torque_limit),
-            idc.input_bound,
-            _identifier_two_channel_constants(idc),
-            self.level is ControlLevel.VELOCITY,
-            idc.series_parallel,
-            self.mode is Mode.IDENTIFY,
-            self.compensator,
-            self.inverse_threshold,
-            self.inverse_method,
-            self.boundary_layer,
-            self.n_constraints > 0,
-            self.identifier_uses_dx,
-        )
 
     # ------------------------------------------------------------------ conveniences
 

@@ -46,6 +46,7 @@ __all__ = [
     "default_library",
     "design_arrays",
     "load_library",
+    "robust_inverse",
 ]
 
 CSRC = Path(__file__).resolve().parent / "csrc"
@@ -299,6 +300,7 @@ def load_library(path: Path | str | None = None) -> ctypes.CDLL:
         "neurofmu_core_state_count": (sz, [vp]),
         "neurofmu_core_get_state": (i, [vp, _P, sz, ctypes.POINTER(sz)]),
         "neurofmu_core_set_state": (i, [vp, _P, sz]),
+        "neurofmu_robust_inverse": (ctypes.c_double, [sz, _P, ctypes.c_double, i, _P, _P]),
     }
     for name, (restype, argtypes) in prototypes.items():
         function = getattr(lib, name)
@@ -306,6 +308,27 @@ def load_library(path: Path | str | None = None) -> ctypes.CDLL:
         function.argtypes = argtypes
     _LIBRARIES[key] = lib
     return lib
+
+
+def robust_inverse(
+    matrix: np.ndarray, threshold: float, method: InverseMethod, library: ctypes.CDLL | None = None
+) -> tuple[np.ndarray, float]:
+    """The native core's robust inverse of a square matrix and its condition number (the same
+    definitions as :func:`fmu_controller.control_law.robust_inverse`)."""
+    lib = library if library is not None else load_library()
+    m = np.ascontiguousarray(matrix, dtype=float)
+    n = m.shape[0]
+    inverse = np.zeros((n, n))
+    work = np.zeros(3 * n * n + 2 * n)
+    condition = lib.neurofmu_robust_inverse(
+        n,
+        m.ctypes.data_as(_P),
+        float(threshold),
+        _INVERSE_METHODS[InverseMethod(method)],
+        inverse.ctypes.data_as(_P),
+        work.ctypes.data_as(_P),
+    )
+    return inverse, float(condition)
 
 
 def design_arrays(config: ControllerConfig) -> tuple[dict[str, int], dict[str, float], dict]:

@@ -181,6 +181,14 @@ NEUROFMU_CORE_API int neurofmu_core_step(neurofmu_core *core, const double *inpu
 NEUROFMU_CORE_API int neurofmu_core_outputs(neurofmu_core *core, const double *inputs,
                                             double *outputs);
 
+/* ---- the robust inverse of W2φ (a pure function, for tests and other callers) -------------
+ * V g(Σ) Uᵀ of the n×n row-major m with the gain g of the method (cutoff, damped, pseudo:
+ * fmu_controller.control_law.robust_inverse); writes inverse (n²), returns cond(m) = s_max/s_min
+ * (INFINITY when singular). work: NEUROFMU_INVERSE_WORK(n) doubles. */
+#define NEUROFMU_INVERSE_WORK(n) (3 * (n) * (n) + 2 * (n))
+NEUROFMU_CORE_API double neurofmu_robust_inverse(size_t n, const double *m, double threshold,
+                                                 int method, double *inverse, double *work);
+
 /* ---- state: flat doubles --------------------------------------------------------------------
  *   x_hat[n], w1[n²], w2[n²], u_prev[n], time, history_length L, history_t[L], history_x[L·n]
  * (history_x row by row, oldest first). Counts: 2n + 2n² + 2 + L(n + 1); at most

@@ -61,9 +61,6 @@ int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, dou
 void neurofmu_project_w2(const neurofmu_core *c, double *w2, double *offset); /* offset: n² */
 
 /* neurofmu_control.c */
-/* Robust inverse V g(Σ) Uᵀ of the n×n matrix m (row-major); returns cond(m). work: 3n² + n. */
-double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int method,
-                               double *inverse, double *work);
 /* compute_control: u(t) and its parts from the inputs and the current state. */
 int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_control *out,
                              double *work);

@@ -17,9 +17,9 @@ from fmu_controller.control_law import (
     outer_loop_reference,
     pd_control,
     robust_inverse,
-    robust_inverse_2x2,
     singular_value_gain,
 )
+from fmu_controller.native_core import robust_inverse as native_robust_inverse
 
 RNG = np.random.default_rng(20121214)
 
@@ -85,22 +85,31 @@ def test_zero_matrix_gives_zero_inverse_and_infinite_condition():
         inv, cond = robust_inverse(np.zeros((2, 2)), 1e-3, method)
         assert np.all(inv == 0.0)
         assert cond == math.inf
-        *entries, cond2 = robust_inverse_2x2(0.0, 0.0, 0.0, 0.0, 1e-3, method)
-        assert entries == [0.0, 0.0, 0.0, 0.0]
+        native, cond2 = native_robust_inverse(np.zeros((2, 2)), 1e-3, method)
+        assert np.all(native == 0.0)
         assert cond2 == math.inf
 
 
 @pytest.mark.parametrize("method", list(InverseMethod))
-def test_plain_float_2x2_inverse_equals_the_svd_inverse(method):
-    cases = [RNG.normal(size=(2, 2)) for _ in range(200)]
-    cases += [family(s) for s in (0.0, 1e-4, 5e-4, 2e-3, -1e-3)]
-    cases += [np.outer(RNG.normal(size=2), RNG.normal(size=2)) for _ in range(10)]  # rank one
+@pytest.mark.parametrize("n", [2, 3, 6])
+def test_native_inverse_equals_the_svd_inverse(method, n):
+    """The native core's one-sided Jacobi inverse equals NumPy's SVD one, also through the
+    threshold and for rank-deficient matrices (n = 2: the family crossing singularity)."""
+    cases = [RNG.normal(size=(n, n)) for _ in range(100)]
+    cases += [np.outer(RNG.normal(size=n), RNG.normal(size=n)) for _ in range(10)]  # rank one
+    cases += [RNG.normal(size=(n, n)) @ np.diag([*[1.0] * (n - 1), s]) for s in (1e-4, 2e-3)]
+    if n == 2:
+        cases += [family(s) for s in (0.0, 1e-4, 5e-4, 2e-3, -1e-3)]
     for m in cases:
         ref, cond = robust_inverse(m, 1e-3, method)
-        *entries, cond2 = robust_inverse_2x2(*m.ravel().tolist(), 1e-3, method)
-        assert np.allclose(np.reshape(entries, (2, 2)), ref, rtol=1e-9, atol=1e-9)
+        native, cond2 = native_robust_inverse(m, 1e-3, method)
+        # 1/ε bounds the gain of cutoff and damped, and below ε the gain's slope is 1/ε²: two
+        # SVDs, each exact to rounding (n·eps·|M|), may differ by that much times 1/ε²
+        eps = np.finfo(float).eps
+        atol = 1e-12 / 1e-3 + 10 * n * eps * float(np.max(np.abs(m))) / 1e-3**2
+        assert np.allclose(native, ref, rtol=0, atol=max(atol, 1e-12 * np.max(np.abs(ref))))
         if math.isfinite(cond) and cond < 1e8:
-            assert cond2 == pytest.approx(cond, rel=1e-6)
+            assert cond2 == pytest.approx(cond, rel=1e-9)
 
 
 finite = st.floats(allow_nan=False, allow_infinity=False) | st.floats(min_value=-1e3, max_value=1e3)
@@ -114,9 +123,9 @@ def test_robust_inverse_never_returns_non_finite_values(entries):
         inv, cond = robust_inverse(m, 1e-3, method)
         assert np.all(np.isfinite(inv))
         assert not math.isnan(cond)
-        out = robust_inverse_2x2(*entries, 1e-3, method)
-        assert all(math.isfinite(v) for v in out[:4])
-        assert not math.isnan(out[4])
+        native, cond2 = native_robust_inverse(m, 1e-3, method)
+        assert np.all(np.isfinite(native))
+        assert not math.isnan(cond2)
 
 
 def test_feedback_linearization_imposes_the_error_equation_41():

@@ -27,10 +27,8 @@ from fmu_controller.controller import (
     ControlLevel,
     Measurement,
     Mode,
-    PackedState,
     compute_control,
     controller_step,
-    controller_step_flat,
     flat_outputs,
     initial_output,
 )
@@ -507,146 +505,65 @@ def test_paper_and_velocity_level_configurations_build(comp):
     assert vel.level is ControlLevel.VELOCITY
 
 
-@pytest.mark.parametrize("comp", list(Compensator))
-@pytest.mark.parametrize("level", list(ControlLevel))
-def test_two_channel_fast_path_equals_the_numpy_path(comp, level):
-    rng = np.random.default_rng(int(comp) * 10 + int(level))
-    variants = [
-        {},
-        {"mode": Mode.IDENTIFY},
-        {"boundary_layer": 0.05, "torque_limit": 3.0},
-        {"difference_interval": 2.5e-3, "inverse_method": "damped", "inverse_threshold": 0.5},
-        {"a0": np.array([[1.0, 0.0], [0.0, -1.0]]), "b0": np.array([0.5, 0.5])},
-        {"a0": np.array([[1.0, 1.0]]), "b0": np.array([0.2]), "qp_on_input": True},
-    ]
-    for changes in variants:
-        ident_cfg = dataclasses.replace(
-            identifier(),
-            series_parallel=bool(rng.integers(2)),
-            input_bound=float(rng.choice([math.inf, 2.0])),
-        )
-        cfg = controller(comp, ident_cfg, level=level, **changes)
-        state = ControllerState.initial(cfg, rng.normal(size=2))
-        for _ in range(6):
-            m = Measurement(*(rng.normal(size=2) for _ in range(7)))
-            fast = compute_control(cfg, state, m, fast_path=True)
-            slow = compute_control(cfg, state, m, fast_path=False)
-            for name in ("u", "u1", "u2", "delta_star", "position_error"):
-                assert np.allclose(
-                    getattr(fast, name), getattr(slow, name), rtol=1e-10, atol=1e-10
-                ), name
-            assert fast.w2phi_condition == pytest.approx(slow.w2phi_condition, rel=1e-8)
-            assert fast.qp_exitflag == slow.qp_exitflag
-            state, _ = controller_step(cfg, state, m, DT)
-
-
-_FUSED_VARIANTS = [
+_NATIVE_VARIANTS = [
     {},
     {"mode": Mode.IDENTIFY, "identifier_uses_dx": True},
     {"boundary_layer": 0.05, "torque_limit": 3.0, "identifier_uses_dx": True},
     {"difference_interval": 2.5e-3, "inverse_method": "damped", "inverse_threshold": 0.5},
     {"a0": np.array([[1.0, 0.0], [0.0, -1.0]]), "b0": np.array([0.5, 0.5])},
+    {"a0": np.array([[1.0, 1.0]]), "b0": np.array([0.2]), "qp_on_input": True},
 ]
 
 
 @pytest.mark.parametrize("comp", list(Compensator))
 @pytest.mark.parametrize("level", list(ControlLevel))
-def test_fused_two_channel_step_equals_the_numpy_step(comp, level):
-    """controller_step for n = 2 (control and identifier fused on plain floats) gives the
-    outputs and state of the NumPy composition compute_control + identifier.advance."""
+def test_native_core_step_equals_the_numpy_step_on_random_samples(comp, level):
+    """One step of the native core (the FMUs' path) from the state of the NumPy reference, on
+    random measurements: outputs and the new state agree (the long runs are in
+    test_native_core.py)."""
+    from fmu_controller.native_core import NativeCore
+
     rng = np.random.default_rng(100 + int(comp) * 10 + int(level))
-    for changes in _FUSED_VARIANTS:
+    for changes in _NATIVE_VARIANTS:
         ident_cfg = dataclasses.replace(
             identifier(learning=True),
+            series_parallel=bool(rng.integers(2)),
             input_bound=float(rng.choice([math.inf, 2.0])),
             substeps=int(rng.integers(1, 3)),
             eta=float(rng.choice([0.01, 10.0])),  # 10: inside the dead zone (17)
         )
         cfg = controller(comp, ident_cfg, level=level, **changes)
+        core = NativeCore(cfg, history_capacity=8)
         state = ControllerState.initial(cfg, rng.normal(size=2))
         for _ in range(8):
-            m = Measurement(*(rng.normal(size=2) for _ in range(7)))
-            fast_state, fast = controller_step(cfg, state, m, DT)
-            slow_state, slow = controller_step(cfg, state, m, DT, fast_path=False)
-            for name in ("u", "u1", "u2", "x_hat", "w1", "w2", "delta_star"):
-                assert np.allclose(
-                    getattr(fast, name), getattr(slow, name), rtol=1e-10, atol=1e-10
-                ), name
-            for name in ("identification_error", "tracking_error", "position_error"):
-                assert getattr(fast, name) == pytest.approx(getattr(slow, name), rel=1e-10)
-            assert fast.w2_distance == pytest.approx(slow.w2_distance, rel=1e-10, abs=1e-12)
-            assert fast.w2phi_condition == pytest.approx(slow.w2phi_condition, rel=1e-8)
-            assert fast.dead_zone_active == slow.dead_zone_active
-            assert fast.qp_exitflag == slow.qp_exitflag
-            assert fast_state.time == slow_state.time
-            assert fast_state.history_t == slow_state.history_t
-            for a, b in zip(fast_state.history_x, slow_state.history_x, strict=True):
-                assert np.array_equal(a, b)
-            assert np.array_equal(fast_state.u_prev, fast.u)
-            state = fast_state
-
-
-@pytest.mark.parametrize("comp", list(Compensator))
-@pytest.mark.parametrize("series_parallel", [True, False])
-def test_flat_step_equals_controller_step(comp, series_parallel):
-    """controller_step_flat (the FMU's entry point) returns exactly flat_outputs of
-    controller_step and the same state, for the fused n = 2 step and the general path."""
-    rng = np.random.default_rng(300 + int(comp))
-    ident_cfg = dataclasses.replace(identifier(learning=True), series_parallel=series_parallel)
-    for level in ControlLevel:
-        cfg = controller(comp, ident_cfg, level=level, torque_limit=5.0)
-        state = ControllerState.initial(cfg, rng.normal(size=2))
-        for _ in range(5):
             values = rng.normal(size=(7, 2))
-            state_ref, out = controller_step(cfg, state, Measurement(*values), DT)
-            state_flat, flat = controller_step_flat(cfg, state, values.ravel().tolist(), DT)
-            assert flat == flat_outputs(out)
-            assert state_flat.to_dict() == state_ref.to_dict()
-            state = state_ref
+            core.load_state_dict(state.to_dict())
+            native = core.step(values.ravel().tolist(), DT)
+            state, out = controller_step(cfg, state, Measurement(*values), DT)
+            flat = flat_outputs(out)
+            assert np.allclose(native[: len(flat)], flat, rtol=1e-10, atol=1e-10)
+            assert native[core.layout.qp_exitflag] == out.qp_exitflag
+            got = core.state_dict()
+            assert got["history_t"] == state.to_dict()["history_t"]
+            assert np.allclose(got["identifier"]["w2"], state.identifier.w2, atol=1e-10)
 
 
-@pytest.mark.parametrize("comp", list(Compensator))
-def test_packed_state_is_the_same_state(comp):
-    """The PackedState of controller_step_flat unpacks to the ControllerState of controller_step,
-    round-trips through to_dict/from_dict, and every step function accepts it unchanged."""
-    rng = np.random.default_rng(400 + int(comp))
-    cfg = controller(comp, identifier(learning=True), difference_interval=2.5e-3)
-    state = ControllerState.initial(cfg, rng.normal(size=2))
-    for _ in range(4):
-        values = rng.normal(size=(7, 2))
-        m = Measurement(*values)
-        ref_state, ref = controller_step(cfg, state, m, DT)
-        packed, flat = controller_step_flat(cfg, state, values.ravel().tolist(), DT)
-        assert flat == flat_outputs(ref)
-        assert isinstance(packed, PackedState)
-        assert packed.to_dict() == ref_state.to_dict() == packed.unpack().to_dict()
-        assert packed.copy().to_dict() == ref_state.to_dict()
-        restored = ControllerState.from_dict(json.loads(json.dumps(packed.to_dict())), 2)
-        assert restored.to_dict() == ref_state.to_dict()
-        nxt = Measurement(*rng.normal(size=(7, 2)))
-        for fast_path in (True, False):
-            a_state, a = controller_step(cfg, packed, nxt, DT, fast_path=fast_path)
-            b_state, b = controller_step(cfg, ref_state, nxt, DT, fast_path=fast_path)
-            assert a_state.to_dict() == b_state.to_dict()
-            assert flat_outputs(a) == flat_outputs(b)
-            assert np.array_equal(
-                compute_control(cfg, packed, nxt, fast_path=fast_path).u,
-                compute_control(cfg, ref_state, nxt, fast_path=fast_path).u,
-            )
-        assert flat_outputs(initial_output(cfg, packed, nxt)) == flat_outputs(
-            initial_output(cfg, ref_state, nxt)
-        )
-        state = packed
+def test_native_core_rejects_what_controller_step_rejects():
+    from fmu_controller.native_core import NativeCore, NativeCoreError
 
-
-def test_flat_step_rejects_what_controller_step_rejects():
     cfg = controller(Compensator.EXACT)
     state = ControllerState.initial(cfg, np.zeros(2))
+    core = NativeCore(cfg)
+    core.reset(np.zeros(2))
     bad = [math.nan] + [0.0] * 13
-    with pytest.raises(ValueError, match="finite"):
-        controller_step_flat(cfg, state, bad, DT)
+    with pytest.raises(ValueError, match=r"SVD|finite"):  # LinAlgError: NaN in W2φ
+        controller_step(cfg, state, Measurement(*np.array(bad).reshape(7, 2)), DT)
+    with pytest.raises(NativeCoreError, match="finite"):
+        core.step(bad, DT)
     with pytest.raises(ValueError, match="dt"):
-        controller_step_flat(cfg, state, [0.0] * 14, 0.0)
+        controller_step(cfg, state, Measurement(np.zeros(2)), 0.0)
+    with pytest.raises(NativeCoreError, match="dt"):
+        core.step([0.0] * 14, 0.0)
 
 
 # ----------------------------------------------------------------------------- on the robot twin

@@ -132,15 +132,14 @@ def test_dead_zone_boundary() -> None:
     assert not dead_zone_active(config, np.array([0.5, 0.5 + 1e-9]))
 
 
-@pytest.mark.parametrize("fast_path", [True, False])
 @pytest.mark.parametrize("substeps", [1, 3])
-def test_frozen_weights_follow_the_exact_linear_solution(fast_path, substeps) -> None:
+def test_frozen_weights_follow_the_exact_linear_solution(substeps) -> None:
     # learning off and z = x held: dx̂/dt = A x̂ + c is linear with the exact solution
     # x̂(h) = e^{Ah} x̂ + A⁻¹(e^{Ah} − I) c; RK4's local error is O(h⁵)
     config = make_config(learning=False, substeps=substeps)
     x, u, dt = np.array([0.3, -0.8]), np.array([1.5, -2.0]), 0.05
     state = IdentifierState(np.array([1.0, -1.0]), config.w1_0.copy(), config.w2_0.copy())
-    new, _ = advance(config, state, x, u, dt, fast_path=fast_path)
+    new, _ = advance(config, state, x, u, dt)
     c = neural_model_rhs(config, state, x, u) - config.a_matrix @ state.x_hat
     e = scipy.linalg.expm(config.a_matrix * dt)
     exact = e @ state.x_hat + np.linalg.solve(config.a_matrix, (e - np.eye(2)) @ c)
@@ -173,9 +172,8 @@ def test_advance_does_not_modify_its_input() -> None:
 def test_advance_rejects_bad_inputs(x, u, dt, dx) -> None:
     config = make_config()
     state = IdentifierState.initial(config, [0.0, 0.0])
-    for fast_path in (True, False):
-        with pytest.raises(ValueError, match="must"):
-            advance(config, state, np.array(x), np.array(u), dt, dx=dx, fast_path=fast_path)
+    with pytest.raises(ValueError, match="must"):
+        advance(config, state, np.array(x), np.array(u), dt, dx=dx)
 
 
 def random_case(rng: np.random.Generator):
@@ -200,17 +198,37 @@ def random_case(rng: np.random.Generator):
     return config, state, x, u, dt, dx
 
 
-def test_two_channel_fast_path_equals_general_path() -> None:
+def test_native_core_identifier_equals_advance() -> None:
+    """The native core in identify mode (u = u_excitation) advances x̂, W1, W2 as
+    :func:`advance` does, over random configurations, states and inputs (both forms)."""
+    from fmu_controller.controller_config import Compensator, ControllerConfig, Mode
+    from fmu_controller.native_core import NativeCore
+
     rng = np.random.default_rng(2012)
-    for _ in range(300):
+    for _ in range(150):
         config, state, x, u, dt, dx = random_case(rng)
-        fast, fast_info = advance(config, state, x, u, dt, dx=dx)
-        general, general_info = advance(config, state, x, u, dt, dx=dx, fast_path=False)
+        config = dataclasses.replace(config, series_parallel=bool(rng.random() < 0.7))
+        general, general_info = advance(config, state, x, u, dt, dx=dx)
+        controller = ControllerConfig(
+            config, Compensator.NONE, mode=Mode.IDENTIFY, identifier_uses_dx=dx is not None
+        )
+        core = NativeCore(controller)
+        core.load_state_dict(
+            {"identifier": state.to_dict(), "u_prev": [0.0, 0.0], "time": 0.0,
+             "history_t": [], "history_x": []}
+        )  # fmt: skip
+        zeros = [0.0, 0.0]
+        inputs = [*x, *(zeros if dx is None else dx), *zeros, *zeros, *u, *zeros, *zeros]
+        out = core.step(inputs, dt)
+        layout = core.layout
+        got = core.state_dict()["identifier"]
         for name in ("x_hat", "w1", "w2"):
-            a, b = getattr(fast, name), getattr(general, name)
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-14 * max(1.0, np.max(np.abs(b))))
-        assert fast_info.dead_zone_active == general_info.dead_zone_active
-        assert fast_info.identification_error == pytest.approx(
+            b = getattr(general, name)
+            np.testing.assert_allclose(
+                got[name], b, rtol=0, atol=1e-13 * max(1.0, np.max(np.abs(b)))
+            )
+        assert bool(out[layout.dead_zone_active]) == general_info.dead_zone_active
+        assert out[layout.identification_error] == pytest.approx(
             general_info.identification_error, rel=1e-14
         )
 
@@ -296,8 +314,7 @@ def test_remaining_error_is_the_hold_error_of_order_dt(measured_derivative, orde
     assert ratio == pytest.approx(2.0**order, rel=0.15)
 
 
-@pytest.mark.parametrize("fast_path", [True, False])
-def test_weights_do_not_move_inside_the_dead_zone(fast_path: bool) -> None:
+def test_weights_do_not_move_inside_the_dead_zone() -> None:
     # (17): s = 0 while ‖Δ‖² ≤ η/λmin(Q0); Δ wanders in and out of the zone here
     config = make_config(eta=0.3, q0=np.diag([2.0, 0.5]))  # threshold 0.6
     rng = np.random.default_rng(17)
@@ -307,7 +324,7 @@ def test_weights_do_not_move_inside_the_dead_zone(fast_path: bool) -> None:
         x = 0.6 * np.array([math.sin(0.05 * k), math.cos(0.03 * k)]) + 0.05 * rng.normal(size=2)
         u = 3.0 * rng.normal(size=2)
         delta = state.x_hat - x
-        new, info = advance(config, state, x, u, 0.02, fast_path=fast_path)
+        new, info = advance(config, state, x, u, 0.02)
         assert info.dead_zone_active == (delta @ delta <= 0.6)
         if info.dead_zone_active:
             inside += 1
@@ -332,10 +349,9 @@ vector = st.tuples(finite_float, finite_float).map(np.array)
     dt=st.floats(min_value=1e-4, max_value=2.0),
     r=st.floats(min_value=1e-3, max_value=1.99),
     substeps=st.integers(min_value=1, max_value=3),
-    fast_path=st.booleans(),
 )
 def test_projection_keeps_w2_in_the_ball_after_every_step(
-    steps, learning_rate, dt, r, substeps, fast_path
+    steps, learning_rate, dt, r, substeps
 ) -> None:
     # (16): ‖W2 − W2⁰‖_F ≤ r after every discrete step, hence ‖W2‖_F ≥ ‖W2⁰‖_F − r > 0
     config = make_config(
@@ -349,7 +365,7 @@ def test_projection_keeps_w2_in_the_ball_after_every_step(
     for x, u, dx in steps:
         # a divergence is reported and the previous (valid) state is kept
         with contextlib.suppress(NumericalDivergenceError):
-            state, _ = advance(config, state, x, u, dt, dx=dx, fast_path=fast_path)
+            state, _ = advance(config, state, x, u, dt, dx=dx)
         assert np.linalg.norm(state.w2 - config.w2_0) <= config.r
         assert np.linalg.norm(state.w2) >= np.linalg.norm(config.w2_0) - config.r > 0.0
 

@@ -121,9 +121,7 @@ def _reference_step(config, state, row, n):
     or outputs the FMU facade would reject)."""
     try:
         with np.errstate(all="ignore"):
-            state, out = controller_step(
-                config, state, Measurement(*row.reshape(7, n)), DT, fast_path=False
-            )
+            state, out = controller_step(config, state, Measurement(*row.reshape(7, n)), DT)
     except (ValueError, ArithmeticError):
         return None
     flat = flat_outputs(out)
