@@ -1,16 +1,17 @@
-"""Cost of one ``doStep`` of ``NeuroController.fmu`` (n = 2) through fmpy, per compensator.
+"""Cost of one ``doStep`` of ``NeuroController.fmu`` through fmpy, n = 2 and n = 6, per compensator.
 
 Measured in the same run, for comparison:
 
 - a do-nothing pythonfmu FMU with the same inputs and outputs (the floor of any pythonfmu
   ``doStep`` through fmpy: ctypes call, GIL, pythonfmu's C++ and Python dispatch);
-- the core's :func:`fmu_controller.controller.controller_step_flat` (the facade's call)
-  called directly from Python.
+- the native core's step called directly from Python
+  (:meth:`fmu_controller.native_core.NativeCore.step_inputs`, what the facade calls).
 
-So ``doStep − baseline`` is what the controller adds on top of fmpy/pythonfmu's own call
-overhead (the issue's target is < 10 µs), and ``doStep − baseline − core`` is the facade's share.
-Times are process CPU time (``time.process_time``; the FMU runs inside this process), so that
-other jobs on the shared machine do not count. Run with ``python -m benchmarks controller_fmu``.
+So ``doStep / base`` is the ratio of the issue's targets (≤ 2× for n = 2, ≤ 3× for n = 6),
+``doStep − base`` what the controller adds on top of fmpy/pythonfmu's own call overhead and
+``doStep − base − core`` the facade's share. Times are process CPU time (``time.process_time``;
+the FMU runs inside this process), so that other jobs on the shared machine do not count. Run
+with ``python -m benchmarks controller_fmu``.
 """
 
 from __future__ import annotations
@@ -56,22 +57,22 @@ class NeurofmuBenchNull(Fmi2Slave):
 '''
 
 
-def _inputs(t: float) -> list[float]:
-    """x, dx, x_ref, dx_ref, u_excitation for n = 2 (prescribed smooth measurements)."""
+def _inputs(t: float, n: int) -> list[float]:
+    """x, dx, x_ref, dx_ref, u_excitation (n each; prescribed smooth measurements)."""
+    k = range(n)
     return [
-        0.5 + math.sin(t), 0.2 * math.cos(2 * t),
-        math.cos(t), -0.4 * math.sin(2 * t),
-        1.0, 0.5,
-        0.0, 0.0,
-        7.0 * math.sin(t), 0.0,
+        *(0.5 + math.sin(t + i) for i in k), *(math.cos(t + i) for i in k),
+        *(1.0 / (1 + i) for i in k), *(0.0 for _ in k),
+        *(7.0 * math.sin(t) if i == 0 else 0.0 for i in k),
     ]  # fmt: skip
 
 
 def _null_fmu(folder: Path, input_names: list[str], output_names: list[str]) -> Path:
     from pythonfmu import FmuBuilder
 
-    script = folder / "neurofmu_bench_null_slave.py"
-    script.write_text(_NULL_SLAVE.format(n=2, inputs=input_names, outputs=output_names))
+    n = sum(name.startswith("x[") for name in input_names)
+    script = folder / f"neurofmu_bench_null_slave_{n}.py"
+    script.write_text(_NULL_SLAVE.format(n=n, inputs=input_names, outputs=output_names))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fmu = FmuBuilder.build_FMU(script, dest=folder)
@@ -111,10 +112,12 @@ class _Instance:
         self.slave.freeInstance()
 
 
-def _measure(inst: _Instance, in_refs: list[int], out_refs: list[int]) -> tuple[float, float]:
+def _measure(
+    inst: _Instance, in_refs: list[int], out_refs: list[int], n: int
+) -> tuple[float, float]:
     """Best over repeats of (µs per doStep, µs per set-inputs + doStep + get-outputs)."""
     slave = inst.slave
-    samples = [_inputs(k * H) for k in range(STEPS)]
+    samples = [_inputs(k * H, n) for k in range(STEPS)]
     do_step, full = [], []
     t = 0.0
     for _ in range(WARMUP):
@@ -138,126 +141,93 @@ def _measure(inst: _Instance, in_refs: list[int], out_refs: list[int]) -> tuple[
     return min(do_step), min(full)
 
 
-def _core_step_us(compensator: str) -> float:
-    """µs per direct call of the core's ``controller_step_flat`` (what the facade calls, no FMI),
-    on the same trajectory as the FMU's doStep loop: inputs held at their t = 0 values, the
-    state evolving step by step."""
-    from fmu_controller.controller import (
-        Compensator,
-        ControllerConfig,
-        ControllerState,
-        controller_step_flat,
-    )
+def _config(compensator: str, n: int):
+    from fmu_controller.controller import Compensator
+    from fmu_controller.variables import default_configuration
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        config = ControllerConfig.paper(Compensator[compensator], **PARAMETERS)
-    inputs = _inputs(0.0) + [0.0] * 4  # q, q_ref (position level: unused)
-    state = ControllerState.initial(config, inputs[0:2])
+        return default_configuration(n).replace(compensator=Compensator[compensator], **PARAMETERS)
+
+
+def _core_step_us(compensator: str, n: int) -> float:
+    """µs per direct call of the native core (what the facade calls, no FMI), on the same
+    trajectory as the FMU's doStep loop: inputs held at their t = 0 values, the state evolving
+    step by step."""
+    from fmu_controller.native_core import NativeCore, history_capacity_for
+
+    config = _config(compensator, n)
+    core = NativeCore(config, history_capacity=history_capacity_for(config, H))
+    inputs = _inputs(0.0, n) + [0.0] * (2 * n)  # q, q_ref (position level: unused)
+    core.reset(inputs[:n])
+    core.inputs[:] = inputs
     for _ in range(WARMUP):
-        state, _out = controller_step_flat(config, state, inputs, H)
+        core.step_inputs(H)
     times = []
     for _ in range(REPEATS):
         start = _clock()
         for _ in range(STEPS):
-            state, _out = controller_step_flat(config, state, inputs, H)
+            core.step_inputs(H)
         times.append((_clock() - start) / STEPS * 1e6)
     return min(times)
 
 
-def _facade_in_process_us(compensator: str) -> tuple[float, float]:
-    """(µs per ``NeuroController.do_step`` called directly, µs per ``controller_step_flat``),
-    alternating runs.
+def _table(folder: Path, n: int) -> None:
+    from fmu_controller.build import build_controller_fmu
 
-    The facade class is instantiated in this process (no FMI), its own core state stepping in
-    lockstep with a copy driven by ``controller_step_flat`` directly, so the difference is the
-    facade's own cost, free of the noise between separate measurements.
-    """
-    from fmu_controller.controller import controller_step_flat
-    from fmu_controller.fmu.neurofmu_controller_slave import NeuroController
-
-    slave = NeuroController(instance_name="bench", resources=None)
-    vr = {v.name: ref for ref, v in slave.vars.items()}
-    slave.set_integer([vr["compensator"]], [COMPENSATORS.index(compensator)])
-    slave.set_real([vr[k] for k in PARAMETERS], list(PARAMETERS.values()))
-    inputs = [n for n in vr if n.split("[")[0] in ("x", "dx", "x_ref", "dx_ref", "u_excitation")]
-    slave.set_real([vr[n] for n in inputs], _inputs(0.0))
-    slave.enter_initialization_mode()
-    slave.exit_initialization_mode()
-    config, state, inputs = slave._config, slave._state, slave._read_inputs()
-    facade, core = [], []
-    for _ in range(REPEATS):
-        start = _clock()
-        for _ in range(STEPS):
-            slave.do_step(0.0, H)
-        facade.append((_clock() - start) / STEPS * 1e6)
-        start = _clock()
-        for _ in range(STEPS):
-            state, _out = controller_step_flat(config, state, inputs, H)
-        core.append((_clock() - start) / STEPS * 1e6)
-    return min(facade), min(core)
+    fmu = build_controller_fmu(folder / f"dist{n}", n=n)
+    ctrl = _Instance(fmu, folder)
+    names = [v.name for v in ctrl.md.modelVariables]
+    input_names = [m for m in names if m.split("[")[0] in
+                   ("x", "dx", "x_ref", "dx_ref", "u_excitation")]  # fmt: skip
+    output_names = [v.name for v in ctrl.md.modelVariables
+                    if v.causality == "output" and v.type == "Real"]  # fmt: skip
+    ctrl.free()
+    null = _Instance(_null_fmu(folder, input_names, output_names), folder)
+    null.initialize({}, {})
+    base_step, base_full = _measure(
+        null, [null.vr[m] for m in input_names], [null.vr[m] for m in output_names], n
+    )
+    null.free()
+    target = 2.0 if n == 2 else 3.0
+    print(
+        f"controller FMU doStep through fmpy, n = {n}: CPU µs per step, best of {REPEATS} "
+        f"runs of {STEPS} steps (target: doStep <= {target:g} x base)"
+    )
+    print(f"{'':14s} {'doStep':>9s} {'x base':>7s} {'-base':>8s} {'core':>8s} "
+          f"{'facade':>8s} {'set+step+get':>13s} {'x base':>7s}")  # fmt: skip
+    print(f"{'do-nothing':14s} {base_step:8.1f}µ {1.0:7.2f} {0.0:7.1f}µ {'':>8s} {'':>8s} "
+          f"{base_full:12.1f}µ {1.0:7.2f}")  # fmt: skip
+    for compensator in COMPENSATORS:
+        inst = _Instance(fmu, folder)
+        inst.initialize(
+            {"compensator": COMPENSATORS.index(compensator)},
+            {**PARAMETERS, **dict(zip(input_names, _inputs(0.0, n), strict=True))},
+        )
+        in_refs = [inst.vr[m] for m in input_names]
+        try:
+            step, full = _measure(inst, in_refs, [inst.vr[m] for m in output_names], n)
+        except Exception as error:  # a diverging configuration is reported, not hidden
+            print(f"{compensator:14s} failed: {error}")
+            inst.free()
+            continue
+        inst.free()
+        core = _core_step_us(compensator, n)
+        print(
+            f"{compensator:14s} {step:8.1f}µ {step / base_step:7.2f} {step - base_step:7.1f}µ "
+            f"{core:7.1f}µ {step - base_step - core:7.1f}µ {full:12.1f}µ "
+            f"{full / base_full:7.2f}"
+        )
 
 
 def main() -> None:
-    """Build both FMUs into a temporary folder, measure, print the table and ratios."""
-    from fmu_controller.build import build_controller_fmu
-
+    """Build the FMUs (n = 2, 6) and do-nothing twins into a temporary folder, measure, print."""
     with tempfile.TemporaryDirectory(prefix="bench_controller_fmu_") as tmp:
-        folder = Path(tmp)
-        fmu = build_controller_fmu(folder / "dist", n=2)
-        ctrl = _Instance(fmu, folder)
-        names = [v.name for v in ctrl.md.modelVariables]
-        input_names = [n for n in names if n.split("[")[0] in
-                       ("x", "dx", "x_ref", "dx_ref", "u_excitation")]  # fmt: skip
-        output_names = [v.name for v in ctrl.md.modelVariables
-                        if v.causality == "output" and v.type == "Real"]  # fmt: skip
-        ctrl.free()
-        null = _Instance(_null_fmu(folder, input_names, output_names), folder)
-        null.initialize({}, {})
-        base_step, base_full = _measure(
-            null, [null.vr[n] for n in input_names], [null.vr[n] for n in output_names]
-        )
-        null.free()
-        print(
-            f"controller FMU doStep through fmpy, n = 2: CPU µs per step, best of {REPEATS} "
-            f"runs of {STEPS} steps (the least disturbed by other load)"
-        )
-        print(f"{'':14s} {'doStep':>9s} {'x base':>7s} {'-base':>8s} {'core':>8s} "
-              f"{'facade':>8s} {'set+step+get':>13s} {'x base':>7s}")  # fmt: skip
-        print(f"{'do-nothing':14s} {base_step:8.1f}µ {1.0:7.2f} {0.0:7.1f}µ {'':>8s} {'':>8s} "
-              f"{base_full:12.1f}µ {1.0:7.2f}")  # fmt: skip
-        for compensator in COMPENSATORS:
-            inst = _Instance(fmu, folder)
-            inst.initialize(
-                {"compensator": COMPENSATORS.index(compensator)},
-                {**PARAMETERS, **dict(zip(input_names, _inputs(0.0), strict=True))},
-            )
-            in_refs = [inst.vr[n] for n in input_names]
-            try:
-                step, full = _measure(inst, in_refs, [inst.vr[n] for n in output_names])
-            except Exception as error:  # a diverging configuration is reported, not hidden
-                print(f"{compensator:14s} failed: {error}")
-                inst.free()
-                continue
-            inst.free()
-            core = _core_step_us(compensator)
-            print(
-                f"{compensator:14s} {step:8.1f}µ {step / base_step:7.2f} {step - base_step:7.1f}µ "
-                f"{core:7.1f}µ {step - base_step - core:7.1f}µ {full:12.1f}µ "
-                f"{full / base_full:7.2f}"
-            )
+        for n in (2, 6):
+            _table(Path(tmp), n)
         print("x base: ratio to the do-nothing FMU; -base: controller cost on top of fmpy and "
-              "pythonfmu overhead; core: controller_step_flat called directly; "
+              "pythonfmu overhead; core: the native core's step called directly (ctypes); "
               "facade: the rest")  # fmt: skip
-        print("\nfacade in-process (NeuroController.do_step without FMI vs controller_step_flat, "
-              "same trajectory, alternating runs)")  # fmt: skip
-        print(f"{'':14s} {'do_step':>9s} {'core':>8s} {'facade':>8s} {'x core':>7s}")
-        for compensator in COMPENSATORS:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                facade, core = _facade_in_process_us(compensator)
-            print(f"{compensator:14s} {facade:8.1f}µ {core:7.1f}µ {facade - core:7.1f}µ "
-                  f"{facade / core:7.2f}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -275,6 +275,9 @@ class _Layout(ctypes.Structure):
 
 
 _LIBRARIES: dict[str, ctypes.CDLL] = {}
+_STEP_BY_ADDRESS = ctypes.CFUNCTYPE(
+    ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p
+)
 
 
 def load_library(path: Path | str | None = None) -> ctypes.CDLL:
@@ -453,6 +456,14 @@ class NativeCore:
         self._state_buffer = (ctypes.c_double * self.lib.neurofmu_core_state_capacity(handle))()
         self._handle = handle
         self._step = self.lib.neurofmu_core_step
+        # the step with plain addresses: the cheapest foreign call ctypes makes (the facade's)
+        address = ctypes.cast(self.lib.neurofmu_core_step, ctypes.c_void_p).value
+        self.step_address_call = _STEP_BY_ADDRESS(address)
+        self.call_arguments = (
+            handle,
+            ctypes.addressof(self.inputs),
+            ctypes.addressof(self.outputs),
+        )
 
     def close(self) -> None:
         """Free the instance (also done when the object is collected)."""
@@ -545,7 +556,8 @@ class NativeCore:
     def step_inputs(self, dt: float) -> int:
         """One sample from :attr:`inputs`; outputs in :attr:`outputs`. Returns the status code
         (0 = ok; on an error the state is unchanged and :meth:`message` says why)."""
-        code = self._step(self._handle, self.inputs, dt, self.outputs)
+        handle, inputs, outputs = self.call_arguments
+        code = self.step_address_call(handle, inputs, dt, outputs)
         if code == _HISTORY_STATUS:
             self._grow(2 * self.capacity)
             code = self._step(self._handle, self.inputs, dt, self.outputs)

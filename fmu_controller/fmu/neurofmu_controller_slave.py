@@ -488,7 +488,11 @@ class NeuroController(Fmi2Slave):
             if core is not None:  # flat values in, flat values out, one foreign call
                 start, stop = self._input_span
                 core.inputs[:] = self._values[start:stop]
-                if core.step_inputs(step_size) != 0:
+                handle, inputs, outputs = core.call_arguments
+                if (
+                    core.step_address_call(handle, inputs, step_size, outputs) != 0
+                    and core.step_inputs(step_size) != 0  # (grows the history of (46) once)
+                ):
                     self._log_error(f"doStep at t = {current_time}: {core.message()}")
                     return False
                 flat = core.outputs[: self._fmu_outputs]
