@@ -37,6 +37,9 @@ __all__ = [
 ]
 
 
+_EPS = float(np.finfo(float).eps)
+
+
 class InverseMethod(StrEnum):
     """How the robust inverse treats small singular values s of ``W2 φ``.
 
@@ -90,9 +93,14 @@ def singular_value_gain(
         return np.where(large, inv_sigma, below) / (1.0 + rel * rel)
 
 
-def condition_number(s_max: float, s_min: float) -> float:
-    """2-norm condition number ``s_max / s_min`` of ``W2 φ`` (``inf`` when singular, never NaN)."""
-    if s_min > 0.0:
+def condition_number(s_max: float, s_min: float, n: int = 1) -> float:
+    """2-norm condition number ``s_max / s_min`` of the n×n ``W2 φ`` (never NaN).
+
+    ``inf`` when the matrix is numerically singular: ``s_min ≤ n·eps·s_max``, the rank rule of
+    :func:`numpy.linalg.matrix_rank` (two SVDs of a singular matrix give different rounding-level
+    ``s_min``; this makes the result independent of which one computed it).
+    """
+    if s_min > n * _EPS * s_max:
         return s_max / s_min
     return math.inf
 
@@ -129,7 +137,7 @@ def robust_inverse(
     u, s, vt = np.linalg.svd(matrix / scale)  # entries ≤ 1: the SVD cannot overflow
     gain = singular_value_gain(s, threshold, method, scale)
     inverse = (vt.T * gain) @ u.T
-    return inverse, condition_number(float(s[0]), float(s[-1]))
+    return inverse, condition_number(float(s[0]), float(s[-1]), matrix.shape[0])
 
 
 @dataclass(frozen=True)

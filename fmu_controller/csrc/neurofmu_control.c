@@ -137,6 +137,12 @@ static int exact_inverse(size_t n, const double *a, double scale, double *invers
     return 1;
 }
 
+/* s_max / s_min, INFINITY when numerically singular (s_min ≤ n·eps·s_max, as
+ * fmu_controller.control_law.condition_number and numpy.linalg.matrix_rank) */
+static double condition(size_t n, double s_max, double s_min) {
+    return s_min > (double)n * DBL_EPSILON * s_max ? s_max / s_min : INFINITY;
+}
+
 double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int method,
                                double *inverse, double *work) {
     /* V g(Σ) Uᵀ with g of singular_value_gain, computed on m / max|m| (no overflow) */
@@ -163,7 +169,7 @@ double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int 
             s_min = s[j] < s_min ? s[j] : s_min;
         }
         if (scale * s_min >= threshold && exact_inverse(n, a, scale, inverse, b)) {
-            return s_min > 0.0 ? s_max / s_min : INFINITY;
+            return condition(n, s_max, s_min);
         }
         s_max = 0.0, s_min = INFINITY;
     }
@@ -198,7 +204,7 @@ double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int 
             inverse[i * n + k] = sum;
         }
     }
-    return s_min > 0.0 ? s_max / s_min : INFINITY;
+    return condition(n, s_max, s_min);
 }
 
 static void mat_vec(size_t n, const double *m, const double *v, double *y) {
