@@ -438,13 +438,15 @@ def test_n3_constrained_local_optimal_77_equals_the_pythonfmu_fmu(
     np.testing.assert_allclose(native / scale, python / scale, rtol=0, atol=1e-10)
 
 
+@pytest.mark.parametrize("scenario", ["velocity_frozen", "velocity"])
 def test_velocity_level_loop_through_our_master_is_the_same_with_either_fmu(
-    controller_fmu: Path, native_fmu: Path, plant_fmu: Path, tmp_path: Path
+    controller_fmu: Path, native_fmu: Path, plant_fmu: Path, tmp_path: Path, scenario: str
 ):
-    """The velocity-level scenario with frozen weights (robot FMU, 1-ms steps, 2 s): the same
-    closed loop, to 1e-12, with either controller FMU. (With learning on, this scenario reaches
-    the projection's fallback to W2⁰ at t ≈ 0.24 s, a discontinuity that the C and NumPy cores
-    take one or two steps apart; learning is compared on bounded open-loop runs above.)"""
+    """The velocity-level scenario (robot FMU, 1-ms steps, 2 s), weights frozen and learning:
+    the same closed loop, to 1e-12, with either controller FMU. With learning on, this loop
+    reaches the projection's fallback to W2⁰ at t ≈ 0.24 s, a discontinuity of (16) that a
+    different rounding would take a step earlier or later: both FMUs step with the one native
+    core, so they take it at the same sample."""
     from cosim.master import Master
     from cosim.scenario import load_scenario
 
@@ -452,14 +454,14 @@ def test_velocity_level_loop_through_our_master_is_the_same_with_either_fmu(
         (tmp_path / fmu.name).write_bytes(fmu.read_bytes())
     results = []
     for name in ("NeuroController.fmu", "NeuroControllerNative.fmu"):
-        scenario = load_scenario(
-            "velocity_frozen",
+        loaded = load_scenario(
+            scenario,
             overrides=[f'components.controller.fmu="{name}"'],
             dist=tmp_path,
             stop_time=2.0,
         )
-        with Master(scenario.system) as master:
-            outcome = master.run(2.0, scenario.simulation.step_size, 0.01, progress=False)
+        with Master(loaded.system) as master:
+            outcome = master.run(2.0, loaded.simulation.step_size, 0.01, progress=False)
         assert not outcome.diverged, outcome.reason
         results.append(outcome.result)
     python, native = results
