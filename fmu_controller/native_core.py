@@ -53,7 +53,7 @@ CSRC = Path(__file__).resolve().parent / "csrc"
 #: The core's C sources (the header is ``neurofmu_core.h``).
 CORE_SOURCES = ("neurofmu_core.c", "neurofmu_identifier.c", "neurofmu_control.c", "neurofmu_qp.c")
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC")
-SANITIZE_FLAGS = ("-g", "-O1", "-fsanitize=address,undefined", "-fno-omit-frame-pointer")
+SANITIZE_FLAGS = ("-g", "-O0", "-fsanitize=address,undefined", "-fno-omit-frame-pointer")
 
 STATUS_NAMES = {
     0: "ok",
