@@ -22,6 +22,7 @@ import hashlib
 import math
 import os
 import shutil
+import struct
 import subprocess
 import sys
 import tarfile
@@ -429,6 +430,10 @@ class NativeCore:
         self.layout = self.lib.neurofmu_core_output_layout(self.n)
         self.inputs = (ctypes.c_double * (7 * self.n))()
         self.outputs = (ctypes.c_double * self.layout.count)()
+        #: ``pack_inputs(inputs, 0, *values)`` / ``unpack_fmu_outputs(outputs)``: the cheapest
+        #: copies between Python floats and the arrays (the FMU's outputs only, as a tuple)
+        self.pack_inputs = struct.Struct(f"{7 * self.n}d").pack_into
+        self.unpack_fmu_outputs = struct.Struct(f"{self.layout.fmu_count}d").unpack_from
         self._handle = None
         self._create(max(1, int(history_capacity)))
 

@@ -190,7 +190,6 @@ class NeuroController(Fmi2Slave):
         # a bool just before it and is finite by construction
         self._condition_index = self._slices["w2phi_condition"][0] - self._output_span[0]
         self._dead_zone_index = self._slices["dead_zone_active"][0] - self._output_span[0]
-        self._fmu_outputs = self._output_span[1] - self._output_span[0]
 
     def _register(self, variable: Any) -> None:
         group, name, vr = variable.group, variable.name, variable.value_reference
@@ -487,7 +486,8 @@ class NeuroController(Fmi2Slave):
             core = self._core
             if core is not None:  # flat values in, flat values out, one foreign call
                 start, stop = self._input_span
-                core.inputs[:] = self._values[start:stop]
+                values = self._values
+                core.pack_inputs(core.inputs, 0, *values[start:stop])
                 handle, inputs, outputs = core.call_arguments
                 if (
                     core.step_address_call(handle, inputs, step_size, outputs) != 0
@@ -495,9 +495,9 @@ class NeuroController(Fmi2Slave):
                 ):
                     self._log_error(f"doStep at t = {current_time}: {core.message()}")
                     return False
-                flat = core.outputs[: self._fmu_outputs]
-                flat[self._dead_zone_index] = flat[self._dead_zone_index] != 0.0
-                self._values[self._output_span[0] : self._output_span[1]] = flat
+                first = self._output_span[0]
+                values[first : self._output_span[1]] = core.unpack_fmu_outputs(core.outputs)
+                values[first + self._dead_zone_index] = values[first + self._dead_zone_index] != 0.0
                 self._time = current_time + step_size
                 return True
             measurement = self._read_measurement()
