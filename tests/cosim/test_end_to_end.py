@@ -144,10 +144,14 @@ def test_effective_gains_of_the_pd_baseline_are_its_gains(plant_fmu, controller_
 
 def test_velocity_level_cosimulation_equals_the_monolithic_loop(plant_fmu, controller_fmu):
     """The master's ordering and wiring (x ← θ̇, dx ← θ̈, q ← θ, ...) reproduce a loop that
-    calls the controller core and the plant's twin directly, with the same sampled timing."""
+    calls the controller core and the plant's twin directly, with the same sampled timing.
+
+    The core is the native one the FMU steps (held equal to the NumPy reference to rounding in
+    tests/fmu_controller/test_native_core.py): this learning loop crosses the dead-zone boundary,
+    so a rounding-level difference would grow to ~1e-4 here and hide a wiring error."""
     from cosim.sources import Reference
-    from fmu_controller.controller import ControllerState, Measurement, controller_step
     from fmu_controller.controller_config import Compensator, ControllerConfig
+    from fmu_controller.native_core import NativeCore
     from plant_models import dynamics
     from plant_models.parameters import RobotParameters
 
@@ -176,22 +180,17 @@ def test_velocity_level_cosimulation_equals_the_monolithic_loop(plant_fmu, contr
     reference = Reference(transition=2.0)
     x = np.zeros(4)
     ddtheta = dynamics.forward_dynamics(x[:2], x[2:], np.zeros(2), 0.0, params)  # τ = 0 before
-    state = ControllerState.initial(config, x[2:])
+    core = NativeCore(config)
+    core.reset(x[2:])
     theta = [x[:2].copy()]
     for k in range(round(2.0 / h)):
         t = k * h
         r = reference.values(t)
-        m = Measurement(
-            x=x[2:],
-            dx=ddtheta,
-            q=x[:2],
-            q_ref=np.array(r[0:2]),
-            x_ref=np.array(r[2:4]),
-            dx_ref=np.array(r[4:6]),
-        )
-        state, out = controller_step(config, state, m, h)
-        x = dynamics.advance(x, out.u, t, h, params)
-        ddtheta = dynamics.forward_dynamics(x[:2], x[2:], out.u, t + h, params)
+        # inputs in the FMU's order: x, dx, x_ref, dx_ref, u_excitation, q, q_ref
+        inputs = [*x[2:], *ddtheta, *r[2:4], *r[4:6], 0.0, 0.0, *x[:2], *r[0:2]]
+        u = np.array(core.step(inputs, h)[0:2])
+        x = dynamics.advance(x, u, t, h, params)
+        ddtheta = dynamics.forward_dynamics(x[:2], x[2:], u, t + h, params)
         theta.append(x[:2].copy())
     theta = np.array(theta)[::every]
     assert np.abs(theta).max() > 0.5  # the arm moved

@@ -570,24 +570,27 @@ def test_native_core_rejects_what_controller_step_rejects():
 
 
 def robot_rms_after_change(config: ControllerConfig, t_end: float = 16.0) -> float:
-    """Velocity-level loop on the robot twin (change at 8 s); RMS ‖θ − θ*‖ over [8 s, t_end]."""
+    """Velocity-level loop on the robot twin (change at 8 s); RMS ‖θ − θ*‖ over [8 s, t_end].
+
+    The controller is the native core (held equal to controller_step in test_native_core.py;
+    16,000 NumPy steps per run would cost ≈ 4 s each)."""
+    from fmu_controller.native_core import NativeCore
     from plant_models import dynamics
     from plant_models.parameters import RobotParameters
 
     params = RobotParameters(t_change=8.0)
     x4 = np.zeros(4)
-    state = ControllerState.initial(config, x4[2:])
+    core = NativeCore(config)
+    core.reset(x4[2:])
     tau = np.zeros(2)
     q_ref = np.array([1.0, -0.5])
     err2, count = 0.0, 0
+    zeros = [0.0, 0.0]
     for k in range(round(t_end / DT)):
         t = k * DT
         dd = dynamics.forward_dynamics(x4[:2], x4[2:], tau, t, params)
-        m = Measurement(
-            x=x4[2:], dx=dd, x_ref=np.zeros(2), dx_ref=np.zeros(2), q=x4[:2], q_ref=q_ref
-        )
-        state, out = controller_step(config, state, m, DT)
-        tau = out.u
+        inputs = [*x4[2:], *dd, *zeros, *zeros, *zeros, *x4[:2], *q_ref]
+        tau = np.array(core.step(inputs, DT)[0:2])
         x4 = dynamics.advance(x4, tau, t, DT, params)
         assert np.all(np.abs(x4) < 100.0), f"diverged at t = {t}"
         if t >= params.t_change:
