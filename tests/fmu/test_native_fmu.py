@@ -492,3 +492,14 @@ def test_both_fmus_log_the_same_warnings_at_initialization(
         parameters.get("compensator", LOCAL_OPTIMAL) != PD and not parameters.get("level")
     )
     assert any("σmin(W2⁰)" in m for m in logged[1]) == ("r" not in parameters)
+
+
+def test_constraints_without_daqp_sources_are_refused_at_build_time(tmp_path, monkeypatch):
+    """No QP solver for (77) means no FMU with n_constraints > 0 (a clear build error)."""
+    from fmu_controller import native_core
+    from fmu_controller.native_fmu.build import NativeBuildError
+
+    monkeypatch.setattr(native_core, "daqp_sources", lambda: None)
+    with pytest.raises(NativeBuildError, match="n_constraints > 0 needs daqp's C sources"):
+        build_native_controller_fmu(tmp_path, n=2, n_constraints=2)
+    assert not list(tmp_path.iterdir())
