@@ -135,7 +135,8 @@ def write_report(results: Path, out: Path, *, title: str = "neurofmu report") ->
     lines += headline(runs, rows, cells)
     lines += [
         "",
-        f"Results from `{Path(results).name}`: {len(runs)} runs, produced by `neurofmu report`. "
+        f"Results from `{Path(results).name}`: {len(runs)} run{'s' if len(runs) != 1 else ''}, "
+        "produced by `neurofmu report`. "
         "Sections: the ablation, where learning matters, the identification verdict, the "
         "summary figure, the metrics of every run, one figure per run.",
         "",

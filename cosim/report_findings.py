@@ -127,7 +127,11 @@ def headline(
             f"short horizon) learning more than halves the error in {len(helped)} cells "
             f"({counts}) and more than doubles it in {len(hurt)}."
         )
-    out.append(" ".join(sentences) if sentences else "No runs to summarise.")
+    out.append(
+        " ".join(sentences)
+        if sentences
+        else "No neurocontrol runs with a baseline in these results: nothing to compare."
+    )
     out.append("")
     return out
 
@@ -405,6 +409,8 @@ def identification_section(
             f"nominal arm and {fmt(lo2)} to {fmt(hi2)} after the change.",
             "",
         ]
+    if not (search or ident or curves):
+        return []  # no identification run and no velocity-level W2 recorded
     out += [
         "**What the identifier can and cannot represent.** The model (84) is first order, "
         "dx̂/dt = Ax̂ + W1σ(x) + W2φ(x)u with σ, φ of the measured x. At position level (x = θ) "
@@ -486,7 +492,8 @@ def summary_figure(
         "",
         f"![RMS after the change](figures/{stem.name}.png)",
         "",
-        "RMS ‖e‖ over [t_c, T] of every control run (log scale); the dashed line is PD 10/5 "
-        "at velocity level. Runs that diverged before the change have no bar.",
+        "RMS ‖e‖ over [t_c, T] of every control run (log scale)"
+        + ("; the dashed line is PD 10/5 at velocity level" if reference is not None else "")
+        + ". Runs that diverged before the change have no bar.",
         "",
     ]
