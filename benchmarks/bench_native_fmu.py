@@ -27,6 +27,7 @@ import tempfile
 import time
 import zipfile
 from pathlib import Path
+from xml.etree import ElementTree
 
 BATCH = 2_000
 ROUNDS = 15
@@ -37,7 +38,7 @@ _NULL_MODEL = Path(__file__).resolve().parent / "native_null_model.c"
 
 def _null_twin(native: Path, folder: Path) -> Path:
     """The native FMU with its model code replaced by the do-nothing model (same interface)."""
-    from fmu_controller.native_fmu.build import _compile
+    from fmu_controller.native_fmu.build import compile_sources
 
     work = folder / f"null-{native.stem}"
     with zipfile.ZipFile(native) as archive:
@@ -46,12 +47,10 @@ def _null_twin(native: Path, folder: Path) -> Path:
     sources = work / "sources"
     shutil.copy(_NULL_MODEL, sources / "native_model.c")
     library = next(name for name in entries if name.startswith("binaries/"))
-    from xml.etree import ElementTree
-
     root = ElementTree.parse(sources / "buildDescription.xml").getroot()
     files = [e.get("name") for e in root.iter("SourceFile")]
     defines = [e.get("name") for e in root.iter("PreprocessorDefinition")]
-    _compile(sources, files, defines, work / "null.so")  # type: ignore[arg-type]
+    compile_sources(sources, files, defines, work / "null.so")  # type: ignore[arg-type]
     entries[library] = (work / "null.so").read_bytes()
     target = folder / "null" / native.name
     target.parent.mkdir(parents=True, exist_ok=True)

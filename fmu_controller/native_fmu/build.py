@@ -38,6 +38,7 @@ __all__ = [
     "MODEL_IDENTIFIER",
     "NativeBuildError",
     "build_native_controller_fmu",
+    "compile_sources",
     "state_checksum",
 ]
 
@@ -263,7 +264,8 @@ def _guid(table: VariableTable, files: dict[str, bytes]) -> str:
     return "{" + str(uuid.uuid5(_GUID_NAMESPACE, digest.hexdigest())) + "}"
 
 
-def _compile(workdir: Path, c_files: list[str], defines: list[str], output: Path) -> None:
+def compile_sources(workdir: Path, c_files: list[str], defines: list[str], output: Path) -> None:
+    """Compile ``c_files`` of ``workdir`` with the ``defines`` into the library ``output``."""
     compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if compiler is None:
         raise NativeBuildError("no C compiler found (set $CC or install cc/gcc)")
@@ -327,7 +329,7 @@ def build_native_controller_fmu(
             (work / name).parent.mkdir(parents=True, exist_ok=True)
             (work / name).write_bytes(data)
         library = work / f"{MODEL_IDENTIFIER}{ext}"
-        _compile(work, c_files, defines, library)
+        compile_sources(work, c_files, defines, library)
         fmu[f"binaries/{platform}/{MODEL_IDENTIFIER}{ext}"] = library.read_bytes()
     if daqp is not None:
         licence = (daqp.parent / "LICENSE").read_bytes()

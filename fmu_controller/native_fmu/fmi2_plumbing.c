@@ -568,7 +568,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     }
     Snapshot *s = take_snapshot(inst);
     if (s == NULL) {
-        LOG_ERROR(inst, "fmi2GetFMUstate: out of memory");
+        LOG_ERROR(inst, "fmi2GetFMUstate: the snapshot could not be taken (out of memory)");
         return fmi2Error;
     }
     if (*FMUstate != NULL) inst->functions.freeMemory(*FMUstate);
