@@ -189,14 +189,14 @@ class Cell:
 
     @property
     def note(self) -> str:
-        """The ratio as text, or which run did not stay bounded."""
-        bad = [n for n, s in (("on", self.on_status), ("frozen", self.frozen_status)) if s != "ok"]
-        if len(bad) == 2:
-            return "both diverged"
-        if bad == ["on"]:
-            return "learning diverged"
-        if bad == ["frozen"]:
-            return "frozen diverged"
+        """The ratio as text, or which run did not stay bounded (diverged) or failed (error)."""
+        on, frozen = self.on_status, self.frozen_status
+        if on != "ok" and frozen != "ok":
+            return f"both {on}" if on == frozen else f"learning {on}, frozen {frozen}"
+        if on != "ok":
+            return f"learning {on}"
+        if frozen != "ok":
+            return f"frozen {frozen}"
         return f"{self.ratio:.2g}"
 
 

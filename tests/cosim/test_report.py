@@ -133,6 +133,7 @@ def test_cells_give_the_ratio_only_when_both_runs_are_bounded():
     assert math.isnan(cells[("velocity", "c")].ratio)
     assert cells[("velocity", "c")].note == "frozen diverged"
     assert Cell(1.0, 1.0, "diverged", "diverged").note == "both diverged"
+    assert Cell(1.0, 1.0, "error", "ok").note == "learning error"  # a failed run is no divergence
 
 
 @pytest.mark.timeout(300)
