@@ -200,8 +200,8 @@ def test_plot_and_report_write_figures_and_index(tmp_path, test_fmus, capsys):
     assert main(["report", "--results", str(out), "--out", str(reports), "--name", "t"]) == 0
     index = (reports / "t" / "index.md").read_text()
     assert "| loop |" in index
-    assert "figures/loop_overview.png" in index
-    assert (reports / "t" / "figures" / "loop_overview.png").is_file()
+    assert "figures/loop.png" in index  # one figure per run, named after the run
+    assert (reports / "t" / "figures" / "loop.png").stat().st_size > 1000
 
 
 def test_scenario_metrics_is_a_sweep_runner(tmp_path, test_fmus):
