@@ -234,29 +234,52 @@ def test_a_streamed_run_hands_over_bounded_chunks_equal_to_the_kept_result(lag_l
     np.testing.assert_array_equal(np.concatenate(chunks), flat)
 
 
+_PEAK_MEMORY_PROBE = """
+import json, sys, tracemalloc
+from cosim.runner import run_scenario
+from cosim.scenario import load_scenario
+path, out = sys.argv[1], sys.argv[2]
+peaks = []
+for stop in (100.0, 300.0):  # 10k and 30k rows recorded every step
+    scenario = load_scenario(path, ["simulation.output_interval=0.01"], stop_time=stop)
+    tracemalloc.start()
+    run_scenario(scenario, f"{out}/T{stop:g}", progress=False)
+    peaks.append(tracemalloc.get_traced_memory()[1])
+    tracemalloc.stop()
+print(json.dumps(peaks))
+"""
+
+
+@pytest.mark.timeout(300)
 def test_a_written_run_streams_to_disk_in_memory_independent_of_the_horizon(tmp_path, test_fmus):
-    """Peak traced memory of ``run_scenario`` with an output folder does not grow with T."""
-    import tracemalloc
+    """Peak traced memory of ``run_scenario`` with an output folder does not grow with T.
+
+    Measured in a fresh interpreter, as ``neurofmu run`` meets it: inside the long-lived test
+    process, garbage and threads left by earlier tests move the traced peak by a few hundred kB.
+    """
+    import subprocess
+    import sys
 
     from cosim.metrics import compute_metrics
-    from cosim.runner import run_scenario
     from cosim.scenario import load_scenario
 
     path = _write_scenario(tmp_path, test_fmus)
-    peaks, records = [], []
-    for stop in (100.0, 300.0):  # 10k and 30k rows recorded every step
-        scenario = load_scenario(path, ["simulation.output_interval=0.01"], stop_time=stop)
-        tracemalloc.start()
-        records.append(run_scenario(scenario, tmp_path / f"T{stop:g}", progress=False))
-        peaks.append(tracemalloc.get_traced_memory()[1])
-        tracemalloc.stop()
+    probe = subprocess.run(
+        [sys.executable, "-c", _PEAK_MEMORY_PROBE, str(path), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        check=True,
+    )
+    peaks = json.loads(probe.stdout.strip().splitlines()[-1])
     rows_bytes = 20_000 * 4 * 8  # what 20k more rows of 4 columns would take in memory
     assert peaks[1] - peaks[0] < rows_bytes / 4, peaks
-    record = records[1]
-    assert record.outcome.rows == 30_001
-    result = read_result(record.csv)
+    record = json.loads((tmp_path / "T300" / "loop.json").read_text())
+    result = read_result(tmp_path / "T300" / "loop.csv")
     assert len(result) == 30_001
     assert result["time"][-1] == 300.0
-    expected = compute_metrics(result, record.scenario.metrics)  # from the file, all at once
+    # the metrics accumulated chunk by chunk equal those of the file read all at once
+    expected = compute_metrics(result, load_scenario(path).metrics)
     for key, value in expected.items():
-        assert record.metrics[key] == pytest.approx(value, rel=1e-12, nan_ok=True), key
+        written = float(record["metrics"][key])  # the JSON writes a NaN as the string "nan"
+        assert written == pytest.approx(value, rel=1e-12, nan_ok=True), key
