@@ -11,8 +11,8 @@ modules stay the readable reference and the tests hold the two equal. This modul
 - fills the core's design struct from a :class:`~fmu_controller.controller_config.ControllerConfig`
   (:func:`design_arrays`): every parameter and the design-time quantities the per-sample code
   needs (η/λmin(Q0), k P3⁻¹, the LQ gain K, the weight of Ψ);
-- wraps an instance (:class:`NativeCore`) with preallocated ctypes arrays, so one step costs a
-  slice assignment, one foreign call and one slice read.
+- wraps an instance (:class:`NativeCore`) with preallocated ctypes arrays (or the caller's), so
+  one step costs one foreign call on top of writing the inputs and reading the outputs.
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ import hashlib
 import math
 import os
 import shutil
-import struct
 import subprocess
 import sys
 import tarfile
@@ -397,6 +396,15 @@ def history_capacity_for(config: ControllerConfig, dt: float | None = None) -> i
     return max(4, math.ceil(config.difference_interval / dt) + 3)
 
 
+def _double_array(array: ctypes.Array | None, count: int, name: str) -> ctypes.Array:
+    """``array`` if it is a ctypes array of ``count`` doubles, a new one if None."""
+    if array is None:
+        return (ctypes.c_double * count)()
+    if getattr(array, "_type_", None) is not ctypes.c_double or len(array) != count:
+        raise NativeCoreError(1, f"{name} must be a ctypes array of {count} doubles")
+    return array
+
+
 class NativeCore:
     """One instance of the native core for a configuration.
 
@@ -407,6 +415,10 @@ class NativeCore:
         From :func:`load_library` (default: the cached build).
     history_capacity : int
         Samples kept for (46) (grown automatically by :meth:`step` when a step needs more).
+    inputs, outputs : ctypes arrays of doubles, optional
+        Arrays the core reads its inputs from and writes its outputs to (7n and
+        ``layout.count`` doubles), for a caller that keeps its variables in them (the pythonfmu
+        facade: nothing is copied per step); default: arrays of this instance's own.
 
     Attributes
     ----------
@@ -423,18 +435,17 @@ class NativeCore:
         config: ControllerConfig,
         library: ctypes.CDLL | None = None,
         history_capacity: int = 1,
+        *,
+        inputs: ctypes.Array | None = None,
+        outputs: ctypes.Array | None = None,
     ) -> None:
         self.lib = library if library is not None else load_library()
         self.config = config
         self.n = config.n
         self.layout = self.lib.neurofmu_core_output_layout(self.n)
-        self.inputs = (ctypes.c_double * (7 * self.n))()
-        self.outputs = (ctypes.c_double * self.layout.count)()
-        #: ``pack_inputs(inputs, 0, *values)`` / ``unpack_fmu_outputs(outputs)``: the cheapest
-        #: copies between Python floats and the arrays (the FMU's outputs only, as a tuple)
-        self.pack_inputs = struct.Struct(f"{7 * self.n}d").pack_into
-        self.unpack_fmu_outputs = struct.Struct(f"{self.layout.fmu_count}d").unpack_from
         self._handle = None
+        self.inputs = _double_array(inputs, 7 * self.n, "inputs")
+        self.outputs = _double_array(outputs, self.layout.count, "outputs")
         self._create(max(1, int(history_capacity)))
 
     # -- life cycle ------------------------------------------------------------------------

@@ -55,7 +55,8 @@ static size_t data_count(const neurofmu_sizes *s) {
     size_t design = 12 * nn + 3 * n + m * n + m;
     size_t state = 2 * n + 2 * nn + s->history_capacity * (n + 1);
     size_t step = (n + 2 * nn) + (5 * n + nn) + n + n; /* new state, control, zeros, x copy */
-    return design + state + step;
+    size_t outputs = neurofmu_core_output_layout(n).count;
+    return design + state + step + outputs;
 }
 
 static int valid_sizes(const neurofmu_sizes *s) {
@@ -131,6 +132,7 @@ neurofmu_core *neurofmu_core_create(const neurofmu_sizes *sizes, neurofmu_alloca
     CARVE(ctl_inverse, nn);
     CARVE(zeros, n);
     CARVE(spare, n);
+    CARVE(step_outputs, neurofmu_core_output_layout(n).count);
     CARVE(scratch, scratch_count(n, m));
 #undef CARVE
     neurofmu_set_message(c, "created; not configured");
@@ -541,6 +543,16 @@ static int check_outputs(neurofmu_core *c, const double *out) {
     }
     return NEUROFMU_OK;
 }
+/* Check the staged outputs and copy them to the caller's array only when they pass: a rejected
+ * sample leaves the caller's outputs as they were (they may be the values a host reads). */
+static int publish_outputs(neurofmu_core *c, double *outputs) {
+    int status = check_outputs(c, c->step_outputs);
+    if (status == NEUROFMU_OK) {
+        memcpy(outputs, c->step_outputs,
+               neurofmu_core_output_layout(c->sizes.n).count * sizeof(double));
+    }
+    return status;
+}
 
 int neurofmu_core_outputs(neurofmu_core *c, const double *inputs, double *outputs) {
     size_t i, n;
@@ -561,8 +573,8 @@ int neurofmu_core_outputs(neurofmu_core *c, const double *inputs, double *output
         d2 += e * e;
     }
     write_outputs(c, &ctl, c->x_hat, c->w1, c->w2, d2 <= c->dead_zone_threshold, sqrt(d2),
-                  outputs);
-    return check_outputs(c, outputs);
+                  c->step_outputs);
+    return publish_outputs(c, outputs);
 }
 
 int neurofmu_core_step(neurofmu_core *c, const double *inputs, double dt, double *outputs) {
@@ -615,8 +627,9 @@ int neurofmu_core_step(neurofmu_core *c, const double *inputs, double dt, double
     if (status != NEUROFMU_OK) {
         return status;
     }
-    write_outputs(c, &ctl, c->step_x_hat, c->step_w1, c->step_w2, dead_zone, error, outputs);
-    status = check_outputs(c, outputs);
+    write_outputs(c, &ctl, c->step_x_hat, c->step_w1, c->step_w2, dead_zone, error,
+                  c->step_outputs);
+    status = publish_outputs(c, outputs);
     if (status != NEUROFMU_OK) {
         return status;
     }

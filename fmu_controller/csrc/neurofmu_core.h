@@ -18,7 +18,8 @@
  *   5. neurofmu_core_destroy(core)
  *
  * Every function returning int returns NEUROFMU_OK or an error code; on error the instance's
- * state is unchanged and neurofmu_core_message() says what was wrong. No global mutable state:
+ * state and the caller's output array are unchanged and neurofmu_core_message() says what was
+ * wrong (so the outputs may be the very values a host reads). No global mutable state:
  * everything lives in the instance; instances are independent (one thread per instance).
  *
  * Layouts: matrices are row-major, n×n unless noted; vectors have n entries.

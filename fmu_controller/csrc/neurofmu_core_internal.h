@@ -35,6 +35,7 @@ struct neurofmu_core {
     double *step_x_hat, *step_w1, *step_w2;
     double *ctl_u, *ctl_u1, *ctl_u2, *ctl_delta_star, *ctl_position_error, *ctl_inverse;
     double *zeros, *spare;
+    double *step_outputs; /* the sample's outputs, copied to the caller's only on success */
 
     /* scratch (per step, preallocated) */
     double *scratch;

@@ -25,6 +25,7 @@ core from ``neurofmu_core_<hash>``; :mod:`fmu_controller.build` rewrites ``_CORE
 
 from __future__ import annotations
 
+import ctypes
 import importlib
 import json
 import math
@@ -128,7 +129,13 @@ class NeuroController(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        self._values: list[Any] = []
+        self._values: list[Any] = []  # values of the parameters and constants (None: in _io)
+        self._io_array: Any = None  # the C doubles the inputs and outputs live in
+        self._io: Any = memoryview(b"").cast("d")  # ... as a memoryview of doubles
+        self._io_end = 0  # value references below it live in _io (inputs, then outputs)
+        self._io_booleans: tuple[int, ...] = ()  # ... of them the Booleans (stored 0.0/1.0)
+        self._core_buffers: tuple[Any, Any] = (None, None)  # the core's views of _io
+        self._library: Any = None  # the native core's library (None: the NumPy core steps)
         self._kind: list[str] = []
         self._settable: list[str] = []  # "input" | "parameter" | ""
         self._slices: dict[str, tuple[int, int, tuple[int, ...]]] = {}
@@ -145,6 +152,7 @@ class NeuroController(Fmi2Slave):
         self._groups: list[Any] = []
         self._real_refs: frozenset[int] = frozenset()  # value references of all Reals
         self._input_refs: frozenset[int] = frozenset()  # ... of the (Real) inputs
+        self._io_real_refs: frozenset[int] = frozenset()  # ... of the Reals living in _io
         try:
             _forget_duplicate_path(self.resources)
             info = self._read_build_info()
@@ -180,28 +188,64 @@ class NeuroController(Fmi2Slave):
         for group in self._groups:
             refs = table.group_range(group.name)
             self._slices[group.name] = (refs.start, refs.stop, group.shape)
+        self._input_span = (self._slices["x"][0], self._slices["q_ref"][1])
+        self._output_span = (self._slices["u"][0], self._slices["w2"][1])
+        self._setup_io()
         for variable in table.variables:
             self._register(variable)
-        self._input_span = (self._slices["x"][0], self._slices["q_ref"][1])
         self._real_refs = frozenset(vr for vr, kind in enumerate(self._kind) if kind == "real")
         self._input_refs = frozenset(range(*self._input_span))
-        self._output_span = (self._slices["u"][0], self._slices["w2"][1])
+        self._io_real_refs = self._real_refs.intersection(range(self._io_end))
+        self._io_booleans = tuple(vr for vr in range(self._io_end) if self._kind[vr] == "boolean")
         # position of w2phi_condition (may be inf) in the flat outputs; dead_zone_active is
         # a bool just before it and is finite by construction
         self._condition_index = self._slices["w2phi_condition"][0] - self._output_span[0]
-        self._dead_zone_index = self._slices["dead_zone_active"][0] - self._output_span[0]
+
+    def _setup_io(self) -> None:
+        """The C array the inputs and outputs live in (value references 0 … end of outputs).
+
+        The native core reads its inputs from it and writes its outputs into it (the extras
+        after the FMU's outputs included): ``doStep`` copies nothing, the getters and setters
+        read and write it directly.
+        """
+        (in_start, in_stop), (out_start, out_stop) = self._input_span, self._output_span
+        if in_start != 0 or in_stop != out_start:
+            raise RuntimeError("the inputs and outputs must be the first value references")
+        self._library = _native_library(self.resources)
+        count = out_stop - out_start
+        if self._library is not None:
+            layout = self._library.neurofmu_core_output_layout(self._n)
+            if layout.fmu_count != count:
+                raise RuntimeError(f"the native core has {layout.fmu_count} outputs, not {count}")
+            count = layout.count
+        self._io_array = (ctypes.c_double * (out_start + count))()
+        self._io = memoryview(self._io_array).cast("B").cast("d")
+        self._io_end = out_stop
+        self._core_buffers = (
+            (ctypes.c_double * (in_stop - in_start)).from_buffer(self._io_array, 8 * in_start),
+            (ctypes.c_double * count).from_buffer(self._io_array, 8 * out_start),
+        )
 
     def _register(self, variable: Any) -> None:
         group, name, vr = variable.group, variable.name, variable.value_reference
-        self._values.append(variable.start)
         self._kind.append(group.kind)
         self._settable.append(group.causality if group.causality in ("input", "parameter") else "")
+        store: Any = self._values  # where the value lives: the list or the C array
+        if vr < self._io_end:
+            self._io[vr] = variable.start
+            store = self._io
+        self._values.append(None if store is self._io else variable.start)
+        as_bool = group.kind == "boolean" and store is self._io  # stored as 0.0/1.0
         common: dict[str, Any] = {
             "description": group.description,
-            # closures over the value list, not over self: no reference cycle, so the instance
+            # closures over the value store, not over self: no reference cycle, so the instance
             # is freed as soon as pythonfmu drops it (fmi2FreeInstance), without waiting for gc
-            "getter": lambda vr=vr, values=self._values: values[vr],
-            "setter": lambda v, vr=vr, values=self._values: values.__setitem__(vr, v),
+            "getter": (
+                (lambda vr=vr, store=store: store[vr] != 0.0)
+                if as_bool
+                else (lambda vr=vr, store=store: store[vr])
+            ),
+            "setter": lambda v, vr=vr, store=store: store.__setitem__(vr, v),
         }
         if group.causality == "input":
             common.update(causality=Fmi2Causality.input, variability=Fmi2Variability.continuous)
@@ -263,12 +307,12 @@ class NeuroController(Fmi2Slave):
 
     def _get(self, vrs: list[int], kind: str, default: Any) -> list:
         try:
-            values = self._values
             kinds = self._kind
+            size = len(kinds)
             out = []
             for vr in vrs:
-                if 0 <= vr < len(values) and kinds[vr] == kind:
-                    out.append(values[vr])
+                if 0 <= vr < size and kinds[vr] == kind:
+                    out.append(self._value(vr))
                 else:
                     self._log_error(f"get: value reference {vr} is not a {kind} variable")
                     out.append(default)
@@ -279,14 +323,14 @@ class NeuroController(Fmi2Slave):
 
     def _set(self, vrs: list[int], values: list, kind: str) -> None:
         try:
-            stored, kinds, settable = self._values, self._kind, self._settable
-            size = len(stored)
+            kinds, settable = self._kind, self._settable
+            size = len(kinds)
             parameters_open = self._phase in ("instantiated", "initialization")
             for vr, value in zip(vrs, values, strict=False):
                 if not (0 <= vr < size) or kinds[vr] != kind:
                     self._log_error(f"set: value reference {vr} is not a {kind} variable")
                 elif settable[vr] == "input" or (settable[vr] == "parameter" and parameters_open):
-                    stored[vr] = value
+                    self._store(vr, value)
                 elif settable[vr] == "parameter":
                     self._log_error(
                         f"set: parameter {self.vars[vr].name} is fixed; it can only be set "
@@ -299,10 +343,40 @@ class NeuroController(Fmi2Slave):
         except Exception as exc:
             self._log_error(f"set: {type(exc).__name__}: {exc}")
 
+    def _value(self, vr: int) -> Any:
+        """The value of the (valid) value reference ``vr``."""
+        if vr < self._io_end:
+            value = self._io[vr]
+            return value != 0.0 if self._kind[vr] == "boolean" else value
+        return self._values[vr]
+
+    def _store(self, vr: int, value: Any) -> None:
+        """Set the (valid) value reference ``vr``."""
+        if vr < self._io_end:
+            self._io[vr] = value
+        else:
+            self._values[vr] = value
+
+    def _all_values(self) -> list:
+        """Every variable's value in value-reference order (Booleans as bool)."""
+        values = list(self._values)
+        end = self._io_end
+        values[:end] = self._io[:end].tolist()
+        for vr in self._io_booleans:
+            values[vr] = values[vr] != 0.0
+        return values
+
+    def _load_values(self, values: list) -> None:
+        """Set every variable's value (the inverse of :meth:`_all_values`)."""
+        io, end = self._io, self._io_end
+        for vr in range(end):
+            io[vr] = values[vr]
+        self._values[:] = [None] * end + list(values[end:])
+
     def get_real(self, vrs: list[int]) -> list[float]:
-        if self._real_refs.issuperset(vrs):  # bulk path: every reference a Real
-            values = self._values
-            return [values[vr] for vr in vrs]
+        if self._io_real_refs.issuperset(vrs):  # bulk path: inputs and outputs (the C array)
+            io = self._io
+            return [io[vr] for vr in vrs]
         return self._get(vrs, "real", math.nan)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
@@ -317,9 +391,12 @@ class NeuroController(Fmi2Slave):
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         if len(vrs) == len(values) and self._input_refs.issuperset(vrs):  # bulk path: inputs
-            stored = self._values
-            for vr, value in zip(vrs, values, strict=True):
-                stored[vr] = value
+            try:  # straight into the array the native core reads
+                io = self._io
+                for vr, value in zip(vrs, values, strict=True):
+                    io[vr] = value
+            except Exception as exc:
+                self._log_error(f"set: {type(exc).__name__}: {exc}")
             return
         self._set(vrs, values, "real")
 
@@ -338,10 +415,6 @@ class NeuroController(Fmi2Slave):
         start, stop, shape = self._slices[name]
         return _group_value_shape(shape, self._values[start:stop])
 
-    def _write(self, name: str, values: list) -> None:
-        start, stop, _ = self._slices[name]
-        self._values[start:stop] = values
-
     def _parameter_values(self) -> dict[str, Any]:
         return {g.name: self._group(g.name) for g in self._groups if g.causality == "parameter"}
 
@@ -356,10 +429,10 @@ class NeuroController(Fmi2Slave):
     def _read_inputs(self) -> list[float] | None:
         """The current inputs in ``_INPUTS`` order, or None (logged) if one is not finite."""
         start, stop = self._input_span
-        values = self._values[start:stop]
+        values = self._io[start:stop].tolist()
         if not all(map(math.isfinite, values)):
             bad = [start + i for i, v in enumerate(values) if not math.isfinite(v)]
-            shown = ", ".join(f"{self.vars[vr].name} = {self._values[vr]}" for vr in bad)
+            shown = ", ".join(f"{self.vars[vr].name} = {self._io[vr]}" for vr in bad)
             self._log_error(
                 f"input {self.vars[bad[0]].name} is not finite ({shown}); step rejected"
             )
@@ -459,13 +532,18 @@ class NeuroController(Fmi2Slave):
         an FMU built without a compiler, or constraints (77) in a library built without daqp,
         fall back to the NumPy core (logged once).
         """
-        library = _native_library(self.resources)
+        library = self._library
         if library is None:
             self._log_event("native core not in this FMU's library: the NumPy core steps")
             return None
         try:
+            inputs, outputs = self._core_buffers
             return _native_core.NativeCore(
-                config, library, _native_core.history_capacity_for(config)
+                config,
+                library,
+                _native_core.history_capacity_for(config),
+                inputs=inputs,
+                outputs=outputs,
             )
         except _native_core.NativeCoreError as exc:
             self._log_event(f"native core unavailable ({exc}): the NumPy core steps")
@@ -484,20 +562,14 @@ class NeuroController(Fmi2Slave):
                 self._log_error(f"doStep rejected: communication step size {step_size} <= 0")
                 return False
             core = self._core
-            if core is not None:  # flat values in, flat values out, one foreign call
-                start, stop = self._input_span
-                values = self._values
-                core.pack_inputs(core.inputs, 0, *values[start:stop])
+            if core is not None:  # one foreign call: the inputs and outputs live in its arrays
                 handle, inputs, outputs = core.call_arguments
                 if (
                     core.step_address_call(handle, inputs, step_size, outputs) != 0
                     and core.step_inputs(step_size) != 0  # (grows the history of (46) once)
-                ):
+                ):  # the core checked the inputs and outputs and changed nothing
                     self._log_error(f"doStep at t = {current_time}: {core.message()}")
                     return False
-                first = self._output_span[0]
-                values[first : self._output_span[1]] = core.unpack_fmu_outputs(core.outputs)
-                values[first + self._dead_zone_index] = values[first + self._dead_zone_index] != 0.0
                 self._time = current_time + step_size
                 return True
             measurement = self._read_measurement()
@@ -540,8 +612,9 @@ class NeuroController(Fmi2Slave):
             ]
             self._log_error(f"outputs {', '.join(bad)} would not be finite; step rejected")
             return False
-        start, stop = self._output_span
-        self._values[start:stop] = flat
+        io, start = self._io, self._output_span[0]
+        for i, value in enumerate(flat):
+            io[start + i] = value
         return True
 
     def terminate(self) -> None:
@@ -560,7 +633,7 @@ class NeuroController(Fmi2Slave):
                 "phase": self._phase,
                 "error": self._error,
                 "time": self._time,
-                "values": list(self._values),
+                "values": self._all_values(),
                 "controller_state": self._controller_state_dict(),
             }
         except Exception as exc:
@@ -587,17 +660,19 @@ class NeuroController(Fmi2Slave):
                     state["controller_state"], self._n
                 )
             previous = (
-                list(self._values),
+                self._all_values(),
                 self._config,
                 self._config_key,
                 self._error,
                 self._core,
                 self._controller_state_dict(),
             )
-            self._values[:] = [
-                float(v) if k == "real" else v
-                for v, k in zip(state["values"], self._kind, strict=True)
-            ]
+            self._load_values(
+                [
+                    float(v) if k == "real" else v
+                    for v, k in zip(state["values"], self._kind, strict=True)
+                ]
+            )
             self._error = state["error"]
             if state["phase"] == "step" and self._error is None and not self._configure():
                 self._restore(previous)
@@ -626,7 +701,7 @@ class NeuroController(Fmi2Slave):
     def _restore(self, previous: tuple) -> None:
         """Undo a partly applied setFMUstate (values, configuration, core and its state)."""
         values, self._config, self._config_key, self._error, self._core, saved = previous
-        self._values[:] = values
+        self._load_values(values)
         if self._core is not None and self._core_has_state and saved is not None:
             self._core.load_state_dict(saved)
 
