@@ -11,6 +11,7 @@ rejected with the state unchanged.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import subprocess
 import textwrap
@@ -379,6 +380,38 @@ def test_state_round_trip_continues_bit_identically(lib):
     b.load_state_dict(a.state_dict())
     for row in signals[30:]:
         assert a.step(row.tolist(), DT) == b.step(row.tolist(), DT)
+
+
+def test_caller_arrays_are_read_and_written_in_place(lib):
+    """The pythonfmu facade keeps its inputs and outputs in one array the core reads and writes:
+    the same numbers as the core's own arrays (also across a history growth of (46)), nothing
+    written by a rejected sample, wrong sizes refused."""
+    config = _config(2, C.APPROXIMATE, POS, difference_interval=0.005)
+    signals = _signals(2, 40, 3)
+    own = NativeCore(config, lib)
+    count = own.layout.count
+    shared = (ctypes.c_double * (14 + count))()
+    inputs = (ctypes.c_double * 14).from_buffer(shared, 0)
+    outputs = (ctypes.c_double * count).from_buffer(shared, 14 * 8)
+    caller = NativeCore(config, lib, inputs=inputs, outputs=outputs)
+    for core in (own, caller):
+        core.reset(signals[0, :2])
+    view = memoryview(shared).cast("B").cast("d")
+    for row in signals:
+        for i, value in enumerate(row.tolist()):
+            view[i] = value
+        assert caller.step_inputs(DT) == 0  # grows the history on its own
+        assert view[14:].tolist() == own.step(row.tolist(), DT)
+    assert caller.capacity > 1
+    before = view.tolist()
+    view[3] = math.nan  # dx[2]
+    assert caller.step_inputs(DT) == 3
+    assert "dx[2]" in caller.message()
+    assert view[:3].tolist() + view[4:].tolist() == before[:3] + before[4:]
+    with pytest.raises(NativeCoreError, match="14 doubles"):
+        NativeCore(config, lib, inputs=(ctypes.c_double * 13)())
+    with pytest.raises(NativeCoreError, match="doubles"):
+        NativeCore(config, lib, outputs=(ctypes.c_int * count)())
 
 
 def test_design_field_out_of_range_is_named(lib):
