@@ -68,13 +68,17 @@ def measure(fmu: Path, calls: int = 20000) -> dict[str, float]:
             clock["t"] += H_COMM
             slave.getReal(out_vrs)
 
+        one_output = out_vrs[:1]
+
         def floor(i: int) -> None:
-            slave.doStep(clock["t"], 0.0)
+            # FMI 2.0 requires communicationStepSize > 0 and the plant refuses 0, so the cost of
+            # crossing the interface is read off the cheapest call instead
+            slave.getReal(one_output)
 
         results = {
             "doStep (10 RK4 sub-steps)": best_per_call(do_step, calls),
             "master step (setReal + doStep + getReal)": best_per_call(master_step, calls),
-            "interface floor (doStep of length 0)": best_per_call(floor, calls),
+            "interface floor (getReal of one output)": best_per_call(floor, calls),
         }
         slave.terminate()
         slave.freeInstance()
