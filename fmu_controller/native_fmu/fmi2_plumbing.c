@@ -324,29 +324,37 @@ static int check_settable(Instance *inst, const char *function, const fmi2ValueR
     return 1;
 }
 
+/* The instance when `function` may now get (set = 0) or set (set = 1) the nvr references as
+ * `type`; NULL (logged) otherwise */
+static Instance *enter_access(fmi2Component c, const char *function, const fmi2ValueReference vr[],
+                              size_t nvr, const void *values, NativeType type, int set) {
+    Instance *inst = enter(c, function, set ? SET_PHASES : GET_PHASES);
+    if (inst == NULL || !check_references(inst, function, vr, nvr, values, type) ||
+        (set && !check_settable(inst, function, vr, nvr)))
+        return NULL;
+    return inst;
+}
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
-    Instance *inst = enter(c, "fmi2GetReal", GET_PHASES);
-    if (inst == NULL || !check_references(inst, "fmi2GetReal", vr, nvr, value, NV_REAL))
-        return fmi2Error;
+    Instance *inst = enter_access(c, "fmi2GetReal", vr, nvr, value, NV_REAL, 0);
+    if (inst == NULL) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) value[i] = inst->values[vr[i]];
     return fmi2OK;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    Instance *inst = enter(c, "fmi2GetInteger", GET_PHASES);
-    if (inst == NULL || !check_references(inst, "fmi2GetInteger", vr, nvr, value, NV_INTEGER))
-        return fmi2Error;
+    Instance *inst = enter_access(c, "fmi2GetInteger", vr, nvr, value, NV_INTEGER, 0);
+    if (inst == NULL) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) value[i] = (fmi2Integer)inst->values[vr[i]];
     return fmi2OK;
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
-    Instance *inst = enter(c, "fmi2GetBoolean", GET_PHASES);
-    if (inst == NULL || !check_references(inst, "fmi2GetBoolean", vr, nvr, value, NV_BOOLEAN))
-        return fmi2Error;
+    Instance *inst = enter_access(c, "fmi2GetBoolean", vr, nvr, value, NV_BOOLEAN, 0);
+    if (inst == NULL) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) value[i] = inst->values[vr[i]] != 0.0 ? fmi2True : fmi2False;
     return fmi2OK;
 }
@@ -364,30 +372,24 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
-    Instance *inst = enter(c, "fmi2SetReal", SET_PHASES);
-    if (inst == NULL || !check_references(inst, "fmi2SetReal", vr, nvr, value, NV_REAL) ||
-        !check_settable(inst, "fmi2SetReal", vr, nvr))
-        return fmi2Error;
+    Instance *inst = enter_access(c, "fmi2SetReal", vr, nvr, value, NV_REAL, 1);
+    if (inst == NULL) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) inst->values[vr[i]] = value[i];
     return fmi2OK;
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    Instance *inst = enter(c, "fmi2SetInteger", SET_PHASES);
-    if (inst == NULL || !check_references(inst, "fmi2SetInteger", vr, nvr, value, NV_INTEGER) ||
-        !check_settable(inst, "fmi2SetInteger", vr, nvr))
-        return fmi2Error;
+    Instance *inst = enter_access(c, "fmi2SetInteger", vr, nvr, value, NV_INTEGER, 1);
+    if (inst == NULL) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) inst->values[vr[i]] = (double)value[i];
     return fmi2OK;
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
-    Instance *inst = enter(c, "fmi2SetBoolean", SET_PHASES);
-    if (inst == NULL || !check_references(inst, "fmi2SetBoolean", vr, nvr, value, NV_BOOLEAN) ||
-        !check_settable(inst, "fmi2SetBoolean", vr, nvr))
-        return fmi2Error;
+    Instance *inst = enter_access(c, "fmi2SetBoolean", vr, nvr, value, NV_BOOLEAN, 1);
+    if (inst == NULL) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) inst->values[vr[i]] = value[i] ? 1.0 : 0.0;
     return fmi2OK;
 }

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from c_host_harness import compile_host
 from controller_fmu_harness import Unpacked
 
 
@@ -30,3 +31,9 @@ def unpacked_n3(controller_fmu_n3: Path, tmp_path_factory: pytest.TempPathFactor
 @pytest.fixture(scope="session")
 def unpacked_native(native_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> Unpacked:
     return Unpacked.of(native_fmu, tmp_path_factory.mktemp("native-unpacked"))
+
+
+@pytest.fixture(scope="session")
+def host(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The project's minimal C host, compiled once."""
+    return compile_host(tmp_path_factory.mktemp("c-host"))

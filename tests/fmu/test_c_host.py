@@ -21,30 +21,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from controller_fmu_harness import Unpacked, controller
+from c_host_harness import fmpy_reference, host_outputs, run_host
+from controller_fmu_harness import Unpacked
 
 from fmu_controller.fmu import neurofmu_python_record as python_record
 
-HOST_SOURCE = Path(__file__).parent / "c_host" / "fmi2_minimal_host.c"
-INPUTS = {"x[1]": 0.5, "x[2]": 0.2, "x_ref[1]": 1.0, "u_excitation[1]": 2.0}
-PARAMETERS = {"mode": 0}  # identify: bounded under constant measurements
-OUTPUTS = ["u[1]", "u[2]", "x_hat[1]", "x_hat[2]", "w1[1,2]", "w2_distance"]
-STEPS, H = 20, 0.01
 INSTANTIATE_FAILED = 4  # the host's exit code when fmi2Instantiate returns NULL
 VERSION = f"{sys.version_info.major}.{sys.version_info.minor}"
 
 pytestmark = pytest.mark.timeout(300)
-
-
-@pytest.fixture(scope="module")
-def host(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    assert compiler, "a C compiler is needed (the plant FMU needs one too)"
-    exe = tmp_path_factory.mktemp("c-host") / "fmi2_minimal_host"
-    subprocess.run(
-        [compiler, "-O1", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True, timeout=120
-    )
-    return exe
 
 
 @pytest.fixture(scope="module")
@@ -57,40 +42,11 @@ def unzipped(controller_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> 
 
 @pytest.fixture(scope="module")
 def fmpy_outputs(unpacked: Unpacked) -> np.ndarray:
-    """The same run through fmpy in this (Python) process: the reference, bit for bit."""
-    with controller(unpacked, logging=False) as c:
-        c.initialize(PARAMETERS, INPUTS)
-        rows = []
-        for _ in range(STEPS):
-            assert c.step(H) == 0
-            rows.append(c.get(OUTPUTS))
-    return np.array(rows)
+    return fmpy_reference(unpacked)
 
 
 def record_of(folder: Path) -> dict:
     return json.loads((folder / "resources" / python_record.RECORD_FILE).read_text())
-
-
-def run_host(host: Path, folder: Path, unpacked: Unpacked, env: dict[str, str]):
-    """Run the C host with exactly ``env`` as its environment (``{}``: ``env -i``)."""
-    inputs = ",".join(
-        [f"{unpacked.vr[k]}={v!r}" for k, v in INPUTS.items()]
-        + [f"i{unpacked.vr[k]}={v}" for k, v in PARAMETERS.items()]
-    )
-    outputs = ",".join(str(unpacked.vr[k]) for k in OUTPUTS)
-    args = [str(host), str(folder), "NeuroController", unpacked.md.guid, str(STEPS), repr(H)]
-    return subprocess.run(
-        [*args, inputs, outputs], env=env, capture_output=True, text=True, timeout=120,
-        check=False,
-    )  # fmt: skip
-
-
-def host_outputs(done: subprocess.CompletedProcess) -> np.ndarray:
-    assert done.returncode == 0, done.stderr
-    rows = [line.split()[1:] for line in done.stdout.splitlines() if line.startswith("step")]
-    assert len(rows) == STEPS
-    assert all(status == "0" for status, *_ in rows), done.stdout
-    return np.array([[float(v) for v in values] for _, *values in rows])
 
 
 def failure_message(done: subprocess.CompletedProcess) -> str:
@@ -162,8 +118,8 @@ def test_manual_preload_recipe_still_works(
 PYTHON_HOST = """
 import json, sys
 sys.path.insert(0, sys.argv[1])
+from c_host_harness import H, INPUTS, OUTPUTS, PARAMETERS, STEPS
 from controller_fmu_harness import Unpacked, controller
-from test_c_host import H, INPUTS, OUTPUTS, PARAMETERS, STEPS
 with controller(Unpacked.of(sys.argv[2], sys.argv[3]), logging=False) as c:
     c.initialize(PARAMETERS, INPUTS)
     print(json.dumps([(c.step(H), c.get(OUTPUTS))[1] for _ in range(STEPS)]))

@@ -229,21 +229,29 @@ def test_saved_state_restores_and_reruns_bit_identically(unpacked_native: Unpack
         c.slave.freeFMUstate(state)
 
 
-def test_serialized_state_continues_in_a_new_instance(unpacked_native: Unpacked):
+def _continues_in_a_new_instance(
+    unpacked_native: Unpacked, parameters: dict, before: int, after: int
+) -> None:
+    """The state serialised after ``before`` steps, restored in a second instance, gives the
+    first instance's next ``after`` steps."""
     with controller(unpacked_native) as c:
-        assert c.initialize(IDENTIFY, open_loop_inputs(0.0)) == 0
-        advance(c, 40)
+        assert c.initialize(parameters, open_loop_inputs(0.0)) == 0, c.errors()
+        advance(c, before)
         state = c.slave.getFMUstate()
         blob = bytes(c.slave.serializeFMUstate(state))
         c.slave.freeFMUstate(state)
         t = c.time
-        expected = advance(c, 40)
+        expected = advance(c, after)
     with controller(unpacked_native, name="second") as d:
         restored = d.slave.deSerializeFMUstate(blob)
         d.slave.setFMUstate(restored)
         d.slave.freeFMUstate(restored)
         d.time = t
-        assert advance(d, 40) == expected
+        assert advance(d, after) == expected
+
+
+def test_serialized_state_continues_in_a_new_instance(unpacked_native: Unpacked):
+    _continues_in_a_new_instance(unpacked_native, IDENTIFY, 40, 40)
 
 
 def test_state_with_a_long_difference_history_restores_in_a_new_instance(
@@ -251,20 +259,7 @@ def test_state_with_a_long_difference_history_restores_in_a_new_instance(
 ):
     """Compensator (B) with τ = 100 samples: the history of (46) travels in the state."""
     parameters = BOUNDED | {"compensator": APPROXIMATE, "difference_interval": 0.2}
-    with controller(unpacked_native) as c:
-        assert c.initialize(parameters, open_loop_inputs(0.0)) == 0, c.errors()
-        advance(c, 150)
-        state = c.slave.getFMUstate()
-        blob = bytes(c.slave.serializeFMUstate(state))
-        c.slave.freeFMUstate(state)
-        t = c.time
-        expected = advance(c, 60)
-    with controller(unpacked_native, name="second") as d:
-        restored = d.slave.deSerializeFMUstate(blob)
-        d.slave.setFMUstate(restored)
-        d.slave.freeFMUstate(restored)
-        d.time = t
-        assert advance(d, 60) == expected
+    _continues_in_a_new_instance(unpacked_native, parameters, 150, 60)
 
 
 def _blob(unpacked_native: Unpacked) -> bytes:

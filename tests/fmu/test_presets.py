@@ -99,3 +99,12 @@ def test_the_velocity_preset_needs_no_parameter_to_warn_nothing_and_track(
     # seconds; after 10 s what is left is the inner loop's velocity error (measured: ~4e-3 rad)
     for joint in (1, 2):
         assert abs(record.metrics[f"final_error_theta{joint}"]) < 0.05
+
+
+def test_build_script_lists_the_library_presets_and_compensators():
+    """build_fmu.py spells its choices out (it imports no numpy); they must not drift."""
+    import build_fmu
+    from fmu_controller.variables import PRESETS
+
+    assert build_fmu.PRESETS == PRESETS
+    assert tuple(c.name.lower() for c in Compensator) == build_fmu.COMPENSATORS
