@@ -39,6 +39,7 @@ _NULL_MODEL = Path(__file__).resolve().parent / "native_null_model.c"
 def _null_twin(native: Path, folder: Path) -> Path:
     """The native FMU with its model code replaced by the do-nothing model (same interface)."""
     from fmu_controller.native_fmu.build import compile_sources
+    from plant_models.build import write_fmu_zip
 
     work = folder / f"null-{native.stem}"
     with zipfile.ZipFile(native) as archive:
@@ -54,9 +55,7 @@ def _null_twin(native: Path, folder: Path) -> Path:
     entries[library] = (work / "null.so").read_bytes()
     target = folder / "null" / native.name
     target.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
-        for name, data in entries.items():
-            archive.writestr(name, data)
+    write_fmu_zip(target, entries)
     return target
 
 
