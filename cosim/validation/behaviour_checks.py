@@ -20,15 +20,16 @@ from fmpy.fmi1 import FMICallException
 
 from .checks import CheckContext, Outcome, register
 from .harness import (
-    STATUS_NAMES,
     CheckFailure,
     Clock,
     FmuUnderTest,
     Instance,
+    NotRun,
     Trajectory,
     describe_call_error,
     first_difference,
     fmt_time,
+    status_name,
     status_of,
 )
 
@@ -86,15 +87,12 @@ def instantiate(ctx: CheckContext) -> Outcome:
     fut = ctx.fmu_under_test()
     instance = fut.new_instance()
     try:
-        instance.slave.instantiate(callbacks=fut.log.callbacks, loggingOn=True)
-    except (FMICallException, CheckFailure):
-        raise
-    except Exception as error:  # fmpy: "Failed to instantiate model" on NULL
+        instance.instantiate()  # the first instance of ``fut``: NULL raises NotRun
+    except NotRun as error:
         message = fut.log.last_problem()
         raise CheckFailure(
             "fmi2Instantiate returned NULL" + (f": {message}" if message else " (nothing logged)")
         ) from error
-    instance.live = True
     instance.close(terminate=False)
     return Outcome.ok(f"fmi2Instantiate(GUID {ctx.md.guid}) returned an instance, freed again")
 
@@ -343,7 +341,7 @@ def _try_non_finite(fut: FmuUnderTest, index: int, value: float) -> tuple[str, s
                     f"{fut.drive.names[index]}={value}: {describe_call_error(error, fut.log)} "
                     "(fatal: expected fmi2Error and a usable process)"
                 ) from error
-            where = f"{call} ({STATUS_NAMES[status_of(error)]})"
+            where = f"{call} ({status_name(status_of(error))})"
             detail = describe_call_error(error, fut.log)
             break
     if where == "accepted":

@@ -15,7 +15,7 @@ from typing import Literal
 
 from fmpy.model_description import ModelDescription
 
-from .harness import CallTracker, Drive, FmuUnderTest, LogCollector
+from .harness import CallTracker, CheckFailure, Drive, FmuUnderTest, LogCollector
 
 __all__ = [
     "GROUPS",
@@ -74,6 +74,11 @@ class Outcome:
     def not_run(cls, detail: str) -> Outcome:
         """A check prevented by a defect that another check reports."""
         return cls("not-run", detail)
+
+    @classmethod
+    def failed(cls, error: CheckFailure) -> Outcome:
+        """The failure a check raised, with its figures and its policy flag."""
+        return cls("fail", str(error), error.data, error.policy)
 
 
 @dataclass(frozen=True)

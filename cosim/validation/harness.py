@@ -43,6 +43,7 @@ __all__ = [
     "Trajectory",
     "first_difference",
     "fmt_time",
+    "status_name",
 ]
 
 STATUS_NAMES = ("fmi2OK", "fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal", "fmi2Pending")
@@ -602,10 +603,15 @@ class Instance:
 
 def describe_call_error(error: FMICallException, log: LogCollector) -> str:
     """Human-readable "fmi2DoStep returned fmi2Error: <last message of the FMU>"."""
-    status = int(getattr(error, "status", -1))
-    name = STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else f"status {status}"
     message = log.last_problem()
-    return f"{error.function} returned {name}" + (f": {message}" if message else "")
+    return f"{error.function} returned {status_name(status_of(error))}" + (
+        f": {message}" if message else ""
+    )
+
+
+def status_name(status: int) -> str:
+    """``"fmi2Error"`` for 3, …; ``"status 7"`` for a code outside FMI 2.0's."""
+    return STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else f"status {status}"
 
 
 def status_of(error: FMICallException) -> int:

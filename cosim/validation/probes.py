@@ -18,20 +18,16 @@ from fmpy.fmi1 import FMICallException
 
 from .behaviour_checks import _short_run, _started, _steps
 from .checks import CheckContext, Outcome, register
-from .harness import STATUS_NAMES, CheckFailure, FmuUnderTest, Instance, first_difference
+from .harness import CheckFailure, FmuUnderTest, Instance, first_difference, status_name
 
 _REFUSED = {2, 3}  # fmi2Discard, fmi2Error
 _PROBE_STEPS = 5
 
 
-def _status_name(status: int) -> str:
-    return STATUS_NAMES[status] if 0 <= status < len(STATUS_NAMES) else f"status {status}"
-
-
 def _answer(fut: FmuUnderTest, status: int) -> str:
     """'fmi2Error ("<logged message>")' or just the status name."""
     message = fut.log.last_problem() if status != 0 else ""
-    return _status_name(status) + (f' ("{message}")' if message else "")
+    return status_name(status) + (f' ("{message}")' if message else "")
 
 
 def _free(instance: Instance) -> None:
@@ -72,8 +68,14 @@ def _probe(
     return Outcome.ok(f"{what}: {answer}; a later run is unaffected")
 
 
-def _do_step(instance: Instance, t: float, h: float, label: str = "") -> int:
-    return instance.slave.status_of_call("fmi2DoStep", t, h, 1, label=label)
+def _step_then_free(
+    fut: FmuUnderTest, instance: Instance, t: float, h: float, label: str = ""
+) -> tuple[int, str]:
+    """``fmi2DoStep(t, h)`` on a probed instance, then free it: (status, answer)."""
+    status = instance.slave.status_of_call("fmi2DoStep", t, h, 1, label=label)
+    answer = _answer(fut, status)
+    _free(instance)
+    return status, answer
 
 
 @register(
@@ -90,9 +92,7 @@ def step_before_init(ctx: CheckContext) -> Outcome:
     def probe(fut: FmuUnderTest) -> tuple[bool, str]:
         instance = fut.new_instance()
         instance.instantiate()
-        status = _do_step(instance, fut.start_time, fut.step_size)
-        answer = _answer(fut, status)
-        _free(instance)
+        status, answer = _step_then_free(fut, instance, fut.start_time, fut.step_size)
         return status in _REFUSED, answer
 
     return _probe(ctx, "fmi2DoStep right after fmi2Instantiate", probe)
@@ -113,9 +113,7 @@ def step_after_terminate(ctx: CheckContext) -> Outcome:
         instance, _ = _started(fut)
         instance.run(1)
         instance.slave.terminate()
-        status = _do_step(instance, instance.time, fut.step_size)
-        answer = _answer(fut, status)
-        _free(instance)
+        status, answer = _step_then_free(fut, instance, instance.time, fut.step_size)
         return status in _REFUSED, answer
 
     return _probe(ctx, "fmi2DoStep after fmi2Terminate", probe)
@@ -136,11 +134,12 @@ def step_size(ctx: CheckContext) -> Outcome:
         for label, size in (("0", 0.0), ("-h", -fut.step_size), ("NaN", math.nan)):
             instance, _ = _started(fut)
             instance.run(1)
-            status = _do_step(instance, instance.time, size, f"fmi2DoStep(h={label})")
-            answers.append(f"h={label}: {_status_name(status)}")
+            status, _ = _step_then_free(
+                fut, instance, instance.time, size, f"fmi2DoStep(h={label})"
+            )
+            answers.append(f"h={label}: {status_name(status)}")
             if status not in _REFUSED:
                 accepted.append(label)
-            _free(instance)
         text = ", ".join(answers)
         if accepted:
             text = f"accepted h = {', '.join(accepted)} ({text})"
@@ -200,7 +199,7 @@ def set_fixed_parameter(ctx: CheckContext) -> Outcome:
         read = instance.slave.getReal([parameter.valueReference])[0]
         _free(instance)
         applied = read == value
-        answer = f"{_status_name(status)}, then {parameter.name} reads {read:.6g}"
+        answer = f"{status_name(status)}, then {parameter.name} reads {read:.6g}"
         if applied:
             return False, answer + " (silently applied)"
         if status == 1 or logged:

@@ -283,14 +283,8 @@ def _run_in_process(check: Check, ctx: CheckContext, options: Options) -> CheckR
     try:
         outcome = check.function(ctx)
     except CheckFailure as error:
-        outcome = Outcome("fail", str(error), error.data, error.policy)
-    raw = {
-        "verdict": outcome.verdict,
-        "detail": outcome.detail,
-        "data": outcome.data,
-        "policy": outcome.policy,
-    }
-    return _result(check, raw, options, time.perf_counter() - started)
+        outcome = Outcome.failed(error)
+    return _result(check, asdict(outcome), options, time.perf_counter() - started)
 
 
 def _not_run(check: Check, detail: str) -> CheckResult:
@@ -352,23 +346,18 @@ def validate_fmu(
         archive = _run_in_process(registry[ARCHIVE_CHECK], ctx, options)
         results[ARCHIVE_CHECK] = archive
         problem = archive.verdict != "pass"
+        unusable = "not run: the FMU archive cannot be used (see fmu-archive)"
         described = (unzip_dir / "modelDescription.xml").is_file()
         for name in names:
             check = registry[name]
             if name == ARCHIVE_CHECK or not check.in_process:
                 continue
-            if described:
-                results[name] = _run_in_process(check, ctx, options)
-            else:
-                results[name] = _not_run(
-                    check, "not run: the FMU archive cannot be used (see fmu-archive)"
-                )
+            results[name] = (
+                _run_in_process(check, ctx, options) if described else _not_run(check, unusable)
+            )
         pending = [n for n in names if n not in results]
         if problem:
-            for name in pending:
-                results[name] = _not_run(
-                    registry[name], "not run: the FMU archive cannot be used (see fmu-archive)"
-                )
+            results.update((name, _not_run(registry[name], unusable)) for name in pending)
             pending = []
 
         def one(name: str) -> CheckResult:

@@ -17,6 +17,7 @@ import json
 import os
 import sys
 import traceback
+from dataclasses import asdict
 from pathlib import Path
 
 try:
@@ -47,7 +48,7 @@ def _outcome_dict(job: dict) -> dict:
     except NotRun as error:
         outcome = Outcome.not_run(str(error))
     except CheckFailure as error:
-        outcome = Outcome("fail", str(error), error.data, error.policy)
+        outcome = Outcome.failed(error)
     except FMICallException as error:
         outcome = Outcome("fail", describe_call_error(error, ctx.log))
     except Exception as error:
@@ -56,12 +57,7 @@ def _outcome_dict(job: dict) -> dict:
             f"{type(error).__name__}: {error}",
             {"traceback": traceback.format_exc(limit=8)},
         )
-    return {
-        "verdict": outcome.verdict,
-        "detail": outcome.detail,
-        "data": outcome.data,
-        "policy": outcome.policy,
-    }
+    return asdict(outcome)
 
 
 def main(argv: list[str] | None = None) -> int:

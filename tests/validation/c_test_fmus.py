@@ -39,10 +39,11 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import zipfile
 from pathlib import Path
 
 from fmpy import platform, sharedLibraryExtension
+
+from plant_models.build import write_fmu_zip
 
 SOURCE = Path(__file__).with_name("c_fmu") / "vt_lag.c"
 FMI_HEADERS = Path(__file__).resolve().parents[2] / "plant_models" / "csrc"
@@ -161,7 +162,9 @@ def build(variant: str, folder: Path) -> Path:
     ]
     subprocess.run(command, check=True, capture_output=True, text=True, timeout=120)
     fmu = folder / f"{identifier}.fmu"
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
-        archive.writestr("modelDescription.xml", model_description(variant))
-        archive.write(library, f"binaries/{platform}/{library.name}")
+    files = {
+        "modelDescription.xml": model_description(variant).encode(),
+        f"binaries/{platform}/{library.name}": library.read_bytes(),
+    }
+    write_fmu_zip(fmu, files)
     return fmu

@@ -141,10 +141,15 @@ def test_a_crash_at_unload_or_exit_is_caught(c_fmus):
 @pytest.mark.parametrize(
     ("variant", "probe", "answer"),
     [
-        ("step_before_init", "probe-step-before-init", "fmi2DoStep right after fmi2Instantiate: "),
-        ("step_after_terminate", "probe-step-after-terminate", "fmi2DoStep after fmi2Terminate: "),
-        ("any_step_size", "probe-step-size", "accepted h = 0, -h, NaN"),
-        ("fixed_applied", "probe-set-fixed-parameter", "tau reads 0.2 (silently applied)"),
+        # each defective variant answers the call with fmi2OK (see c_test_fmus.py)
+        ("step_before_init", "probe-step-before-init", "after fmi2Instantiate: fmi2OK ("),
+        ("step_after_terminate", "probe-step-after-terminate", "after fmi2Terminate: fmi2OK ("),
+        (
+            "any_step_size",
+            "probe-step-size",
+            "accepted h = 0, -h, NaN (h=0: fmi2OK, h=-h: fmi2OK, h=NaN: fmi2OK)",
+        ),
+        ("fixed_applied", "probe-set-fixed-parameter", "fmi2OK, then tau reads 0.2 (silently"),
     ],
 )
 def test_each_probe_warns_by_default_and_fails_strict(c_fmus, variant, probe, answer):

@@ -239,9 +239,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     double end;
     int discarded = 0;
-#if defined(VT_STEP_BEFORE_INIT) || defined(VT_STEP_AFTER_TERMINATE)
-    unsigned allowed = ALLOWED(STEPPING);
-#endif
+    unsigned allowed = ALLOWED(STEPPING); /* the defects below widen it */
     Instance *inst = (Instance *)c;
     (void)noSetPrior;
     if (inst == NULL) return fmi2Error;
@@ -257,11 +255,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 #if defined(VT_STEP_AFTER_TERMINATE)
     allowed |= ALLOWED(TERMINATED);
 #endif
-#if defined(VT_STEP_BEFORE_INIT) || defined(VT_STEP_AFTER_TERMINATE)
     if (refuse(inst, "fmi2DoStep", allowed)) return fmi2Error;
-#else
-    if (refuse(inst, "fmi2DoStep", ALLOWED(STEPPING))) return fmi2Error;
-#endif
 #ifndef VT_ANY_STEP_SIZE
     if (!(h > 0.0) || !isfinite(h) || !isfinite(t)) {
         log_message(inst, fmi2Error, "fmi2DoStep(t=%g, h=%g): h must be positive and finite", t, h);
