@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import ScenarioError, SimulationError
+from .errors import InputError, ScenarioError, SimulationError
 
 DEMO_SCENARIOS = (
     "identification",
@@ -154,16 +154,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from .plots import plot_overview, plot_tracking
-    from .results import ResultFileError, read_result
+    from .results import read_result
 
     path = Path(args.result)
-    try:  # both files are read before any figure is drawn
-        result = read_result(path)
-        runs = [(path.stem, result)]
-        if args.baseline:
-            runs.append((Path(args.baseline).stem, read_result(Path(args.baseline))))
-    except ResultFileError as error:
-        return _fail(str(error))
+    result = read_result(path)  # both files are read before any figure is drawn
+    runs = [(path.stem, result)]
+    if args.baseline:
+        runs.append((Path(args.baseline).stem, read_result(Path(args.baseline))))
     if not len(result):
         return _fail(f"{path}: no rows to plot (the run failed before its first step)")
     out = Path(args.out) if args.out else path.parent / "figures"
@@ -176,16 +173,12 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .report import ReportError, claim_report_folder, require_runs, write_report
+    from .report import require_runs, write_report
 
     results = Path(args.results)
     out = Path(args.out) / (args.name or results.resolve().name)
-    try:
-        require_runs(results)
-        claim_report_folder(results, out, force=args.force)
-    except ReportError as error:
-        return _fail(str(error))
-    index = write_report(results, out, title=args.title)
+    require_runs(results)
+    index = write_report(results, out, title=args.title, force=args.force)
     print(f"wrote {index}")
     return 0
 
@@ -229,16 +222,14 @@ def _cmd_fmu_python(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
-    from .report import ReportError, claim_report_folder, write_report
+    from .report import claim_report_folder, write_report
 
     started = time.perf_counter()
     dist = Path(args.dist)
     out = Path(args.out)
     report = Path(args.reports) / "paper"
-    try:  # before anything: a report folder of other results is refused now, not minutes later
-        claim_report_folder(out, report, force=args.force)
-    except ReportError as error:
-        return _fail(str(error))
+    # before anything: a report folder of other results is refused now, not minutes later
+    claim_report_folder(out, report, force=args.force)
     if not (dist / "NeuroController.fmu").is_file() or not (dist / "TwoLinkRobot.fmu").is_file():
         import build_fmu
 
@@ -283,7 +274,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         except (ScenarioError, SimulationError, OSError, ValueError) as error:
             print(f"demo: learning map: error: {error}", flush=True)
             failures += 1
-    index = write_report(out, report, title="Reproduction of Section 4")
+    index = write_report(out, report, title="Reproduction of Section 4", force=args.force)
     print(f"wrote {index}; demo took {time.perf_counter() - started:.0f} s", flush=True)
     return 1 if failures else 0
 
@@ -569,7 +560,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except ScenarioError as error:
+    except (ScenarioError, InputError) as error:
         return _fail(str(error))
     except SimulationError as error:
         return _fail(str(error), 1)

@@ -21,5 +21,12 @@ class ScenarioError(ValueError):
         self.reason = reason
 
 
+class InputError(ValueError):
+    """A file or folder given to a command is not what it needs (the message names it).
+
+    The CLI reports it in one line and exits 2, like a bad scenario field.
+    """
+
+
 class SimulationError(RuntimeError):
     """The co-simulation could not be set up or an FMU failed outside the stepping loop."""

@@ -285,16 +285,21 @@ def plot_control_run(
         if ax.lines:
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
     if t_change is not None and start < t_change < end:
-        ax_theta.text(
-            t_change,
-            1.0,
-            " robot changes",
-            transform=ax_theta.get_xaxis_transform(),
-            va="top",
-            fontsize=8,
-            color="0.3",
-        )
+        _label_change(ax_theta, t_change)
     return _checked_save(fig, stem, (start, end))
+
+
+def _label_change(ax: plt.Axes, t_change: float) -> None:
+    """Write "robot changes" at the top of ``ax`` at ``t_change`` (beside its dotted line)."""
+    ax.text(
+        t_change,
+        1.0,
+        " robot changes",
+        transform=ax.get_xaxis_transform(),
+        va="top",
+        fontsize=8,
+        color="0.3",
+    )
 
 
 def _symlog(ax: plt.Axes, linear: float, top: float) -> None:
@@ -424,15 +429,7 @@ def plot_relative_error(
         start, end = min(start, float(t[0])), max(end, float(t[-1]))
     if t_change is not None and start < t_change < end:
         ax.axvline(t_change, color="0.4", ls=":", lw=1.0)
-        ax.text(
-            t_change,
-            1.0,
-            " robot changes",
-            transform=ax.get_xaxis_transform(),
-            va="top",
-            fontsize=8,
-            color="0.3",
-        )
+        _label_change(ax, t_change)
     ax.set_xlabel("time t (s)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)

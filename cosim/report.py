@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from .ablation import ablation_rows
+from .errors import InputError
 from .metrics import columns
 from .plots import plot_control_run, plot_overview
 from .report_findings import (
@@ -106,7 +107,9 @@ METRIC_NOTES = [
 ]
 
 
-def write_report(results: Path, out: Path, *, title: str = "neurofmu report") -> Path:
+def write_report(
+    results: Path, out: Path, *, title: str = "neurofmu report", force: bool = False
+) -> Path:
     """Write ``out/index.md`` and its figures from the runs in ``results``.
 
     Parameters
@@ -115,17 +118,26 @@ def write_report(results: Path, out: Path, *, title: str = "neurofmu report") ->
         Folder of ``<run>.csv`` / ``<run>.json`` pairs (``neurofmu run --out``), optionally with
         the learning map's ``learning_map/learning_map.csv`` (``neurofmu demo``).
     out : Path
-        Report folder (``reports/<name>``), created if missing.
+        Report folder (``reports/<name>``), created if missing; claimed for ``results`` first
+        (:func:`claim_report_folder`).
     title : str
         Heading of the page.
+    force : bool
+        Replace a report made from another results folder.
 
     Returns
     -------
     Path
         The ``index.md`` written.
+
+    Raises
+    ------
+    ReportError
+        When ``out`` holds the report of another results folder (and not ``force``).
     """
-    runs = load_runs(results)
     out = Path(out)
+    claim_report_folder(results, out, force=force)
+    runs = load_runs(results)
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     manifest: dict[str, Any] = {}
@@ -314,7 +326,7 @@ def _extra(meta: Mapping[str, Any]) -> str:
 SOURCE_FILE = "source.json"
 
 
-class ReportError(ValueError):
+class ReportError(InputError):
     """A report cannot be written (empty results folder, folder of another report)."""
 
 

@@ -23,6 +23,8 @@ from typing import IO, Any
 
 import numpy as np
 
+from .errors import InputError
+
 
 class CsvWriter:
     """A result CSV written row chunk by row chunk (same format as :func:`write_result`)."""
@@ -105,7 +107,7 @@ class ResultFiles:
             self.discard()
 
 
-class ResultFileError(ValueError):
+class ResultFileError(InputError):
     """A file that is not a result CSV of :func:`write_result` (the message names the file)."""
 
 

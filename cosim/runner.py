@@ -25,7 +25,7 @@ import numpy as np
 from fmu_controller.weight_search import admissible_w2
 
 from .errors import ScenarioError, SimulationError
-from .master import Master, RunOutcome
+from .master import Master, RunOutcome, Sink
 from .metrics import MetricsAccumulator, columns, compute_metrics
 from .results import CsvWriter, ResultFiles, fmu_info, format_metadata, versions
 from .scenario import Scenario, format_overrides, load_scenario
@@ -197,12 +197,10 @@ def _stream(
                 writer.append(rows)
 
         try:
-            outcome = master.run(
-                sim.stop_time,
-                sim.step_size,
+            outcome = _run_once(
+                master,
+                sim,
                 sim.output_interval,
-                start_time=sim.start_time,
-                algorithm=sim.algorithm,  # type: ignore[arg-type]
                 progress=progress,
                 description=scenario.name,
                 sink=None if keep_result else sink,
@@ -231,6 +229,28 @@ def _stream(
         return _commit(record, files, out_dir, names)
 
 
+def _run_once(
+    master: Master,
+    sim: Any,
+    output_interval: float,
+    *,
+    progress: bool | None,
+    description: str,
+    sink: Sink | None = None,
+) -> RunOutcome:
+    """``master.run`` over the scenario's ``[simulation]`` (horizon, step, algorithm)."""
+    return master.run(
+        sim.stop_time,
+        sim.step_size,
+        output_interval,
+        start_time=sim.start_time,
+        algorithm=sim.algorithm,
+        progress=progress,
+        description=description,
+        sink=sink,
+    )
+
+
 FINE_RECORD_ROWS = 200_000
 """At most this many steps are re-run and recorded one by one for a diverged run's figure."""
 
@@ -252,14 +272,8 @@ def _record_every_step(
     steps = (outcome.diverged_at - sim.start_time) / sim.step_size
     if sim.output_interval <= sim.step_size or steps > FINE_RECORD_ROWS:
         return None
-    fine = master.run(
-        sim.stop_time,
-        sim.step_size,
-        sim.step_size,
-        start_time=sim.start_time,
-        algorithm=sim.algorithm,  # type: ignore[arg-type]
-        progress=False,
-        description=f"{scenario.name} (every step)",
+    fine = _run_once(
+        master, sim, sim.step_size, progress=False, description=f"{scenario.name} (every step)"
     )
     fine.wall_time = outcome.wall_time  # the figure's re-run is not the run's cost
     return fine

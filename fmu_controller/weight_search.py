@@ -192,8 +192,8 @@ def search_initial_weights(
                 reason = "error stopped decreasing"
                 break
             best, best_index = window, len(errors) - 1
-            w2_next, _ = admissible_w2(end.w2, window.r)
             try:
+                w2_next, _ = admissible_w2(end.w2, window.r)
                 window = dataclasses.replace(window, w1_0=end.w1, w2_0=w2_next)
             except ConfigurationError as exc:
                 reason = f"next window not possible: {exc}"

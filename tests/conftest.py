@@ -24,6 +24,19 @@ def controller_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def fmu_dist(
+    tmp_path_factory: pytest.TempPathFactory, plant_fmu: Path, controller_fmu: Path
+) -> Path:
+    """A ``--dist`` folder holding both FMUs (plant and n = 2 controller); tests only read it."""
+    import shutil
+
+    folder = tmp_path_factory.mktemp("dist")
+    shutil.copy(plant_fmu, folder / "TwoLinkRobot.fmu")
+    shutil.copy(controller_fmu, folder / "NeuroController.fmu")
+    return folder
+
+
+@pytest.fixture(scope="session")
 def native_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """``NeuroControllerNative.fmu`` (n = 2), the Python-free twin of ``NeuroController.fmu``."""
     from fmu_controller.native_fmu.build import build_native_controller_fmu

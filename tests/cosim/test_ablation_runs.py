@@ -5,9 +5,6 @@ Short horizons (a few seconds of simulated time) keep these cheap.
 
 from __future__ import annotations
 
-import shutil
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -15,18 +12,9 @@ from cosim.runner import run_scenario
 from cosim.scenario import load_scenario
 
 
-@pytest.fixture
-def dist(plant_fmu: Path, controller_fmu: Path, tmp_path: Path) -> Path:
-    folder = tmp_path / "dist"
-    folder.mkdir()
-    shutil.copy(plant_fmu, folder / "TwoLinkRobot.fmu")
-    shutil.copy(controller_fmu, folder / "NeuroController.fmu")
-    return folder
-
-
-def test_gain_matched_pd_with_indefinite_gains_runs_as_a_requested_linear_law(dist, tmp_path):
+def test_gain_matched_pd_with_indefinite_gains_runs_as_a_requested_linear_law(fmu_dist, tmp_path):
     # neuro_b's linearisation is indefinite: before, the FMU rejected it at start-up
-    record = run_scenario(load_scenario("pd_matched", dist=dist, stop_time=2.0), tmp_path)
+    record = run_scenario(load_scenario("pd_matched", dist=fmu_dist, stop_time=2.0), tmp_path)
     assert not record.extra.get("failed")
     assert record.outcome.rows > 0  # streamed to tmp_path/pd_matched.csv
     mp = record.extra["matched_pd"]
@@ -37,8 +25,8 @@ def test_gain_matched_pd_with_indefinite_gains_runs_as_a_requested_linear_law(di
     assert params["pd_any_gains"] is True  # explicitly requested, never silently
 
 
-def test_a_diverged_run_is_recorded_at_every_step_over_its_lifetime(dist, tmp_path):
-    scenario = load_scenario("neuro_d", dist=dist, stop_time=5.0)
+def test_a_diverged_run_is_recorded_at_every_step_over_its_lifetime(fmu_dist, tmp_path):
+    scenario = load_scenario("neuro_d", dist=fmu_dist, stop_time=5.0)
     record = run_scenario(scenario, tmp_path)
     assert record.outcome.diverged
     assert record.extra["recorded_every_step"] is True

@@ -270,16 +270,11 @@ def test_a_run_that_cannot_start_writes_nothing_and_keeps_the_earlier_result(
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_demo_runs_scenarios_in_workers_and_a_scenario_that_cannot_start_fails_it(
-    plant_fmu, controller_fmu, tmp_path, capsys
+    fmu_dist, tmp_path, capsys
 ):
-    import shutil
-
     from cosim.cli import main
 
-    dist = tmp_path / "dist"
-    dist.mkdir()
-    shutil.copy(plant_fmu, dist / "TwoLinkRobot.fmu")
-    shutil.copy(controller_fmu, dist / "NeuroController.fmu")
+    dist = fmu_dist
     broken = tmp_path / "pd_rejected.toml"  # a user's file extending a built-in scenario
     broken.write_text(
         'extends = "pd_b"\n[simulation]\nstop_time = 1.0\n'

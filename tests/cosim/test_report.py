@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,15 +16,6 @@ from cosim.plots import EmptyFigureError, plot_control_run
 from cosim.report import write_report
 from cosim.runner import run_scenario
 from cosim.scenario import load_scenario
-
-
-@pytest.fixture
-def dist(plant_fmu: Path, controller_fmu: Path, tmp_path: Path) -> Path:
-    folder = tmp_path / "dist"
-    folder.mkdir()
-    shutil.copy(plant_fmu, folder / "TwoLinkRobot.fmu")
-    shutil.copy(controller_fmu, folder / "NeuroController.fmu")
-    return folder
 
 
 def test_the_demo_has_a_run_for_every_compensator_and_variant_of_the_ablation():
@@ -55,7 +44,7 @@ def test_a_figure_without_finite_data_is_refused(tmp_path):
 
 
 @pytest.mark.timeout(300)
-def test_report_figures_show_data_and_a_diverged_run_spans_its_lifetime(dist, tmp_path):
+def test_report_figures_show_data_and_a_diverged_run_spans_its_lifetime(fmu_dist, tmp_path):
     results = tmp_path / "results"
     runs = {
         "neuro_d": 1.0,  # diverges at ≈ 0.5 s
@@ -69,7 +58,7 @@ def test_report_figures_show_data_and_a_diverged_run_spans_its_lifetime(dist, tm
         overrides = ["plant.t_change=0.3", "simulation.output_interval=0.01"]
         if name == "neuro_d":
             overrides = []  # coarse 0.1-s record: the re-run fills it in
-        run_scenario(load_scenario(name, overrides, dist=dist, stop_time=stop), results)
+        run_scenario(load_scenario(name, overrides, dist=fmu_dist, stop_time=stop), results)
     index = write_report(results, tmp_path / "report", title="t")
     text = index.read_text()
     assert text.startswith("# t\n\n## Headline")
@@ -137,9 +126,9 @@ def test_cells_give_the_ratio_only_when_both_runs_are_bounded():
 
 
 @pytest.mark.timeout(300)
-def test_learning_map_runs_every_compensator_on_and_frozen_per_condition(dist, tmp_path):
+def test_learning_map_runs_every_compensator_on_and_frozen_per_condition(fmu_dist, tmp_path):
     table = run_learning_map(
-        dist,
+        fmu_dist,
         tmp_path / "map",
         workers=1,
         overrides=["simulation.stop_time=0.4", "plant.t_change=0.2"],

@@ -246,7 +246,11 @@ for stop in (100.0, 300.0):  # 10k and 30k rows recorded every step
     run_scenario(scenario, f"{out}/T{stop:g}", progress=False)
     peaks.append(tracemalloc.get_traced_memory()[1])
     tracemalloc.stop()
-print(json.dumps(peaks))
+print(json.dumps(peaks), flush=True)
+# the test FMUs are plain pythonfmu 0.7 FMUs, whose interpreter clean-up at exit can abort the
+# process (heap corruption): leave without it, the files are already renamed into place
+import os
+os._exit(0)
 """
 
 
@@ -283,3 +287,13 @@ def test_a_written_run_streams_to_disk_in_memory_independent_of_the_horizon(tmp_
     for key, value in expected.items():
         written = float(record["metrics"][key])  # the JSON writes a NaN as the string "nan"
         assert written == pytest.approx(value, rel=1e-12, nan_ok=True), key
+    # ... and those of the definitions, computed here from the file (no t_change: all "before")
+    (ref,) = [n for n in result.dtype.names if n.startswith("ref.value")]
+    error = result["plant.y"] - result[ref]
+    by_definition = {
+        "rms_theta1_before": np.sqrt(np.mean(error**2)),
+        "final_error_theta1": error[-1],
+        "max_abs_torque": np.abs(result["ctrl.u"]).max(),
+    }
+    for key, value in by_definition.items():
+        assert float(record["metrics"][key]) == pytest.approx(value, rel=1e-12), key

@@ -21,14 +21,6 @@ VOLATILE = frozenset({"wall_time_s", "cpu_time_s", "worker", "metric.wall_time_s
 VOLATILE_PLACEMENT = VOLATILE | {"reused_instances"}
 
 
-@pytest.fixture(scope="module")
-def dist(tmp_path_factory: pytest.TempPathFactory, plant_fmu: Path, controller_fmu: Path) -> Path:
-    folder = tmp_path_factory.mktemp("sweep-dist")
-    shutil.copy(plant_fmu, folder / "TwoLinkRobot.fmu")
-    shutil.copy(controller_fmu, folder / "NeuroController.fmu")
-    return folder
-
-
 def campaign(tmp_path: Path, name: str):
     return parse_campaign(
         {
@@ -45,10 +37,10 @@ def campaign(tmp_path: Path, name: str):
 
 @pytest.mark.slow
 def test_cosim_campaign_on_dask_equals_serial_and_fresh_instances(
-    tmp_path: Path, dist: Path, client: Any
+    tmp_path: Path, fmu_dist: Path, client: Any
 ) -> None:
     serial_campaign = campaign(tmp_path, "serial")
-    runner = ScenarioRunner.for_campaign(serial_campaign, dist)
+    runner = ScenarioRunner.for_campaign(serial_campaign, fmu_dist)
     serial = run_campaign(serial_campaign, runner)
     parallel = run_campaign(campaign(tmp_path, "dask"), runner, executor=DaskExecutor(client))
     assert serial.complete
@@ -73,7 +65,7 @@ def test_cosim_campaign_on_dask_equals_serial_and_fresh_instances(
         if row["status"] == "error":
             continue
         overrides = format_overrides(spec.parameters)
-        fresh = run_scenario(load_scenario(spec.scenario, overrides, dist=dist), None).metrics
+        fresh = run_scenario(load_scenario(spec.scenario, overrides, dist=fmu_dist), None).metrics
         expected = comparable([{k: v for k, v in fresh.items() if k not in VOLATILE}])[0]
         got = comparable([{k: row.get(k) for k in expected}])[0]
         assert got == expected, spec.axes
@@ -81,10 +73,10 @@ def test_cosim_campaign_on_dask_equals_serial_and_fresh_instances(
 
 @pytest.mark.slow
 def test_workers_get_the_fmus_as_bytes_not_from_the_clients_folder(
-    tmp_path: Path, dist: Path, client: Any
+    tmp_path: Path, fmu_dist: Path, client: Any
 ) -> None:
     private = tmp_path / "private-dist"
-    shutil.copytree(dist, private)
+    shutil.copytree(fmu_dist, private)
     small = parse_campaign(
         {
             "campaign": {"name": "bytes", "scenario": "pd_b", "output": str(tmp_path / "b.csv")},

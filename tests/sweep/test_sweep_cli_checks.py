@@ -111,14 +111,9 @@ def test_two_campaigns_with_the_same_name_do_not_share_a_table(tmp_path, capsys)
 
 
 def test_a_stop_time_that_is_not_a_whole_number_of_steps_is_refused_before_any_run(
-    tmp_path, capsys, plant_fmu, controller_fmu
+    tmp_path, capsys, fmu_dist
 ):
-    import shutil
-
-    dist = tmp_path / "dist"
-    dist.mkdir()
-    shutil.copy(plant_fmu, dist / "TwoLinkRobot.fmu")
-    shutil.copy(controller_fmu, dist / "NeuroController.fmu")
+    dist = fmu_dist
     path = tmp_path / "c.toml"
     path.write_text(
         '[campaign]\nname = "timing"\nscenario = "pd_b"\n'
