@@ -28,10 +28,8 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
-import os
 import re
 import shutil
-import subprocess
 import sys
 import tempfile
 import uuid
@@ -115,7 +113,9 @@ def _compile_status_shim(staging: Path) -> bytes | None:
     """
     if not sys.platform.startswith("linux"):
         return None
-    compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    from fmu_controller import native_core
+
+    compiler = native_core.find_compiler()
     if compiler is None:
         warnings.warn(
             "no C compiler: NeuroController.fmu is built without its status shim, so errors "
@@ -129,16 +129,14 @@ def _compile_status_shim(staging: Path) -> bytes | None:
     for source in sources:
         shutil.copy2(source, staging / source.name)
     core_sources, core_flags = _stage_native_core(staging)
-    command = [
-        compiler, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-s",
+    arguments = [
+        "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-s",
         "-std=c99", "-Wall", "-Wextra", "-Werror",
         f'-DNEUROFMU_INNER_LIBRARY="{_INNER_LIBRARY}"', *core_flags,
         "-o", "status_shim.so", *(p.name for p in sources if p.suffix == ".c"), *core_sources,
         "-ldl", "-lpthread", "-lm",
     ]  # fmt: skip
-    done = subprocess.run(command, cwd=staging, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"compiling {_SHIM_SOURCE.name} failed:\n{done.stderr}")
+    native_core.run_compiler(arguments, _SHIM_SOURCE.name, cwd=staging, compiler=compiler)
     data = (staging / "status_shim.so").read_bytes()
     for leftover in ("status_shim.so", *(p.name for p in sources)):
         (staging / leftover).unlink()

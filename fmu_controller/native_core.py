@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_controller.control_law import InverseMethod
+from fmu_controller.controller import FLAT_OUTPUTS
 from fmu_controller.controller_config import Compensator, ControllerConfig
 
 __all__ = [
@@ -45,8 +46,10 @@ __all__ = [
     "daqp_sources",
     "default_library",
     "design_arrays",
+    "find_compiler",
     "load_library",
     "robust_inverse",
+    "run_compiler",
 ]
 
 CSRC = Path(__file__).resolve().parent / "csrc"
@@ -91,11 +94,31 @@ def _cache_root() -> Path:
     return Path(base)
 
 
-def _compiler() -> str:
-    compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+def find_compiler() -> str | None:
+    """The C compiler every build uses: ``$CC`` (default ``cc``) on the PATH, else ``gcc``;
+    None without one."""
+    return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+
+
+def run_compiler(
+    arguments: Sequence[str], what: str, *, cwd: Path | None = None, compiler: str | None = None
+) -> None:
+    """Run the C compiler (``compiler``, default :func:`find_compiler`) with ``arguments`` in
+    ``cwd``, for at most 300 s.
+
+    Raises
+    ------
+    NativeCoreError
+        Without a compiler, or when compiling ``what`` fails (the compiler's message included).
+    """
+    compiler = compiler or find_compiler()
     if compiler is None:
         raise NativeCoreError(7, "no C compiler found (set $CC or install cc/gcc)")
-    return compiler
+    done = subprocess.run(
+        [compiler, *arguments], cwd=cwd, capture_output=True, text=True, timeout=300, check=False
+    )
+    if done.returncode != 0:
+        raise NativeCoreError(7, f"compiling {what} failed:\n{done.stderr}")
 
 
 def daqp_sources(cache: Path | None = None) -> Path | None:
@@ -159,10 +182,7 @@ def compile_core(
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(f".{output.name}.{os.getpid()}.tmp")
     link = ["-shared"] if shared else []
-    command = [_compiler(), *flags, *link, "-o", str(tmp), *sources, *extra, "-lm"]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
-    if done.returncode != 0:
-        raise NativeCoreError(7, f"compiling the native core failed:\n{done.stderr}")
+    run_compiler([*flags, *link, "-o", str(tmp), *sources, *extra, "-lm"], "the native core")
     tmp.replace(output)
     return output
 
@@ -250,20 +270,11 @@ class _Design(ctypes.Structure):
 
 
 class _Layout(ctypes.Structure):
+    # the FMU's outputs (their order), then the extras
     _fields_ = tuple(
         (name, ctypes.c_size_t)
         for name in (
-            "u",
-            "x_hat",
-            "u1",
-            "u2",
-            "identification_error",
-            "tracking_error",
-            "dead_zone_active",
-            "w2_distance",
-            "w2phi_condition",
-            "w1",
-            "w2",
+            *FLAT_OUTPUTS,
             "position_error",
             "qp_exitflag",
             "delta_star",
@@ -573,7 +584,11 @@ class NativeCore:
         """One sample from :attr:`inputs`; outputs in :attr:`outputs`. Returns the status code
         (0 = ok; on an error the state is unchanged and :meth:`message` says why)."""
         handle, inputs, outputs = self.call_arguments
-        code = self.step_address_call(handle, inputs, dt, outputs)
+        return self.recover(self.step_address_call(handle, inputs, dt, outputs), dt)
+
+    def recover(self, code: int, dt: float) -> int:
+        """The status of a step from :attr:`inputs` that returned ``code``: after a full
+        history of (46) (which changed nothing), the step again with twice the capacity."""
         if code == _HISTORY_STATUS:
             self._grow(2 * self.capacity)
             code = self._step(self._handle, self.inputs, dt, self.outputs)

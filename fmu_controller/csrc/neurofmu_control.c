@@ -207,17 +207,6 @@ double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int 
     return condition(n, s_max, s_min);
 }
 
-static void mat_vec(size_t n, const double *m, const double *v, double *y) {
-    size_t i, j;
-    for (i = 0; i < n; ++i) {
-        double s = 0.0;
-        for (j = 0; j < n; ++j) {
-            s += m[i * n + j] * v[j];
-        }
-        y[i] = s;
-    }
-}
-
 /* x_{t−τ} and the τ actually used for (46), from the history; 0 before the first sample */
 static int delayed_difference(const neurofmu_core *c, double *x_past, double *tau_used) {
     size_t n = c->sizes.n, length = c->history_length, i, j;
@@ -271,7 +260,7 @@ static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control
                 sw[i] = (double)((delta[i] > 0.0) - (delta[i] < 0.0));
             }
         }
-        mat_vec(n, c->sliding_gain, sw, u2);
+        neurofmu_mat_vec(n, c->sliding_gain, sw, u2);
         for (i = 0; i < n; ++i) {
             u2[i] = -u2[i];
         }
@@ -279,7 +268,7 @@ static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control
     }
     case NEUROFMU_COMP_LOCAL_OPTIMAL:
         if (c->sizes.n_constraints == 0) { /* (78): −K Δ* */
-            mat_vec(n, c->lo_gain, delta, u2);
+            neurofmu_mat_vec(n, c->lo_gain, delta, u2);
             for (i = 0; i < n; ++i) {
                 u2[i] = -u2[i];
             }
@@ -287,7 +276,7 @@ static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control
         } else { /* (77) */
             size_t m = c->sizes.n_constraints, r, k;
             double *f = work, *a = work + n, *bupper = a + m * n, *a0u1 = bupper + m;
-            mat_vec(n, c->lo_weight, delta, f);
+            neurofmu_mat_vec(n, c->lo_weight, delta, f);
             for (i = 0; i < n; ++i) {
                 f[i] = 2.0 * f[i];
             }
@@ -314,7 +303,7 @@ static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control
             for (i = 0; i < n && isfinite(u2[i]); ++i) {
             }
             if (out->qp_exitflag < 0 || i < n) { /* infeasible: the unconstrained law, flag reported */
-                mat_vec(n, c->lo_gain, delta, u2);
+                neurofmu_mat_vec(n, c->lo_gain, delta, u2);
                 for (i = 0; i < n; ++i) {
                     u2[i] = -u2[i];
                 }
@@ -331,12 +320,12 @@ static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control
         for (i = 0; i < n; ++i) {
             v[i] = phi[i] * neurofmu_saturate(c->u_prev[i], c->input_bound);
         }
-        mat_vec(n, c->a_matrix, c->x_hat, dx_hat);
-        mat_vec(n, c->w1, sigma, tmp);
+        neurofmu_mat_vec(n, c->a_matrix, c->x_hat, dx_hat);
+        neurofmu_mat_vec(n, c->w1, sigma, tmp);
         for (i = 0; i < n; ++i) {
             dx_hat[i] += tmp[i];
         }
-        mat_vec(n, c->w2, v, tmp);
+        neurofmu_mat_vec(n, c->w2, v, tmp);
         for (i = 0; i < n; ++i) {
             dx_hat[i] += tmp[i];
         }
@@ -352,7 +341,7 @@ static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control
         for (i = 0; i < n; ++i) {
             diff[i] = x[i] - c->x_hat[i];
         }
-        mat_vec(n, c->a_matrix, diff, u2);
+        neurofmu_mat_vec(n, c->a_matrix, diff, u2);
         for (i = 0; i < n; ++i) {
             u2[i] = u2[i] - (dx_used[i] - dx_hat[i]);
         }
@@ -385,8 +374,8 @@ int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_co
             out->position_error[i] = q[i] - q_ref[i];
             velocity_error[i] = x[i] - x_ref[i];
         }
-        mat_vec(n, c->lambda_outer, out->position_error, x_star);
-        mat_vec(n, c->lambda_outer, velocity_error, phi_ref);
+        neurofmu_mat_vec(n, c->lambda_outer, out->position_error, x_star);
+        neurofmu_mat_vec(n, c->lambda_outer, velocity_error, phi_ref);
         for (i = 0; i < n; ++i) {
             x_star[i] = x_ref[i] - x_star[i];
             phi_ref[i] = dx_ref[i] - phi_ref[i];
@@ -411,15 +400,15 @@ int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_co
     out->condition = neurofmu_robust_inverse(n, w2phi, c->inverse_threshold, c->inverse_method,
                                              out->w2phi_inverse, rest);
     /* U1 = [W2φ]⁻¹ [ϕ − A x* − W1 σ] (40) */
-    mat_vec(n, c->a_matrix, x_star, tmp);
+    neurofmu_mat_vec(n, c->a_matrix, x_star, tmp);
     for (i = 0; i < n; ++i) {
         command[i] = phi_ref[i] - tmp[i];
     }
-    mat_vec(n, c->w1, sigma, tmp);
+    neurofmu_mat_vec(n, c->w1, sigma, tmp);
     for (i = 0; i < n; ++i) {
         command[i] = command[i] - tmp[i];
     }
-    mat_vec(n, out->w2phi_inverse, command, out->u1);
+    neurofmu_mat_vec(n, out->w2phi_inverse, command, out->u1);
 
     if (c->mode == NEUROFMU_MODE_IDENTIFY) {
         memset(out->u1, 0, n * sizeof(double));
@@ -428,8 +417,8 @@ int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_co
     } else if (c->compensator == NEUROFMU_COMP_PD) { /* (87) */
         memset(out->u1, 0, n * sizeof(double));
         memset(out->u2, 0, n * sizeof(double));
-        mat_vec(n, c->kp, out->position_error, command);
-        mat_vec(n, c->kd, velocity_error, tmp);
+        neurofmu_mat_vec(n, c->kp, out->position_error, command);
+        neurofmu_mat_vec(n, c->kd, velocity_error, tmp);
         for (i = 0; i < n; ++i) {
             command[i] = -command[i] - tmp[i];
         }
@@ -438,7 +427,7 @@ int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_co
         if (status != NEUROFMU_OK) {
             return status;
         }
-        mat_vec(n, out->w2phi_inverse, out->u2, tmp);
+        neurofmu_mat_vec(n, out->w2phi_inverse, out->u2, tmp);
         for (i = 0; i < n; ++i) {
             command[i] = out->u1[i] + tmp[i]; /* (39) */
         }

@@ -53,6 +53,7 @@ typedef struct {
 double neurofmu_logistic(double z);
 void neurofmu_activations(const neurofmu_core *c, const double *z, double *sigma, double *phi);
 double neurofmu_saturate(double value, double bound);
+void neurofmu_mat_vec(size_t n, const double *m, const double *v, double *y); /* y = M v */
 /* Identifier (2)/(84) + (15)–(17) over [t, t + dt]: x̂, W1, W2 given and replaced in place.
  * Returns NEUROFMU_OK or an error; work holds NEUROFMU_IDENTIFIER_WORK(n) doubles. */
 #define NEUROFMU_IDENTIFIER_WORK(n) (11 * (n) + 10 * (n) * (n))

@@ -81,7 +81,7 @@ void neurofmu_project_w2(const neurofmu_core *c, double *w2, double *offset) {
 }
 
 /* y = M v (n×n row-major) */
-static void mat_vec(size_t n, const double *m, const double *v, double *y) {
+void neurofmu_mat_vec(size_t n, const double *m, const double *v, double *y) {
     size_t i, j;
     for (i = 0; i < n; ++i) {
         double s = 0.0;
@@ -117,12 +117,12 @@ static void rates(const neurofmu_core *c, plant_t *p, const stage_t *st, double 
     if (!p->regressors_fixed) {
         regressors(c, p, st->x_hat);
     }
-    mat_vec(n, c->a_matrix, st->x_hat, k->x_hat);
-    mat_vec(n, st->w1, p->sigma, p->tmp);
+    neurofmu_mat_vec(n, c->a_matrix, st->x_hat, k->x_hat);
+    neurofmu_mat_vec(n, st->w1, p->sigma, p->tmp);
     for (i = 0; i < n; ++i) {
         k->x_hat[i] += p->tmp[i];
     }
-    mat_vec(n, st->w2, p->v, p->tmp);
+    neurofmu_mat_vec(n, st->w2, p->v, p->tmp);
     for (i = 0; i < n; ++i) {
         k->x_hat[i] += p->tmp[i]; /* A x̂ + W1 σ + W2 φ γ(u), (2)/(84) */
     }
@@ -134,8 +134,8 @@ static void rates(const neurofmu_core *c, plant_t *p, const stage_t *st, double 
     for (i = 0; i < n; ++i) {
         p->delta[i] = st->x_hat[i] - (p->x[i] + at * p->dx[i]); /* Δ against x + τ·ẋ */
     }
-    mat_vec(n, c->k1p, p->delta, p->k1d);
-    mat_vec(n, c->k2p, p->delta, p->k2d);
+    neurofmu_mat_vec(n, c->k1p, p->delta, p->k1d);
+    neurofmu_mat_vec(n, c->k2p, p->delta, p->k2d);
     for (i = 0; i < n; ++i) {
         for (j = 0; j < n; ++j) {
             k->w1[i * n + j] = -(p->k1d[i] * p->sigma[j]); /* (15) */
@@ -193,15 +193,15 @@ static void series_parallel_substep(const neurofmu_core *c, const plant_t *p, do
     double *big_e = work + 5 * n, *stage = work + 6 * n, *stage_y = work + 7 * n;
     double half = 0.5 * h, sixth = h / 6.0;
     int k;
-    mat_vec(n, w1, p->sigma, y);
-    mat_vec(n, w2, p->v, z);
+    neurofmu_mat_vec(n, w1, p->sigma, y);
+    neurofmu_mat_vec(n, w2, p->v, z);
     for (i = 0; i < n; ++i) {
         y[i] += z[i];
         e[i] = x_hat[i] - (p->x[i] + tau * p->dx[i]);
         big_e[i] = e[i];
     }
     /* stage 1 */
-    mat_vec(n, c->a_matrix, x_hat, d);
+    neurofmu_mat_vec(n, c->a_matrix, x_hat, d);
     for (i = 0; i < n; ++i) {
         d[i] += y[i];
         sum[i] = d[i];
@@ -209,14 +209,14 @@ static void series_parallel_substep(const neurofmu_core *c, const plant_t *p, do
     for (k = 0; k < 3; ++k) { /* stages 2, 3 at τ + h/2 and the state of stage 4 at τ + h */
         double step = k < 2 ? half : h, at = tau + step;
         if (learn) {
-            mat_vec(n, mm, e, z); /* −z */
+            neurofmu_mat_vec(n, mm, e, z); /* −z */
         }
         for (i = 0; i < n; ++i) {
             stage[i] = x_hat[i] + step * d[i];
             stage_y[i] = y[i] - (learn ? step * z[i] : 0.0);
             e[i] = stage[i] - (p->x[i] + at * p->dx[i]);
         }
-        mat_vec(n, c->a_matrix, stage, d);
+        neurofmu_mat_vec(n, c->a_matrix, stage, d);
         for (i = 0; i < n; ++i) {
             d[i] += stage_y[i];
         }
@@ -236,8 +236,8 @@ static void series_parallel_substep(const neurofmu_core *c, const plant_t *p, do
     for (i = 0; i < n; ++i) {
         big_e[i] = sixth * (big_e[i] + e[i]);
     }
-    mat_vec(n, c->k1p, big_e, z);
-    mat_vec(n, c->k2p, big_e, d);
+    neurofmu_mat_vec(n, c->k1p, big_e, z);
+    neurofmu_mat_vec(n, c->k2p, big_e, d);
     for (i = 0; i < n; ++i) {
         for (j = 0; j < n; ++j) {
             w1[i * n + j] -= z[i] * p->sigma[j];

@@ -564,10 +564,9 @@ class NeuroController(Fmi2Slave):
             core = self._core
             if core is not None:  # one foreign call: the inputs and outputs live in its arrays
                 handle, inputs, outputs = core.call_arguments
-                if (
-                    core.step_address_call(handle, inputs, step_size, outputs) != 0
-                    and core.step_inputs(step_size) != 0  # (grows the history of (46) once)
-                ):  # the core checked the inputs and outputs and changed nothing
+                code = core.step_address_call(handle, inputs, step_size, outputs)
+                if code != 0 and core.recover(code, step_size) != 0:
+                    # the core checked the inputs and outputs and changed nothing
                     self._log_error(f"doStep at t = {current_time}: {core.message()}")
                     return False
                 self._time = current_time + step_size

@@ -15,9 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
-import shutil
-import subprocess
 import tempfile
 import uuid
 from pathlib import Path
@@ -266,17 +263,13 @@ def _guid(table: VariableTable, files: dict[str, bytes]) -> str:
 
 def compile_sources(workdir: Path, c_files: list[str], defines: list[str], output: Path) -> None:
     """Compile ``c_files`` of ``workdir`` with the ``defines`` into the library ``output``."""
-    compiler = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-    if compiler is None:
-        raise NativeBuildError("no C compiler found (set $CC or install cc/gcc)")
-    command = [compiler, *CFLAGS, "-shared", "-fvisibility=hidden", "-s", "-I.", "-Idaqp/include"]
-    command += [f"-D{name}" for name in defines]
-    command += ["-o", str(output), *c_files, "-lm"]
-    done = subprocess.run(
-        command, cwd=workdir, capture_output=True, text=True, timeout=300, check=False
-    )
-    if done.returncode != 0:
-        raise NativeBuildError(f"{' '.join(command)} failed:\n{done.stderr}")
+    arguments = [*CFLAGS, "-shared", "-fvisibility=hidden", "-s", "-I.", "-Idaqp/include"]
+    arguments += [f"-D{name}" for name in defines]
+    arguments += ["-o", str(output), *c_files, "-lm"]
+    try:
+        native_core.run_compiler(arguments, output.name, cwd=workdir)
+    except native_core.NativeCoreError as exc:
+        raise NativeBuildError(str(exc)) from exc
 
 
 def build_native_controller_fmu(
