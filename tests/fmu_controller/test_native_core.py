@@ -300,6 +300,7 @@ def test_projection_ball_holds_after_every_step_of_the_native_core(n, rate, r, s
     signals = _signals(n, 40, seed)
     core.reset(signals[0, :n] + 1.0)
     w2_0 = config.identifier.w2_0
+    checked = 0
     for row in signals:
         try:
             out = core.step(row.tolist(), 0.01)
@@ -308,6 +309,8 @@ def test_projection_ball_holds_after_every_step_of_the_native_core(n, rate, r, s
         w2 = np.array(out[core.layout.w2 : core.layout.w2 + n * n]).reshape(n, n)
         assert np.linalg.norm(w2 - w2_0) <= r
         assert out[core.layout.w2_distance] <= r
+        checked += 1
+    assert checked > 0, "the first step failed: no step was checked"
 
 
 @settings(max_examples=25, deadline=None)
