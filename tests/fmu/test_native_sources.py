@@ -18,13 +18,15 @@ from xml.etree import ElementTree
 import pytest
 from controller_fmu_harness import Unpacked, controller, open_loop_inputs
 
+from fmu_controller.native_core import find_compiler
+
 pytestmark = pytest.mark.timeout(600)
 
 CHECK_SOURCE = Path(__file__).parent / "native" / "plumbing_check.c"
 
 
 def compiler() -> str:
-    found = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    found = find_compiler()
     assert found, "a C compiler is needed (the FMUs need one too)"
     return found
 

@@ -36,13 +36,12 @@ with one ``VT_*`` macro (a behaviour or a defect) or changes the model descripti
 
 from __future__ import annotations
 
-import os
-import shutil
 import subprocess
 from pathlib import Path
 
 from fmpy import platform, sharedLibraryExtension
 
+from fmu_controller.native_core import find_compiler
 from plant_models.build import write_fmu_zip
 
 SOURCE = Path(__file__).with_name("c_fmu") / "vt_lag.c"
@@ -142,7 +141,8 @@ def build(variant: str, folder: Path) -> Path:
     library = work / "binaries" / platform / (identifier + sharedLibraryExtension)
     library.parent.mkdir(parents=True, exist_ok=True)
     guid = GUID.replace("f000}", "ffff}") if variant == "guid" else GUID
-    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or "cc"
+    compiler = find_compiler()
+    assert compiler, "a C compiler is needed to build the test FMUs"
     command = [
         compiler,
         "-std=c99",
