@@ -37,7 +37,13 @@ import warnings
 import zipfile
 from pathlib import Path
 
-__all__ = ["BUILD_INFO_FILE", "FMU_NAME", "build_controller_fmu", "source_digest"]
+__all__ = [
+    "BUILD_INFO_FILE",
+    "FMU_NAME",
+    "add_status_shim",
+    "build_controller_fmu",
+    "source_digest",
+]
 
 FMU_NAME = "NeuroController"
 BUILD_INFO_FILE = "neurofmu_controller_build.json"
@@ -53,7 +59,6 @@ _PYTHON_SETUP_SOURCES = [
     _PACKAGE_DIR / "fmu" / "neurofmu_python_setup.h",
 ]
 _RECORD_SCRIPT = _PACKAGE_DIR / "fmu" / "neurofmu_python_record.py"
-_BINARY = f"binaries/linux64/{FMU_NAME}.so"
 _INNER_LIBRARY = "neurofmu_pythonfmu_export.so"
 _CORE_EXCLUDE = {"build.py"}
 _CORE_PLACEHOLDER = '_CORE_PACKAGE = "fmu_controller"'
@@ -99,7 +104,7 @@ def _rewrite_imports(text: str, package: str) -> str:
     return _IMPORT_RE.sub(lambda m: f"{m.group(1)}{m.group(2)} {package}", text)
 
 
-def _compile_status_shim(staging: Path) -> bytes | None:
+def _compile_status_shim(staging: Path, with_core: bool = True) -> bytes | None:
     """Compile the linux64 status shim (``neurofmu_status_shim.c``); None without a compiler.
 
     The shim becomes the FMU's binary and forwards to pythonfmu's library, turning calls that
@@ -108,8 +113,9 @@ def _compile_status_shim(staging: Path) -> bytes | None:
     process exit (pythonfmu 0.7.0 destroys it twice: docs/fmu.md, "Heap corruption at exit"),
     and, in a host without Python, starts the recorded interpreter before it loads pythonfmu's
     library (``neurofmu_python_setup.c``; docs/fmu.md, "Using the FMU from a non-Python host").
-    Compiled from a relative path without debug information and stripped, so the bytes do not
-    depend on the build folder.
+    With ``with_core`` the library also holds the native controller core. Compiled from a
+    relative path without debug information and stripped, so the bytes do not depend on the
+    build folder.
     """
     if not sys.platform.startswith("linux"):
         return None
@@ -128,7 +134,7 @@ def _compile_status_shim(staging: Path) -> bytes | None:
     sources = [_SHIM_SOURCE, *_PYTHON_SETUP_SOURCES]
     for source in sources:
         shutil.copy2(source, staging / source.name)
-    core_sources, core_flags = _stage_native_core(staging)
+    core_sources, core_flags = _stage_native_core(staging) if with_core else ([], [])
     arguments = [
         "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-s",
         "-std=c99", "-Wall", "-Wextra", "-Werror",
@@ -140,7 +146,7 @@ def _compile_status_shim(staging: Path) -> bytes | None:
     data = (staging / "status_shim.so").read_bytes()
     for leftover in ("status_shim.so", *(p.name for p in sources)):
         (staging / leftover).unlink()
-    shutil.rmtree(staging / _NATIVE_STAGING)
+    shutil.rmtree(staging / _NATIVE_STAGING, ignore_errors=not with_core)
     return data
 
 
@@ -248,22 +254,63 @@ def _forget_modules(prefixes: tuple[str, ...], path_entry: str) -> None:
     importlib.invalidate_caches()
 
 
+def _read_archive(fmu: Path) -> dict[str, bytes]:
+    with zipfile.ZipFile(fmu) as archive:
+        return {info.filename: archive.read(info) for info in archive.infolist()}
+
+
+def _put_shim_in_front(entries: dict[str, bytes], model_identifier: str, shim: bytes) -> None:
+    """Rename pythonfmu's linux64 library to ``_INNER_LIBRARY``; the shim takes its place."""
+    binary = f"binaries/linux64/{model_identifier}.so"
+    entries[f"binaries/linux64/{_INNER_LIBRARY}"] = entries.pop(binary)
+    entries[binary] = shim
+
+
+def add_status_shim(fmu: Path) -> bool:
+    """Put the status shim (without the controller core) in front of a pythonfmu FMU, in place.
+
+    For pythonfmu FMUs other than ``NeuroController.fmu`` (the tests' small FMUs): the shim's
+    exit-time teardown keeps pythonfmu 0.7.0's double destruction from aborting the host at
+    exit (docs/fmu.md, "Heap corruption at exit"), and errors the FMU logs become fmi2Error.
+
+    Returns
+    -------
+    bool
+        False, leaving ``fmu`` untouched, when no shim can be compiled (not linux, no compiler).
+    """
+    fmu = Path(fmu)
+    entries = _read_archive(fmu)
+    xml = entries["modelDescription.xml"].decode("utf-8")
+    match = re.search(r'modelIdentifier="([^"]+)"', xml)
+    if match is None:
+        raise ValueError(f"{fmu}: modelDescription.xml names no modelIdentifier")
+    with tempfile.TemporaryDirectory(prefix="neurofmu_shim_build_") as tmp:
+        shim = _compile_status_shim(Path(tmp), with_core=False)
+    if shim is None:
+        return False
+    _put_shim_in_front(entries, match.group(1), shim)
+    _write_archive(fmu, entries)
+    return True
+
+
 def _make_reproducible(fmu: Path, guid: str, shim: bytes | None) -> None:
     """Rewrite ``fmu`` with a content-derived GUID, no generation date and fixed zip times.
 
-    With ``shim``, pythonfmu's linux64 library is renamed to ``_INNER_LIBRARY`` and the shim
-    takes its place as the FMU's binary.
+    With ``shim``, the shim takes the place of pythonfmu's linux64 library as the FMU's binary.
     """
-    with zipfile.ZipFile(fmu) as archive:
-        entries = {info.filename: archive.read(info) for info in archive.infolist()}
+    entries = _read_archive(fmu)
     if shim is not None:
         entries.update(_daqp_licence())
-        entries[f"binaries/linux64/{_INNER_LIBRARY}"] = entries.pop(_BINARY)
-        entries[_BINARY] = shim
+        _put_shim_in_front(entries, FMU_NAME, shim)
     xml = entries["modelDescription.xml"].decode("utf-8")
     xml = re.sub(r'guid="[^"]*"', f'guid="{guid}"', xml, count=1)
     xml = re.sub(r'\s+generationDateAndTime="[^"]*"', "", xml, count=1)
     entries["modelDescription.xml"] = xml.encode("utf-8")
+    _write_archive(fmu, entries)
+
+
+def _write_archive(fmu: Path, entries: dict[str, bytes]) -> None:
+    """Write ``entries`` to ``fmu`` in name order with fixed zip times (via a temporary file)."""
     tmp = fmu.with_suffix(".fmu.tmp")
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as archive:
         for name in sorted(entries):

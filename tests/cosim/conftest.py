@@ -11,14 +11,22 @@ FMU_SOURCES = Path(__file__).parent / "fmus"
 
 @pytest.fixture(scope="session")
 def test_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """``lag`` (y' = a·y + b·u, exact under zero-order hold) and ``gain`` (u = k·(r − y))."""
+    """``lag`` (y' = a·y + b·u, exact under zero-order hold) and ``gain`` (u = k·(r − y)).
+
+    Both carry the project's status shim: plain pythonfmu 0.7.0 FMUs can abort the process that
+    loaded them at its exit (a double destruction), which fails the tests that run ``neurofmu``
+    in a subprocess and check its exit code.
+    """
     from pythonfmu import FmuBuilder
 
+    from fmu_controller.build import add_status_shim
+
     dest = tmp_path_factory.mktemp("cosim-test-fmus")
-    return {
-        name: Path(FmuBuilder.build_FMU(FMU_SOURCES / f"cosim_test_{name}.py", dest=dest))
-        for name in ("lag", "gain")
-    }
+    fmus = {}
+    for name in ("lag", "gain"):
+        fmus[name] = Path(FmuBuilder.build_FMU(FMU_SOURCES / f"cosim_test_{name}.py", dest=dest))
+        assert add_status_shim(fmus[name]), "the status shim needs a C compiler (cc or $CC)"
+    return fmus
 
 
 @pytest.fixture

@@ -76,17 +76,27 @@ def test_exit_guard_is_armed_after_instantiation(unpacked: Unpacked) -> None:
         controller.slave.freeInstance()
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc-specific reproducer")
-@pytest.mark.parametrize("where", ["thread", "main"])
-def test_process_exits_cleanly(controller_fmu: Path, tmp_path: Path, where: str) -> None:
+@pytest.fixture(scope="module")
+def shimmed_test_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A plain pythonfmu FMU (the co-simulation tests' lag) given the shim by add_status_shim."""
+    from pythonfmu import FmuBuilder
+
+    from fmu_controller.build import add_status_shim
+
+    source = Path(__file__).parents[1] / "cosim" / "fmus" / "cosim_test_lag.py"
+    fmu = Path(FmuBuilder.build_FMU(source, dest=tmp_path_factory.mktemp("shimmed")))
+    assert add_status_shim(fmu)
+    return fmu
+
+
+def assert_exits_cleanly(fmu: Path, tmp_path: Path, where: str) -> None:
     script = tmp_path / "exit_reproducer.py"
     script.write_text(REPRODUCER)
     env = dict(os.environ, GLIBC_TUNABLES=STRICT_MALLOC)
     env.pop("MALLOC_CHECK_", None)
     for run in range(RUNS[where]):
         done = subprocess.run(
-            [sys.executable, str(script), str(controller_fmu), where],
+            [sys.executable, str(script), str(fmu), where],
             capture_output=True,
             text=True,
             env=env,
@@ -97,3 +107,42 @@ def test_process_exits_cleanly(controller_fmu: Path, tmp_path: Path, where: str)
         assert done.returncode == 0, context
         assert done.stdout.strip().endswith("clean"), context
         assert not any(text in done.stderr for text in GLIBC_MESSAGES), context
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc-specific reproducer")
+@pytest.mark.parametrize("where", ["thread", "main"])
+def test_process_exits_cleanly(controller_fmu: Path, tmp_path: Path, where: str) -> None:
+    assert_exits_cleanly(controller_fmu, tmp_path, where)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the status shim is linux64")
+def test_add_status_shim_arms_the_exit_guard_of_a_plain_pythonfmu_fmu(
+    shimmed_test_fmu: Path, tmp_path: Path
+) -> None:
+    """add_status_shim (which the co-simulation tests' FMUs get) puts the same guarded shim in
+    front of any pythonfmu FMU: after instantiation its exit handler is registered, and the FMU
+    still steps through pythonfmu's library."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    description = read_model_description(shimmed_test_fmu)
+    folder = extract(shimmed_test_fmu, unzipdir=tmp_path / "unpacked")
+    identifier = description.coSimulation.modelIdentifier
+    slave = FMU2Slave(
+        guid=description.guid,
+        unzipDirectory=folder,
+        modelIdentifier=identifier,
+        instanceName="lag",
+    )
+    slave.instantiate()
+    try:
+        shim = ctypes.CDLL(str(Path(folder) / "binaries" / "linux64" / f"{identifier}.so"))
+        assert shim.neurofmu_shim_exit_guard() == 1
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        slave.doStep(0.0, 0.1)  # fmpy raises unless fmi2OK
+    finally:
+        slave.terminate()
+        slave.freeInstance()
