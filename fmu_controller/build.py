@@ -136,8 +136,7 @@ def _compile_status_shim(staging: Path, with_core: bool = True) -> bytes | None:
         shutil.copy2(source, staging / source.name)
     core_sources, core_flags = _stage_native_core(staging) if with_core else ([], [])
     arguments = [
-        "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-s",
-        "-std=c99", "-Wall", "-Wextra", "-Werror",
+        *native_core.CFLAGS, "-shared", "-s",
         f'-DNEUROFMU_INNER_LIBRARY="{_INNER_LIBRARY}"', *core_flags,
         "-o", "status_shim.so", *(p.name for p in sources if p.suffix == ".c"), *core_sources,
         "-ldl", "-lpthread", "-lm",

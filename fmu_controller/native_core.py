@@ -55,7 +55,13 @@ __all__ = [
 CSRC = Path(__file__).resolve().parent / "csrc"
 #: The core's C sources (the header is ``neurofmu_core.h``).
 CORE_SOURCES = ("neurofmu_core.c", "neurofmu_identifier.c", "neurofmu_control.c", "neurofmu_qp.c")
-CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC")
+#: Flags of every build of the core (this module's library, both controller FMUs): no
+#: contraction into fused multiply-adds (results do not depend on the target's instruction set),
+#: and only the API of neurofmu_core.h visible, so the core's own calls bind and inline locally.
+CFLAGS = (
+    "-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden",
+    "-Wall", "-Wextra", "-Werror",
+)  # fmt: skip
 SANITIZE_FLAGS = ("-g", "-O0", "-fsanitize=address,undefined", "-fno-omit-frame-pointer")
 
 STATUS_NAMES = {

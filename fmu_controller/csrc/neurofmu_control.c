@@ -17,12 +17,96 @@
 #define JACOBI_MAX_SWEEPS 60
 
 /*
+ * Pair k of round r of a sweep (round-robin tournament over m = n rounded up to even players,
+ * m − 1 rounds of m/2 disjoint pairs, each pair once per sweep; player n, when m > n, is a bye):
+ * 0 when the pair holds the bye.
+ */
+static int round_pair(size_t n, size_t r, size_t k, size_t *p, size_t *q) {
+    size_t m = n + (n & 1), last = m - 1, a, b;
+    if (k == 0) {
+        a = last;
+        b = r;
+    } else { /* (r + k) and (r − k) modulo m − 1, without a division */
+        a = r + k >= last ? r + k - last : r + k;
+        b = r >= k ? r - k : r + last - k;
+    }
+    *p = a < b ? a : b;
+    *q = a < b ? b : a;
+    return *q < n;
+}
+
+/*
+ * The rotation that makes columns p and q orthogonal, from their squared norms alpha, beta and
+ * inner product gamma (Rutishauser's smaller angle, tan t = sgn(ζ)/(|ζ| + √(1 + ζ²)) with
+ * ζ = (β − α)/(2γ)), written with d = β − α as cos = w/ρ, sin = sgn·2|γ|/ρ, w = |d| + √(d² + 4γ²),
+ * ρ = √(w² + 4γ²): two square roots and no division in the dependency chain. For a tiny angle
+ * (|γ| < 1e-8·|d|) tan = γ/d and cos = 1 to within rounding. t_gamma = tan·γ updates the squared
+ * norms. The columns hold entries ≤ 1 (robust inverse scaling), so nothing overflows; a γ so small
+ * that 4γ² would underflow is scaled by a power of two first (exactly).
+ */
+static NEUROFMU_INLINE void jacobi_rotation(double alpha, double beta, double gamma, double *cs, double *sn,
+                            double *t_gamma) {
+    double d = beta - alpha, g = gamma, h, w, rho, twice_g, sign;
+    if (fabs(g) < 1e-8 * fabs(d)) {
+        *cs = 1.0;
+        *sn = g / d;
+        *t_gamma = *sn * g;
+        return;
+    }
+    if (fabs(g) < 0x1p-400) {
+        d *= 0x1p400;
+        g *= 0x1p400;
+    }
+    sign = (g > 0.0) == (d >= 0.0) || d == 0.0 ? 1.0 : -1.0; /* sgn(ζ), ζ = d/(2γ) */
+    twice_g = 2.0 * fabs(g);
+    h = sqrt(d * d + twice_g * twice_g);
+    w = fabs(d) + h;
+    rho = sqrt(w * w + twice_g * twice_g);
+    *cs = w / rho;
+    *sn = sign * twice_g / rho;
+    *t_gamma = sign * twice_g / w * gamma; /* tan·γ with the unscaled γ */
+}
+
+/* x·y over n entries (restrict: the two never overlap, so the compiler may vectorize) */
+static NEUROFMU_INLINE double dot(size_t n, const double *restrict x, const double *restrict y) {
+    size_t i;
+    double sum = 0.0;
+    for (i = 0; i < n; ++i) {
+        sum += x[i] * y[i];
+    }
+    return sum;
+}
+
+/* (x, y) ← (c·x − s·y, s·x + c·y), entry by entry */
+static NEUROFMU_INLINE void rotate(size_t n, double *restrict x, double *restrict y, double c,
+                                   double s) {
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        double xi = x[i], yi = y[i];
+        x[i] = c * xi - s * yi;
+        y[i] = s * xi + c * yi;
+    }
+}
+
+/* y ← y − f·x */
+static NEUROFMU_INLINE void subtract_multiple(size_t n, double f, const double *restrict x,
+                                              double *restrict y) {
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        y[i] -= f * x[i];
+    }
+}
+
+/*
  * One-sided (Hestenes) Jacobi SVD of the n×n matrix a (row-major): on return the columns of
  * b = a V are orthogonal, b_j = s_j u_j, and s holds the s_j. b and v are stored column by
- * column (b[j*n + i]); v may be NULL when only the singular values are needed.
+ * column (b[j*n + i]); v may be NULL when only the singular values are needed. The pairs of a
+ * round are disjoint, so their inner products, rotations and updates are independent (the
+ * processor overlaps them); rotation holds n doubles of scratch.
  */
-static void jacobi_svd(size_t n, const double *a, double *b, double *v, double *s) {
-    size_t i, j, p, q;
+static NEUROFMU_INLINE void jacobi_svd(size_t n, const double *a, double *b, double *v,
+                                       double *s, double *rotation) {
+    size_t i, j, k, r, p, q, rounds = n + (n & 1) - 1, pairs = (n + 1) / 2;
     int sweep;
     for (j = 0; j < n; ++j) {
         for (i = 0; i < n; ++i) {
@@ -35,42 +119,40 @@ static void jacobi_svd(size_t n, const double *a, double *b, double *v, double *
     for (sweep = 0; sweep < JACOBI_MAX_SWEEPS; ++sweep) {
         int rotated = 0;
         for (j = 0; j < n; ++j) { /* squared column norms, exact at the start of a sweep */
-            double sum = 0.0;
-            for (i = 0; i < n; ++i) {
-                sum += b[j * n + i] * b[j * n + i];
-            }
-            s[j] = sum;
+            s[j] = dot(n, b + j * n, b + j * n);
         }
-        for (p = 0; p + 1 < n; ++p) {
-            for (q = p + 1; q < n; ++q) {
-                double alpha = s[p], beta = s[q], gamma = 0.0, zeta, t, cs, sn;
-                double *bp = b + p * n, *bq = b + q * n;
-                for (i = 0; i < n; ++i) {
-                    gamma += bp[i] * bq[i];
-                }
-                if (gamma == 0.0 || fabs(gamma) <= DBL_EPSILON * sqrt(alpha * beta)) {
+        for (r = 0; r < rounds; ++r) {
+            double *cs = rotation, *sn = rotation + n / 2;
+            size_t used = 0;
+            for (k = 0; k < pairs; ++k) { /* the round's rotations (sn = 0: none) */
+                double alpha, beta, gamma, t_gamma;
+                if (!round_pair(n, r, k, &p, &q)) {
                     continue;
                 }
-                rotated = 1;
-                zeta = (beta - alpha) / (2.0 * gamma);
-                t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
-                cs = 1.0 / sqrt(1.0 + t * t);
-                sn = cs * t;
-                for (i = 0; i < n; ++i) {
-                    double x = bp[i], y = bq[i];
-                    bp[i] = cs * x - sn * y;
-                    bq[i] = sn * x + cs * y;
+                alpha = s[p], beta = s[q], gamma = dot(n, b + p * n, b + q * n);
+                sn[used] = 0.0;
+                if (gamma != 0.0 && fabs(gamma) > DBL_EPSILON * sqrt(alpha * beta)) {
+                    jacobi_rotation(alpha, beta, gamma, &cs[used], &sn[used], &t_gamma);
+                    s[p] = alpha - t_gamma; /* the rotated squared norms */
+                    s[q] = beta + t_gamma;
+                    rotated = 1;
                 }
+                ++used;
+            }
+            used = 0;
+            for (k = 0; k < pairs; ++k) { /* apply them */
+                double c0, s0;
+                if (!round_pair(n, r, k, &p, &q)) {
+                    continue;
+                }
+                c0 = cs[used], s0 = sn[used++];
+                if (s0 == 0.0) {
+                    continue;
+                }
+                rotate(n, b + p * n, b + q * n, c0, s0);
                 if (v != NULL) {
-                    double *vp = v + p * n, *vq = v + q * n;
-                    for (i = 0; i < n; ++i) {
-                        double x = vp[i], y = vq[i];
-                        vp[i] = cs * x - sn * y;
-                        vq[i] = sn * x + cs * y;
-                    }
+                    rotate(n, v + p * n, v + q * n, c0, s0);
                 }
-                s[p] = alpha - t * gamma; /* the rotated squared norms */
-                s[q] = beta + t * gamma;
             }
         }
         if (!rotated) {
@@ -78,17 +160,14 @@ static void jacobi_svd(size_t n, const double *a, double *b, double *v, double *
         }
     }
     for (j = 0; j < n; ++j) {
-        double sum = 0.0;
-        for (i = 0; i < n; ++i) {
-            sum += b[j * n + i] * b[j * n + i];
-        }
-        s[j] = sqrt(sum);
+        s[j] = sqrt(dot(n, b + j * n, b + j * n));
     }
 }
 
-/* inverse = a⁻¹ / scale by Gauss–Jordan with partial pivoting; 0 when a pivot vanishes */
-static int exact_inverse(size_t n, const double *a, double scale, double *inverse,
-                         double *work) {
+/* inverse = a⁻¹ / scale by Gauss–Jordan with partial pivoting on [a | I]; 0 when a pivot
+ * vanishes. Row k's entries left of column k are zero at step k, so the updates start there. */
+static NEUROFMU_INLINE int exact_inverse(size_t n, const double *a, double scale,
+                                         double *inverse, double *work) {
     size_t i, j, k, w = 2 * n;
     for (i = 0; i < n; ++i) {
         for (j = 0; j < n; ++j) {
@@ -116,7 +195,7 @@ static int exact_inverse(size_t n, const double *a, double scale, double *invers
             }
         }
         inv = 1.0 / work[k * w + k];
-        for (j = 0; j < w; ++j) {
+        for (j = k; j < w; ++j) {
             work[k * w + j] *= inv;
         }
         for (i = 0; i < n; ++i) {
@@ -124,9 +203,7 @@ static int exact_inverse(size_t n, const double *a, double scale, double *invers
             if (i == k || f == 0.0) {
                 continue;
             }
-            for (j = 0; j < w; ++j) {
-                work[i * w + j] -= f * work[k * w + j];
-            }
+            subtract_multiple(w - k, f, work + k * w + k, work + i * w + k);
         }
     }
     for (i = 0; i < n; ++i) {
@@ -143,8 +220,8 @@ static double condition(size_t n, double s_max, double s_min) {
     return s_min > (double)n * DBL_EPSILON * s_max ? s_max / s_min : INFINITY;
 }
 
-double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int method,
-                               double *inverse, double *work) {
+static NEUROFMU_INLINE double robust_inverse(size_t n, const double *m, double threshold,
+                                             int method, double *inverse, double *work) {
     /* V g(Σ) Uᵀ with g of singular_value_gain, computed on m / max|m| (no overflow) */
     size_t i, j, k;
     double scale = 0.0, s_max = 0.0, s_min = INFINITY;
@@ -163,7 +240,7 @@ double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int 
     }
     /* cutoff with every σ ≥ ε is the exact inverse: the singular values decide, no vectors */
     if (method == NEUROFMU_INVERSE_CUTOFF) {
-        jacobi_svd(n, a, b, NULL, s);
+        jacobi_svd(n, a, b, NULL, s, gain);
         for (j = 0; j < n; ++j) {
             s_max = s[j] > s_max ? s[j] : s_max;
             s_min = s[j] < s_min ? s[j] : s_min;
@@ -173,7 +250,7 @@ double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int 
         }
         s_max = 0.0, s_min = INFINITY;
     }
-    jacobi_svd(n, a, b, v, s);
+    jacobi_svd(n, a, b, v, s, gain);
     for (j = 0; j < n; ++j) {
         s_max = s[j] > s_max ? s[j] : s_max;
         s_min = s[j] < s_min ? s[j] : s_min;
@@ -205,6 +282,22 @@ double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int 
         }
     }
     return condition(n, s_max, s_min);
+}
+
+/* The robust inverse compiled for each n up to NEUROFMU_UNROLLED_N as well as for any n: with
+ * n a constant the compiler lays the short loops out flat and vectorizes them (same source,
+ * same operations in the same order, so the same result for every n). */
+double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int method,
+                               double *inverse, double *work) {
+    switch (n) {
+#define NEUROFMU_CASE(k)                                                                       \
+    case k:                                                                                    \
+        return robust_inverse(k, m, threshold, method, inverse, work);
+        NEUROFMU_FOR_SMALL_N(NEUROFMU_CASE)
+#undef NEUROFMU_CASE
+    default:
+        return robust_inverse(n, m, threshold, method, inverse, work);
+    }
 }
 
 /* x_{t−τ} and the τ actually used for (46), from the history; 0 before the first sample */

@@ -7,6 +7,17 @@
 
 #include "neurofmu_core.h"
 
+/* A small helper the compiler must inline (so that a constant n reaches its loops). */
+#if defined(__GNUC__)
+#define NEUROFMU_INLINE inline __attribute__((always_inline))
+#else
+#define NEUROFMU_INLINE inline
+#endif
+/* X(k) for every n the hot kernels are also compiled for with n a constant (see
+ * neurofmu_robust_inverse); any other n runs the same source with n a variable. */
+#define NEUROFMU_UNROLLED_N 8
+#define NEUROFMU_FOR_SMALL_N(X) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8)
+
 #define NEUROFMU_MESSAGE_LENGTH 256
 #define NEUROFMU_MAX_SUBSTEPS 10000
 

@@ -46,7 +46,6 @@ FMU_HEADERS = ("native_fmu.h", "native_design.h")
 #: The FMI 2.0 standard headers (shared with the plant FMU).
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 GENERATED_HEADER = "native_variables.h"
-CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-Wall", "-Wextra", "-Werror")
 _FMI_HEADER_DIR = Path(__file__).resolve().parents[2] / "plant_models" / "csrc"
 _GUID_NAMESPACE = uuid.UUID("0c0e2f7e-7d38-4d61-9a2f-5c3b8e0f1a42")
 _CATEGORIES = (
@@ -263,7 +262,7 @@ def _guid(table: VariableTable, files: dict[str, bytes]) -> str:
 
 def compile_sources(workdir: Path, c_files: list[str], defines: list[str], output: Path) -> None:
     """Compile ``c_files`` of ``workdir`` with the ``defines`` into the library ``output``."""
-    arguments = [*CFLAGS, "-shared", "-fvisibility=hidden", "-s", "-I.", "-Idaqp/include"]
+    arguments = [*native_core.CFLAGS, "-shared", "-s", "-I.", "-Idaqp/include"]
     arguments += [f"-D{name}" for name in defines]
     arguments += ["-o", str(output), *c_files, "-lm"]
     try:
