@@ -35,22 +35,36 @@ static int round_pair(size_t n, size_t r, size_t k, size_t *p, size_t *q) {
     return *q < n;
 }
 
+/* |γ| > ε·√(αβ): columns with squared norms α, β and inner product γ are not yet orthogonal to
+ * rounding (compared squared, without a square root, unless γ² could underflow) */
+static NEUROFMU_INLINE int not_orthogonal(double alpha, double beta, double gamma) {
+    if (fabs(gamma) > 0x1p-400) {
+        return gamma * gamma > (DBL_EPSILON * DBL_EPSILON) * (alpha * beta);
+    }
+    return gamma != 0.0 && fabs(gamma) > DBL_EPSILON * sqrt(alpha * beta);
+}
+
 /*
  * The rotation that makes columns p and q orthogonal, from their squared norms alpha, beta and
- * inner product gamma (Rutishauser's smaller angle, tan t = sgn(ζ)/(|ζ| + √(1 + ζ²)) with
- * ζ = (β − α)/(2γ)), written with d = β − α as cos = w/ρ, sin = sgn·2|γ|/ρ, w = |d| + √(d² + 4γ²),
- * ρ = √(w² + 4γ²): two square roots and no division in the dependency chain. For a tiny angle
- * (|γ| < 1e-8·|d|) tan = γ/d and cos = 1 to within rounding. t_gamma = tan·γ updates the squared
- * norms. The columns hold entries ≤ 1 (robust inverse scaling), so nothing overflows; a γ so small
- * that 4γ² would underflow is scaled by a power of two first (exactly).
+ * inner product gamma: Rutishauser's smaller angle, tan θ = sgn(ζ)/(|ζ| + √(1 + ζ²)) with
+ * ζ = (β − α)/(2γ), cos θ = (1 + tan²θ)^(−1/2). t_gamma = tan θ·γ updates the squared norms.
+ * - Small angles, |u| < 2⁻⁷ with u = γ/(β − α) (most rotations after the first sweeps): the
+ *   series tan θ = u − u³ + 2u⁵ − 5u⁷ (Catalan numbers) and cos θ = 1 − y/2 + 3y²/8 − 5y³/16,
+ *   y = tan²θ, both exact to rounding there, with one division and no square root.
+ * - Otherwise, with d = β − α: cos = w/ρ, sin = sgn(ζ)·2|γ|/ρ, w = |d| + √(d² + 4γ²),
+ *   ρ = √(w² + 4γ²). The columns hold entries ≤ 1 (robust inverse scaling), so nothing
+ *   overflows; a γ so small that 4γ² could underflow is scaled by a power of two (exactly).
  */
-static NEUROFMU_INLINE void jacobi_rotation(double alpha, double beta, double gamma, double *cs, double *sn,
-                            double *t_gamma) {
+static NEUROFMU_INLINE void jacobi_rotation(double alpha, double beta, double gamma,
+                                            double *cs, double *sn, double *t_gamma) {
     double d = beta - alpha, g = gamma, h, w, rho, twice_g, sign;
-    if (fabs(g) < 1e-8 * fabs(d)) {
-        *cs = 1.0;
-        *sn = g / d;
-        *t_gamma = *sn * g;
+    if (fabs(g) < 0x1p-7 * fabs(d)) {
+        double u = g / d, x = u * u, tan_theta, y;
+        tan_theta = u * (1.0 - x * (1.0 - x * (2.0 - 5.0 * x)));
+        y = tan_theta * tan_theta;
+        *cs = 1.0 - y * (0.5 - y * (0.375 - 0.3125 * y));
+        *sn = *cs * tan_theta;
+        *t_gamma = tan_theta * g;
         return;
     }
     if (fabs(g) < 0x1p-400) {
@@ -131,7 +145,7 @@ static NEUROFMU_INLINE void jacobi_svd(size_t n, const double *a, double *b, dou
                 }
                 alpha = s[p], beta = s[q], gamma = dot(n, b + p * n, b + q * n);
                 sn[used] = 0.0;
-                if (gamma != 0.0 && fabs(gamma) > DBL_EPSILON * sqrt(alpha * beta)) {
+                if (not_orthogonal(alpha, beta, gamma)) {
                     jacobi_rotation(alpha, beta, gamma, &cs[used], &sn[used], &t_gamma);
                     s[p] = alpha - t_gamma; /* the rotated squared norms */
                     s[q] = beta + t_gamma;
@@ -161,6 +175,23 @@ static NEUROFMU_INLINE void jacobi_svd(size_t n, const double *a, double *b, dou
     }
     for (j = 0; j < n; ++j) {
         s[j] = sqrt(dot(n, b + j * n, b + j * n));
+    }
+}
+
+/* to = from / scale entry by entry, as products with 1/scale when that is a normal number
+ * (then the same to rounding, and one division instead of count) */
+static NEUROFMU_INLINE void divide_by(size_t count, const double *from, double scale,
+                                      double *to) {
+    size_t i;
+    if (scale > 0x1p-1000 && scale < 0x1p1000) {
+        double inv_scale = 1.0 / scale;
+        for (i = 0; i < count; ++i) {
+            to[i] = from[i] * inv_scale;
+        }
+    } else {
+        for (i = 0; i < count; ++i) {
+            to[i] = from[i] / scale;
+        }
     }
 }
 
@@ -207,9 +238,7 @@ static NEUROFMU_INLINE int exact_inverse(size_t n, const double *a, double scale
         }
     }
     for (i = 0; i < n; ++i) {
-        for (j = 0; j < n; ++j) {
-            inverse[i * n + j] = work[i * w + n + j] / scale;
-        }
+        divide_by(n, work + i * w + n, scale, inverse + i * n);
     }
     return 1;
 }
@@ -235,9 +264,7 @@ static NEUROFMU_INLINE double robust_inverse(size_t n, const double *m, double t
         memset(inverse, 0, n * n * sizeof(double));
         return INFINITY;
     }
-    for (i = 0; i < n * n; ++i) {
-        a[i] = m[i] / scale;
-    }
+    divide_by(n * n, m, scale, a);
     /* cutoff with every σ ≥ ε is the exact inverse: the singular values decide, no vectors */
     if (method == NEUROFMU_INVERSE_CUTOFF) {
         jacobi_svd(n, a, b, NULL, s, gain);
