@@ -178,20 +178,13 @@ static NEUROFMU_INLINE void jacobi_svd(size_t n, const double *a, double *b, dou
     }
 }
 
-/* to = from / scale entry by entry, as products with 1/scale when that is a normal number
- * (then the same to rounding, and one division instead of count) */
+/* to = from / scale entry by entry (neurofmu_divide: one division, then products) */
 static NEUROFMU_INLINE void divide_by(size_t count, const double *from, double scale,
                                       double *to) {
     size_t i;
-    if (scale > 0x1p-1000 && scale < 0x1p1000) {
-        double inv_scale = 1.0 / scale;
-        for (i = 0; i < count; ++i) {
-            to[i] = from[i] * inv_scale;
-        }
-    } else {
-        for (i = 0; i < count; ++i) {
-            to[i] = from[i] / scale;
-        }
+    neurofmu_divisor divisor = neurofmu_divisor_of(scale);
+    for (i = 0; i < count; ++i) {
+        to[i] = neurofmu_divide(from[i], divisor);
     }
 }
 

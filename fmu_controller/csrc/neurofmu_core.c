@@ -471,6 +471,7 @@ static neurofmu_control control_buffers(neurofmu_core *c) {
 /* ‖a − b‖ (b may be NULL for ‖a‖), scaled so that it overflows only when the result does */
 static double distance(size_t count, const double *a, const double *b) {
     double scale = 0.0, s = 0.0;
+    neurofmu_divisor divisor;
     size_t i;
     for (i = 0; i < count; ++i) {
         double e = fabs(b != NULL ? a[i] - b[i] : a[i]);
@@ -479,8 +480,9 @@ static double distance(size_t count, const double *a, const double *b) {
     if (scale == 0.0 || !isfinite(scale)) {
         return scale;
     }
+    divisor = neurofmu_divisor_of(scale);
     for (i = 0; i < count; ++i) {
-        double e = (b != NULL ? a[i] - b[i] : a[i]) / scale;
+        double e = neurofmu_divide(b != NULL ? a[i] - b[i] : a[i], divisor);
         s += e * e;
     }
     return scale * sqrt(s);

@@ -18,6 +18,23 @@
 #define NEUROFMU_UNROLLED_N 8
 #define NEUROFMU_FOR_SMALL_N(X) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8)
 
+/* Division of many entries by one scale > 0 as products: d = neurofmu_divisor_of(scale) once,
+ * then neurofmu_divide(x, d) = (x·pre)·post per entry, x/scale to rounding. pre is 1, or an
+ * exact power of two for a scale so small that 1/scale would overflow; post = 1/(scale·pre)
+ * (for a scale up to DBL_MAX it keeps 50 significant bits). */
+typedef struct {
+    double pre, post;
+} neurofmu_divisor;
+static NEUROFMU_INLINE neurofmu_divisor neurofmu_divisor_of(double scale) {
+    neurofmu_divisor d;
+    d.pre = scale < 0x1p-1000 ? 0x1p1000 : 1.0;
+    d.post = 1.0 / (scale * d.pre);
+    return d;
+}
+static NEUROFMU_INLINE double neurofmu_divide(double x, neurofmu_divisor d) {
+    return x * d.pre * d.post;
+}
+
 #define NEUROFMU_MESSAGE_LENGTH 256
 #define NEUROFMU_MAX_SUBSTEPS 10000
 
