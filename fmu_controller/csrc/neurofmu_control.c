@@ -21,7 +21,7 @@
  * m − 1 rounds of m/2 disjoint pairs, each pair once per sweep; player n, when m > n, is a bye):
  * 0 when the pair holds the bye.
  */
-static int round_pair(size_t n, size_t r, size_t k, size_t *p, size_t *q) {
+static NEUROFMU_INLINE int round_pair(size_t n, size_t r, size_t k, size_t *p, size_t *q) {
     size_t m = n + (n & 1), last = m - 1, a, b;
     if (k == 0) {
         a = last;
@@ -238,7 +238,7 @@ static NEUROFMU_INLINE int exact_inverse(size_t n, const double *a, double scale
 
 /* s_max / s_min, INFINITY when numerically singular (s_min ≤ n·eps·s_max, as
  * fmu_controller.control_law.condition_number and numpy.linalg.matrix_rank) */
-static double condition(size_t n, double s_max, double s_min) {
+static NEUROFMU_INLINE double condition(size_t n, double s_max, double s_min) {
     return s_min > (double)n * DBL_EPSILON * s_max ? s_max / s_min : INFINITY;
 }
 
@@ -304,25 +304,16 @@ static NEUROFMU_INLINE double robust_inverse(size_t n, const double *m, double t
     return condition(n, s_max, s_min);
 }
 
-/* The robust inverse compiled for each n up to NEUROFMU_UNROLLED_N as well as for any n: with
- * n a constant the compiler lays the short loops out flat and vectorizes them (same source,
- * same operations in the same order, so the same result for every n). */
+/* (the entry points dispatch on n: NEUROFMU_DISPATCH_N) */
 double neurofmu_robust_inverse(size_t n, const double *m, double threshold, int method,
                                double *inverse, double *work) {
-    switch (n) {
-#define NEUROFMU_CASE(k)                                                                       \
-    case k:                                                                                    \
-        return robust_inverse(k, m, threshold, method, inverse, work);
-        NEUROFMU_FOR_SMALL_N(NEUROFMU_CASE)
-#undef NEUROFMU_CASE
-    default:
-        return robust_inverse(n, m, threshold, method, inverse, work);
-    }
+    NEUROFMU_DISPATCH_N(n, robust_inverse, m, threshold, method, inverse, work)
 }
 
 /* x_{t−τ} and the τ actually used for (46), from the history; 0 before the first sample */
-static int delayed_difference(const neurofmu_core *c, double *x_past, double *tau_used) {
-    size_t n = c->sizes.n, length = c->history_length, i, j;
+static NEUROFMU_INLINE int delayed_difference(const neurofmu_core *c, size_t n, double *x_past,
+                                              double *tau_used) {
+    size_t length = c->history_length, i, j;
     double t_used;
     if (length == 0) {
         return 0;
@@ -358,9 +349,10 @@ static int delayed_difference(const neurofmu_core *c, double *x_past, double *ta
     return *tau_used > 0.0;
 }
 
-static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control *out,
-                        const double *sigma, const double *phi, double *work) {
-    size_t i, n = c->sizes.n;
+static NEUROFMU_INLINE int compensation(neurofmu_core *c, size_t n, const double *inputs,
+                                        neurofmu_control *out, const double *sigma,
+                                        const double *phi, double *work) {
+    size_t i;
     const double *x = inputs + NEUROFMU_IN_X * n;
     double *u2 = out->u2, *delta = out->delta_star;
     switch (c->compensator) {
@@ -444,7 +436,7 @@ static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control
         }
         if (c->compensator == NEUROFMU_COMP_EXACT) {
             memcpy(dx_used, dx, n * sizeof(double));
-        } else if (delayed_difference(c, past, &tau_used)) {
+        } else if (delayed_difference(c, n, past, &tau_used)) {
             for (i = 0; i < n; ++i) {
                 dx_used[i] = (x[i] - past[i]) / tau_used; /* (46) */
             }
@@ -466,9 +458,9 @@ static int compensation(neurofmu_core *c, const double *inputs, neurofmu_control
     }
 }
 
-int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_control *out,
-                             double *work) {
-    size_t i, j, n = c->sizes.n;
+static NEUROFMU_INLINE int compute_control(size_t n, neurofmu_core *c, const double *inputs,
+                                           neurofmu_control *out, double *work) {
+    size_t i, j;
     const double *x = inputs + NEUROFMU_IN_X * n, *dx = inputs + NEUROFMU_IN_DX * n;
     const double *x_ref = inputs + NEUROFMU_IN_X_REF * n;
     const double *dx_ref = inputs + NEUROFMU_IN_DX_REF * n;
@@ -504,14 +496,14 @@ int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_co
     for (i = 0; i < n; ++i) {
         out->delta_star[i] = x[i] - x_star[i]; /* Δ* (37) */
     }
-    neurofmu_activations(c, c->series_parallel ? x : c->x_hat, sigma, phi);
+    neurofmu_activations(c, n, c->series_parallel ? x : c->x_hat, sigma, phi);
     for (i = 0; i < n; ++i) {
         for (j = 0; j < n; ++j) {
             w2phi[i * n + j] = c->w2[i * n + j] * phi[j];
         }
     }
     out->condition = neurofmu_robust_inverse(n, w2phi, c->inverse_threshold, c->inverse_method,
-                                             out->w2phi_inverse, rest);
+                                             out->w2phi_inverse, rest); /* its own kernel */
     /* U1 = [W2φ]⁻¹ [ϕ − A x* − W1 σ] (40) */
     neurofmu_mat_vec(n, c->a_matrix, x_star, tmp);
     for (i = 0; i < n; ++i) {
@@ -536,7 +528,7 @@ int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_co
             command[i] = -command[i] - tmp[i];
         }
     } else {
-        status = compensation(c, inputs, out, sigma, phi, rest);
+        status = compensation(c, n, inputs, out, sigma, phi, rest);
         if (status != NEUROFMU_OK) {
             return status;
         }
@@ -551,4 +543,9 @@ int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_co
         out->u[i] = isinf(bound) ? command[i] : neurofmu_saturate(command[i], bound);
     }
     return NEUROFMU_OK;
+}
+
+int neurofmu_compute_control(neurofmu_core *c, const double *inputs, neurofmu_control *out,
+                             double *work) {
+    NEUROFMU_DISPATCH_N(c->sizes.n, compute_control, c, inputs, out, work)
 }

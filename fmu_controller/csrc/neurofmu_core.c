@@ -18,7 +18,7 @@ void neurofmu_set_message(neurofmu_core *c, const char *format, ...) {
     va_end(args);
 }
 
-neurofmu_output_layout neurofmu_core_output_layout(size_t n) {
+static NEUROFMU_INLINE neurofmu_output_layout output_layout(size_t n) {
     neurofmu_output_layout l;
     l.u = 0;
     l.x_hat = n;
@@ -40,6 +40,8 @@ neurofmu_output_layout neurofmu_core_output_layout(size_t n) {
     return l;
 }
 
+neurofmu_output_layout neurofmu_core_output_layout(size_t n) { return output_layout(n); }
+
 /* ---- memory ------------------------------------------------------------------------------ */
 
 /* Doubles of the scratch area: the identifier's work, or the control's work plus the QP's. */
@@ -55,7 +57,7 @@ static size_t data_count(const neurofmu_sizes *s) {
     size_t design = 12 * nn + 3 * n + m * n + m;
     size_t state = 2 * n + 2 * nn + s->history_capacity * (n + 1);
     size_t step = (n + 2 * nn) + (5 * n + nn) + n + n; /* new state, control, zeros, x copy */
-    size_t outputs = neurofmu_core_output_layout(n).count;
+    size_t outputs = output_layout(n).count;
     return design + state + step + outputs;
 }
 
@@ -132,7 +134,7 @@ neurofmu_core *neurofmu_core_create(const neurofmu_sizes *sizes, neurofmu_alloca
     CARVE(ctl_inverse, nn);
     CARVE(zeros, n);
     CARVE(spare, n);
-    CARVE(step_outputs, neurofmu_core_output_layout(n).count);
+    CARVE(step_outputs, output_layout(n).count);
     CARVE(scratch, scratch_count(n, m));
 #undef CARVE
     neurofmu_set_message(c, "created; not configured");
@@ -430,11 +432,10 @@ int neurofmu_core_set_state(neurofmu_core *c, const double *state, size_t count)
 static const char *const INPUT_NAMES[NEUROFMU_IN_BLOCKS] = {"x", "dx", "x_ref", "dx_ref",
                                                             "u_excitation", "q", "q_ref"};
 
-static int check_call(neurofmu_core *c, const double *inputs, const double *outputs) {
-    size_t i, n;
-    if (c == NULL) {
-        return NEUROFMU_E_ARGUMENT;
-    }
+/* c is not NULL (checked by the entry points, which read n from it) */
+static NEUROFMU_INLINE int check_call(neurofmu_core *c, size_t n, const double *inputs,
+                                      const double *outputs) {
+    size_t i;
     if (inputs == NULL || outputs == NULL) {
         neurofmu_set_message(c, "inputs or outputs is NULL");
         return NEUROFMU_E_ARGUMENT;
@@ -444,7 +445,6 @@ static int check_call(neurofmu_core *c, const double *inputs, const double *outp
                                                          : "configured");
         return NEUROFMU_E_NOT_READY;
     }
-    n = c->sizes.n;
     for (i = 0; i < NEUROFMU_IN_BLOCKS * n; ++i) {
         if (!isfinite(inputs[i])) {
             neurofmu_set_message(c, "input %s[%zu] is not finite (%g)", INPUT_NAMES[i / n],
@@ -469,7 +469,7 @@ static neurofmu_control control_buffers(neurofmu_core *c) {
 }
 
 /* ‖a − b‖ (b may be NULL for ‖a‖), scaled so that it overflows only when the result does */
-static double distance(size_t count, const double *a, const double *b) {
+static NEUROFMU_INLINE double distance(size_t count, const double *a, const double *b) {
     double scale = 0.0, s = 0.0;
     neurofmu_divisor divisor;
     size_t i;
@@ -488,11 +488,12 @@ static double distance(size_t count, const double *a, const double *b) {
     return scale * sqrt(s);
 }
 
-static void write_outputs(const neurofmu_core *c, const neurofmu_control *ctl,
-                          const double *x_hat, const double *w1, const double *w2,
-                          int dead_zone, double error, double *out) {
-    size_t n = c->sizes.n, nn = n * n;
-    neurofmu_output_layout l = neurofmu_core_output_layout(n);
+static NEUROFMU_INLINE void write_outputs(const neurofmu_core *c, size_t n,
+                                          const neurofmu_control *ctl, const double *x_hat,
+                                          const double *w1, const double *w2, int dead_zone,
+                                          double error, double *out) {
+    size_t nn = n * n;
+    neurofmu_output_layout l = output_layout(n);
     memcpy(out + l.u, ctl->u, n * sizeof(double));
     memcpy(out + l.x_hat, x_hat, n * sizeof(double));
     memcpy(out + l.u1, ctl->u1, n * sizeof(double));
@@ -515,7 +516,7 @@ static const char *output_name(size_t i, size_t n) {
     static const char *const vectors[] = {"u", "x_hat", "u1", "u2"};
     static const char *const scalars[] = {"identification_error", "tracking_error",
                                           "dead_zone_active", "w2_distance", "w2phi_condition"};
-    neurofmu_output_layout l = neurofmu_core_output_layout(n);
+    neurofmu_output_layout l = output_layout(n);
     if (i < l.identification_error) {
         return vectors[i / n];
     }
@@ -533,9 +534,9 @@ static const char *output_name(size_t i, size_t n) {
 }
 
 /* every output finite except w2phi_condition, which may be +inf (a singular W2φ) */
-static int check_outputs(neurofmu_core *c, const double *out) {
-    size_t i, n = c->sizes.n;
-    neurofmu_output_layout l = neurofmu_core_output_layout(n);
+static NEUROFMU_INLINE int check_outputs(neurofmu_core *c, size_t n, const double *out) {
+    size_t i;
+    neurofmu_output_layout l = output_layout(n);
     for (i = 0; i < l.count; ++i) {
         if (i == l.w2phi_condition ? isnan(out[i]) : !isfinite(out[i])) {
             neurofmu_set_message(c, "output %s would not be finite; step rejected",
@@ -547,24 +548,23 @@ static int check_outputs(neurofmu_core *c, const double *out) {
 }
 /* Check the staged outputs and copy them to the caller's array only when they pass: a rejected
  * sample leaves the caller's outputs as they were (they may be the values a host reads). */
-static int publish_outputs(neurofmu_core *c, double *outputs) {
-    int status = check_outputs(c, c->step_outputs);
+static NEUROFMU_INLINE int publish_outputs(neurofmu_core *c, size_t n, double *outputs) {
+    int status = check_outputs(c, n, c->step_outputs);
     if (status == NEUROFMU_OK) {
-        memcpy(outputs, c->step_outputs,
-               neurofmu_core_output_layout(c->sizes.n).count * sizeof(double));
+        memcpy(outputs, c->step_outputs, output_layout(n).count * sizeof(double));
     }
     return status;
 }
 
-int neurofmu_core_outputs(neurofmu_core *c, const double *inputs, double *outputs) {
-    size_t i, n;
+static NEUROFMU_INLINE int core_outputs(size_t n, neurofmu_core *c, const double *inputs,
+                                        double *outputs) {
+    size_t i;
     neurofmu_control ctl;
     double d2 = 0.0;
-    int status = check_call(c, inputs, outputs);
+    int status = check_call(c, n, inputs, outputs);
     if (status != NEUROFMU_OK) {
         return status;
     }
-    n = c->sizes.n;
     ctl = control_buffers(c);
     status = neurofmu_compute_control(c, inputs, &ctl, c->scratch);
     if (status != NEUROFMU_OK) {
@@ -574,18 +574,26 @@ int neurofmu_core_outputs(neurofmu_core *c, const double *inputs, double *output
         double e = c->x_hat[i] - inputs[NEUROFMU_IN_X * n + i];
         d2 += e * e;
     }
-    write_outputs(c, &ctl, c->x_hat, c->w1, c->w2, d2 <= c->dead_zone_threshold, sqrt(d2),
+    write_outputs(c, n, &ctl, c->x_hat, c->w1, c->w2, d2 <= c->dead_zone_threshold, sqrt(d2),
                   c->step_outputs);
-    return publish_outputs(c, outputs);
+    return publish_outputs(c, n, outputs);
 }
 
-int neurofmu_core_step(neurofmu_core *c, const double *inputs, double dt, double *outputs) {
-    size_t n, nn, keep = 0, new_length = 0;
+int neurofmu_core_outputs(neurofmu_core *c, const double *inputs, double *outputs) {
+    if (c == NULL) {
+        return NEUROFMU_E_ARGUMENT;
+    }
+    NEUROFMU_DISPATCH_N(c->sizes.n, core_outputs, c, inputs, outputs)
+}
+
+static NEUROFMU_INLINE int core_step(size_t n, neurofmu_core *c, const double *inputs, double dt,
+                                     double *outputs) {
+    size_t nn = n * n, keep = 0, new_length = 0;
     const double *x;
     neurofmu_control ctl;
     int status, dead_zone = 0, approximate;
     double error = 0.0;
-    status = check_call(c, inputs, outputs);
+    status = check_call(c, n, inputs, outputs);
     if (status != NEUROFMU_OK) {
         return status;
     }
@@ -593,7 +601,6 @@ int neurofmu_core_step(neurofmu_core *c, const double *inputs, double dt, double
         neurofmu_set_message(c, "dt must be finite and > 0, got %g", dt);
         return NEUROFMU_E_INPUT;
     }
-    n = c->sizes.n, nn = n * n;
     x = inputs + NEUROFMU_IN_X * n;
     approximate = c->compensator == NEUROFMU_COMP_APPROXIMATE;
     if (approximate) { /* the samples (46) needs next time: _next_history */
@@ -629,9 +636,9 @@ int neurofmu_core_step(neurofmu_core *c, const double *inputs, double dt, double
     if (status != NEUROFMU_OK) {
         return status;
     }
-    write_outputs(c, &ctl, c->step_x_hat, c->step_w1, c->step_w2, dead_zone, error,
+    write_outputs(c, n, &ctl, c->step_x_hat, c->step_w1, c->step_w2, dead_zone, error,
                   c->step_outputs);
-    status = publish_outputs(c, outputs);
+    status = publish_outputs(c, n, outputs);
     if (status != NEUROFMU_OK) {
         return status;
     }
@@ -652,4 +659,11 @@ int neurofmu_core_step(neurofmu_core *c, const double *inputs, double dt, double
     }
     c->time += dt;
     return NEUROFMU_OK;
+}
+
+int neurofmu_core_step(neurofmu_core *c, const double *inputs, double dt, double *outputs) {
+    if (c == NULL) {
+        return NEUROFMU_E_ARGUMENT;
+    }
+    NEUROFMU_DISPATCH_N(c->sizes.n, core_step, c, inputs, dt, outputs)
 }

@@ -5,6 +5,8 @@
 #ifndef NEUROFMU_CORE_INTERNAL_H
 #define NEUROFMU_CORE_INTERNAL_H
 
+#include <math.h>
+
 #include "neurofmu_core.h"
 
 /* A small helper the compiler must inline (so that a constant n reaches its loops). */
@@ -13,10 +15,25 @@
 #else
 #define NEUROFMU_INLINE inline
 #endif
-/* X(k) for every n the hot kernels are also compiled for with n a constant (see
- * neurofmu_robust_inverse); any other n runs the same source with n a variable. */
-#define NEUROFMU_UNROLLED_N 8
-#define NEUROFMU_FOR_SMALL_N(X) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8)
+/*
+ * The per-sample entry points (neurofmu_core_step, neurofmu_compute_control, the identifier and
+ * the robust inverse) are compiled for each n ≤ 8 with n a constant as well as for any n: with a
+ * constant the compiler lays the short loops out flat and vectorizes them. It is the same source
+ * and the same operations in the same order, so every n gets the same results either way.
+ * NEUROFMU_DISPATCH_N(n, kernel, ...) returns kernel(n, ...) with n a constant when it is ≤ 8.
+ */
+#define NEUROFMU_DISPATCH_N(n, kernel, ...)                                                    \
+    switch (n) {                                                                               \
+    case 1: return kernel(1, __VA_ARGS__);                                                     \
+    case 2: return kernel(2, __VA_ARGS__);                                                     \
+    case 3: return kernel(3, __VA_ARGS__);                                                     \
+    case 4: return kernel(4, __VA_ARGS__);                                                     \
+    case 5: return kernel(5, __VA_ARGS__);                                                     \
+    case 6: return kernel(6, __VA_ARGS__);                                                     \
+    case 7: return kernel(7, __VA_ARGS__);                                                     \
+    case 8: return kernel(8, __VA_ARGS__);                                                     \
+    default: return kernel(n, __VA_ARGS__);                                                    \
+    }
 
 /* Division of many entries by one scale > 0 as products: d = neurofmu_divisor_of(scale) once,
  * then neurofmu_divide(x, d) = (x·pre)·post per entry, x/scale to rounding. pre is 1, or an
@@ -77,18 +94,53 @@ typedef struct {
     int qp_exitflag;
 } neurofmu_control;
 
+/* shared by neurofmu_identifier.c and neurofmu_control.c: (4), (5), (3) and y = M v */
+static NEUROFMU_INLINE double neurofmu_logistic(double z) {
+    /* 1 / (1 + e^(−z)) without overflow */
+    if (z >= 0.0) {
+        return 1.0 / (1.0 + exp(-z));
+    }
+    {
+        double e = exp(z);
+        return e / (1.0 + e);
+    }
+}
+
+static NEUROFMU_INLINE void neurofmu_activations(const neurofmu_core *c, size_t n, const double *z,
+                                                 double *sigma, double *phi) {
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        double l = c->act_a[i] * neurofmu_logistic(c->act_b[i] * z[i]);
+        sigma[i] = l - c->act_c[i]; /* (4) */
+        phi[i] = l + c->act_c[i];   /* (5) */
+    }
+}
+
+static NEUROFMU_INLINE double neurofmu_saturate(double value, double bound) {
+    /* γ (3) per entry; NaN stays NaN (as numpy.clip) */
+    return value < -bound ? -bound : (value > bound ? bound : value);
+}
+
+/* y = M v (n×n row-major) */
+static NEUROFMU_INLINE void neurofmu_mat_vec(size_t n, const double *m, const double *v,
+                                             double *y) {
+    size_t i, j;
+    for (i = 0; i < n; ++i) {
+        double s = 0.0;
+        for (j = 0; j < n; ++j) {
+            s += m[i * n + j] * v[j];
+        }
+        y[i] = s;
+    }
+}
+
 /* neurofmu_identifier.c */
-double neurofmu_logistic(double z);
-void neurofmu_activations(const neurofmu_core *c, const double *z, double *sigma, double *phi);
-double neurofmu_saturate(double value, double bound);
-void neurofmu_mat_vec(size_t n, const double *m, const double *v, double *y); /* y = M v */
 /* Identifier (2)/(84) + (15)–(17) over [t, t + dt]: x̂, W1, W2 given and replaced in place.
  * Returns NEUROFMU_OK or an error; work holds NEUROFMU_IDENTIFIER_WORK(n) doubles. */
 #define NEUROFMU_IDENTIFIER_WORK(n) (11 * (n) + 10 * (n) * (n))
 int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, double *w2,
                                 const double *x, const double *u, const double *dx, double dt,
                                 double *work, int *dead_zone, double *error);
-void neurofmu_project_w2(const neurofmu_core *c, double *w2, double *offset); /* offset: n² */
 
 /* neurofmu_control.c */
 /* compute_control: u(t) and its parts from the inputs and the current state. */

@@ -16,32 +16,7 @@
 #define INSIDE_BALL (1.0 - 4.0 * DBL_EPSILON)
 #define PROJECTION_ATTEMPTS 3
 
-double neurofmu_logistic(double z) {
-    /* 1 / (1 + e^(−z)) without overflow */
-    if (z >= 0.0) {
-        return 1.0 / (1.0 + exp(-z));
-    }
-    {
-        double e = exp(z);
-        return e / (1.0 + e);
-    }
-}
-
-void neurofmu_activations(const neurofmu_core *c, const double *z, double *sigma, double *phi) {
-    size_t i, n = c->sizes.n;
-    for (i = 0; i < n; ++i) {
-        double l = c->act_a[i] * neurofmu_logistic(c->act_b[i] * z[i]);
-        sigma[i] = l - c->act_c[i]; /* (4) */
-        phi[i] = l + c->act_c[i];   /* (5) */
-    }
-}
-
-double neurofmu_saturate(double value, double bound) {
-    /* γ (3) per entry; NaN stays NaN (as numpy.clip) */
-    return value < -bound ? -bound : (value > bound ? bound : value);
-}
-
-static double squared_norm(size_t count, const double *v) {
+static NEUROFMU_INLINE double squared_norm(size_t count, const double *v) {
     double s = 0.0;
     size_t i;
     for (i = 0; i < count; ++i) {
@@ -50,7 +25,8 @@ static double squared_norm(size_t count, const double *v) {
     return s;
 }
 
-static double offset_norm(size_t count, const double *w, const double *centre, double *offset) {
+static NEUROFMU_INLINE double offset_norm(size_t count, const double *w, const double *centre,
+                                          double *offset) {
     size_t i;
     for (i = 0; i < count; ++i) {
         offset[i] = w[i] - centre[i];
@@ -58,9 +34,10 @@ static double offset_norm(size_t count, const double *w, const double *centre, d
     return sqrt(squared_norm(count, offset));
 }
 
-void neurofmu_project_w2(const neurofmu_core *c, double *w2, double *offset) {
-    /* Euclidean projection onto ‖W2 − W2⁰‖_F ≤ r (discrete-time (16)): project_w2 */
-    size_t i, nn = c->sizes.n * c->sizes.n;
+/* Euclidean projection onto ‖W2 − W2⁰‖_F ≤ r (discrete-time (16)): project_w2; offset: n² */
+static NEUROFMU_INLINE void project_w2(const neurofmu_core *c, size_t n, double *w2,
+                                       double *offset) {
+    size_t i, nn = n * n;
     double limit = c->r * INSIDE_BALL;
     double distance = offset_norm(nn, w2, c->w2_0, offset);
     int attempt;
@@ -80,18 +57,6 @@ void neurofmu_project_w2(const neurofmu_core *c, double *w2, double *offset) {
     }
 }
 
-/* y = M v (n×n row-major) */
-void neurofmu_mat_vec(size_t n, const double *m, const double *v, double *y) {
-    size_t i, j;
-    for (i = 0; i < n; ++i) {
-        double s = 0.0;
-        for (j = 0; j < n; ++j) {
-            s += m[i * n + j] * v[j];
-        }
-        y[i] = s;
-    }
-}
-
 typedef struct {
     double *x_hat, *w1, *w2; /* n, n², n² */
 } stage_t;
@@ -102,20 +67,21 @@ typedef struct {
     int regressors_fixed; /* series-parallel: σ(x), φ(x)γ(u) computed once per step */
 } plant_t;
 
-static void regressors(const neurofmu_core *c, plant_t *p, const double *x_hat) {
-    size_t i, n = c->sizes.n;
-    neurofmu_activations(c, c->series_parallel ? p->x : x_hat, p->sigma, p->phi);
+static NEUROFMU_INLINE void regressors(const neurofmu_core *c, size_t n, plant_t *p,
+                                       const double *x_hat) {
+    size_t i;
+    neurofmu_activations(c, n, c->series_parallel ? p->x : x_hat, p->sigma, p->phi);
     for (i = 0; i < n; ++i) {
         p->v[i] = p->phi[i] * neurofmu_saturate(p->u[i], c->input_bound); /* φ γ(u) */
     }
 }
 
 /* the rates (dx̂/dt, dW1/dt, dW2/dt) at a stage state, time τ = at into the step */
-static void rates(const neurofmu_core *c, plant_t *p, const stage_t *st, double at, int learn,
-                  const stage_t *k) {
-    size_t i, j, n = c->sizes.n;
+static NEUROFMU_INLINE void rates(const neurofmu_core *c, size_t n, plant_t *p, const stage_t *st,
+                                  double at, int learn, const stage_t *k) {
+    size_t i, j;
     if (!p->regressors_fixed) {
-        regressors(c, p, st->x_hat);
+        regressors(c, n, p, st->x_hat);
     }
     neurofmu_mat_vec(n, c->a_matrix, st->x_hat, k->x_hat);
     neurofmu_mat_vec(n, st->w1, p->sigma, p->tmp);
@@ -144,7 +110,7 @@ static void rates(const neurofmu_core *c, plant_t *p, const stage_t *st, double 
     }
 }
 
-static void shifted(size_t count, const double *base, const double *k, double step,
+static NEUROFMU_INLINE void shifted(size_t count, const double *base, const double *k, double step,
                     double *out) {
     size_t i;
     for (i = 0; i < count; ++i) {
@@ -152,7 +118,7 @@ static void shifted(size_t count, const double *base, const double *k, double st
     }
 }
 
-static void shift_stage(size_t n, const stage_t *base, const stage_t *k, double step,
+static NEUROFMU_INLINE void shift_stage(size_t n, const stage_t *base, const stage_t *k, double step,
                         const stage_t *out) {
     shifted(n, base->x_hat, k->x_hat, step, out->x_hat);
     shifted(n * n, base->w1, k->w1, step, out->w1);
@@ -160,14 +126,14 @@ static void shift_stage(size_t n, const stage_t *base, const stage_t *k, double 
 }
 
 /* acc = acc + weight·k over the whole stage vector (x̂, W1, W2 are contiguous in both) */
-static void accumulate(size_t count, double *acc, const double *k, double weight) {
+static NEUROFMU_INLINE void accumulate(size_t count, double *acc, const double *k, double weight) {
     size_t i;
     for (i = 0; i < count; ++i) {
         acc[i] = acc[i] + weight * k[i];
     }
 }
 
-static int all_finite(size_t count, const double *v) {
+static NEUROFMU_INLINE int all_finite(size_t count, const double *v) {
     size_t i;
     for (i = 0; i < count; ++i) {
         if (!isfinite(v[i])) {
@@ -185,10 +151,11 @@ static int all_finite(size_t count, const double *v) {
  * weighted stage errors: the same numbers to rounding, in O(n²) instead of O(n²) per stage
  * with 2n² stage weights.
  */
-static void series_parallel_substep(const neurofmu_core *c, const plant_t *p, double *x_hat,
-                                    double *w1, double *w2, const double *mm, double tau,
-                                    double h, int learn, double *work) {
-    size_t i, j, n = c->sizes.n;
+static NEUROFMU_INLINE void series_parallel_substep(const neurofmu_core *c, size_t n,
+                                                    const plant_t *p, double *x_hat, double *w1,
+                                                    double *w2, const double *mm, double tau,
+                                                    double h, int learn, double *work) {
+    size_t i, j;
     double *y = work, *d = work + n, *z = work + 2 * n, *e = work + 3 * n, *sum = work + 4 * n;
     double *big_e = work + 5 * n, *stage = work + 6 * n, *stage_y = work + 7 * n;
     double half = 0.5 * h, sixth = h / 6.0;
@@ -246,10 +213,11 @@ static void series_parallel_substep(const neurofmu_core *c, const plant_t *p, do
     }
 }
 
-int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, double *w2,
-                                const double *x, const double *u, const double *dx, double dt,
-                                double *work, int *dead_zone, double *error) {
-    size_t i, n = c->sizes.n, nn = n * n, block = n + 2 * nn;
+static NEUROFMU_INLINE int identifier_advance(size_t n, neurofmu_core *c, double *x_hat,
+                                              double *w1, double *w2, const double *x,
+                                              const double *u, const double *dx, double dt,
+                                              double *work, int *dead_zone, double *error) {
+    size_t i, nn = n * n, block = n + 2 * nn;
     double h, sixth;
     double *base = work, *k = work + block, *acc = work + 2 * block, *stage = work + 3 * block;
     double *vectors = work + 4 * block;
@@ -281,7 +249,7 @@ int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, dou
     mm = vectors + 7 * n + nn; /* M = ‖σ‖² K1P + ‖v‖² K2P of the series-parallel kernel */
     if (c->series_parallel) {
         double ss, vv;
-        regressors(c, &p, NULL);
+        regressors(c, n, &p, NULL);
         p.regressors_fixed = 1;
         ss = squared_norm(n, p.sigma);
         vv = squared_norm(n, p.v);
@@ -312,27 +280,27 @@ int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, dou
             learn = !(e2 <= c->dead_zone_threshold); /* s of (17), held over the sub-step */
         }
         if (c->series_parallel) {
-            series_parallel_substep(c, &p, st_base.x_hat, st_base.w1, st_base.w2, mm, tau, h,
+            series_parallel_substep(c, n, &p, st_base.x_hat, st_base.w1, st_base.w2, mm, tau, h,
                                     learn, k); /* k, acc, stage: 3(n + 2n²) ≥ 8n */
-            neurofmu_project_w2(c, st_base.w2, vectors + 7 * n); /* (16) after every sub-step */
+            project_w2(c, n, st_base.w2, vectors + 7 * n); /* (16) after every sub-step */
             continue;
         }
         /* classical RK4: acc = k1 + 2k2 + 2k3 + k4 in the reference's order */
-        rates(c, &p, &st_base, tau, learn, &st_k);
+        rates(c, n, &p, &st_base, tau, learn, &st_k);
         memcpy(acc, k, block * sizeof(double));
         shift_stage(n, &st_base, &st_k, 0.5 * h, &st_stage);
-        rates(c, &p, &st_stage, tau + 0.5 * h, learn, &st_k);
+        rates(c, n, &p, &st_stage, tau + 0.5 * h, learn, &st_k);
         accumulate(block, acc, k, 2.0);
         shift_stage(n, &st_base, &st_k, 0.5 * h, &st_stage);
-        rates(c, &p, &st_stage, tau + 0.5 * h, learn, &st_k);
+        rates(c, n, &p, &st_stage, tau + 0.5 * h, learn, &st_k);
         accumulate(block, acc, k, 2.0);
         shift_stage(n, &st_base, &st_k, h, &st_stage);
-        rates(c, &p, &st_stage, tau + h, learn, &st_k);
+        rates(c, n, &p, &st_stage, tau + h, learn, &st_k);
         accumulate(block, acc, k, 1.0);
         for (i = 0; i < block; ++i) {
             base[i] = base[i] + sixth * acc[i];
         }
-        neurofmu_project_w2(c, st_base.w2, vectors + 7 * n); /* (16) after every sub-step */
+        project_w2(c, n, st_base.w2, vectors + 7 * n); /* (16) after every sub-step */
     }
     if (!all_finite(block, base)) {
         neurofmu_set_message(c,
@@ -344,4 +312,11 @@ int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, dou
     memcpy(w1, base + n, nn * sizeof(double));
     memcpy(w2, base + n + nn, nn * sizeof(double));
     return NEUROFMU_OK;
+}
+
+int neurofmu_identifier_advance(neurofmu_core *c, double *x_hat, double *w1, double *w2,
+                                const double *x, const double *u, const double *dx, double dt,
+                                double *work, int *dead_zone, double *error) {
+    NEUROFMU_DISPATCH_N(c->sizes.n, identifier_advance, c, x_hat, w1, w2, x, u, dx, dt, work,
+                        dead_zone, error)
 }
