@@ -115,11 +115,11 @@ static NEUROFMU_INLINE void subtract_multiple(size_t n, double f, const double *
  * One-sided (Hestenes) Jacobi SVD of the n×n matrix a (row-major): on return the columns of
  * b = a V are orthogonal, b_j = s_j u_j, and s holds the s_j. b and v are stored column by
  * column (b[j*n + i]); v may be NULL when only the singular values are needed. The pairs of a
- * round are disjoint, so their inner products, rotations and updates are independent (the
- * processor overlaps them); rotation holds n doubles of scratch.
+ * round are disjoint, so their inner products and rotations are independent (the processor
+ * overlaps them).
  */
 static NEUROFMU_INLINE void jacobi_svd(size_t n, const double *a, double *b, double *v,
-                                       double *s, double *rotation) {
+                                       double *s) {
     size_t i, j, k, r, p, q, rounds = n + (n & 1) - 1, pairs = (n + 1) / 2;
     int sweep;
     for (j = 0; j < n; ++j) {
@@ -136,37 +136,23 @@ static NEUROFMU_INLINE void jacobi_svd(size_t n, const double *a, double *b, dou
             s[j] = dot(n, b + j * n, b + j * n);
         }
         for (r = 0; r < rounds; ++r) {
-            double *cs = rotation, *sn = rotation + n / 2;
-            size_t used = 0;
-            for (k = 0; k < pairs; ++k) { /* the round's rotations (sn = 0: none) */
-                double alpha, beta, gamma, t_gamma;
+            for (k = 0; k < pairs; ++k) {
+                double alpha, beta, gamma, cs, sn, t_gamma;
                 if (!round_pair(n, r, k, &p, &q)) {
                     continue;
                 }
                 alpha = s[p], beta = s[q], gamma = dot(n, b + p * n, b + q * n);
-                sn[used] = 0.0;
-                if (not_orthogonal(alpha, beta, gamma)) {
-                    jacobi_rotation(alpha, beta, gamma, &cs[used], &sn[used], &t_gamma);
-                    s[p] = alpha - t_gamma; /* the rotated squared norms */
-                    s[q] = beta + t_gamma;
-                    rotated = 1;
-                }
-                ++used;
-            }
-            used = 0;
-            for (k = 0; k < pairs; ++k) { /* apply them */
-                double c0, s0;
-                if (!round_pair(n, r, k, &p, &q)) {
+                if (!not_orthogonal(alpha, beta, gamma)) {
                     continue;
                 }
-                c0 = cs[used], s0 = sn[used++];
-                if (s0 == 0.0) {
-                    continue;
-                }
-                rotate(n, b + p * n, b + q * n, c0, s0);
+                jacobi_rotation(alpha, beta, gamma, &cs, &sn, &t_gamma);
+                s[p] = alpha - t_gamma; /* the rotated squared norms */
+                s[q] = beta + t_gamma;
+                rotate(n, b + p * n, b + q * n, cs, sn);
                 if (v != NULL) {
-                    rotate(n, v + p * n, v + q * n, c0, s0);
+                    rotate(n, v + p * n, v + q * n, cs, sn);
                 }
+                rotated = 1;
             }
         }
         if (!rotated) {
@@ -188,51 +174,61 @@ static NEUROFMU_INLINE void divide_by(size_t count, const double *from, double s
     }
 }
 
-/* inverse = a⁻¹ / scale by Gauss–Jordan with partial pivoting on [a | I]; 0 when a pivot
- * vanishes. Row k's entries left of column k are zero at step k, so the updates start there. */
+/* (x, y) ← (y, x), entry by entry, for entries stride apart */
+static NEUROFMU_INLINE void swap(size_t n, double *x, double *y, size_t stride) {
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        double tmp = x[i * stride];
+        x[i * stride] = y[i * stride];
+        y[i * stride] = tmp;
+    }
+}
+
+/* inverse = a⁻¹ / scale by in-place Gauss–Jordan elimination with partial (row) pivoting, the
+ * row interchanges undone on the columns at the end; 0 when a pivot vanishes (inverse is then
+ * scratch). work: n doubles, the pivot rows. */
 static NEUROFMU_INLINE int exact_inverse(size_t n, const double *a, double scale,
                                          double *inverse, double *work) {
-    size_t i, j, k, w = 2 * n;
-    for (i = 0; i < n; ++i) {
-        for (j = 0; j < n; ++j) {
-            work[i * w + j] = a[i * n + j];
-            work[i * w + n + j] = i == j ? 1.0 : 0.0;
-        }
-    }
+    size_t i, j, k;
+    double *m = inverse;
+    memcpy(m, a, n * n * sizeof(double));
     for (k = 0; k < n; ++k) {
         size_t pivot = k;
-        double best = fabs(work[k * w + k]), inv;
+        double best = fabs(m[k * n + k]), inv;
         for (i = k + 1; i < n; ++i) {
-            if (fabs(work[i * w + k]) > best) {
-                best = fabs(work[i * w + k]);
+            if (fabs(m[i * n + k]) > best) {
+                best = fabs(m[i * n + k]);
                 pivot = i;
             }
         }
         if (!(best > 0.0)) {
             return 0;
         }
+        work[k] = (double)pivot;
         if (pivot != k) {
-            for (j = 0; j < w; ++j) {
-                double tmp = work[k * w + j];
-                work[k * w + j] = work[pivot * w + j];
-                work[pivot * w + j] = tmp;
-            }
+            swap(n, m + k * n, m + pivot * n, 1);
         }
-        inv = 1.0 / work[k * w + k];
-        for (j = k; j < w; ++j) {
-            work[k * w + j] *= inv;
+        inv = 1.0 / m[k * n + k];
+        m[k * n + k] = 1.0;
+        for (j = 0; j < n; ++j) {
+            m[k * n + j] *= inv;
         }
         for (i = 0; i < n; ++i) {
-            double f = work[i * w + k];
-            if (i == k || f == 0.0) {
+            double f = m[i * n + k];
+            if (i == k) {
                 continue;
             }
-            subtract_multiple(w - k, f, work + k * w + k, work + i * w + k);
+            m[i * n + k] = 0.0;
+            subtract_multiple(n, f, m + k * n, m + i * n);
         }
     }
-    for (i = 0; i < n; ++i) {
-        divide_by(n, work + i * w + n, scale, inverse + i * n);
+    for (k = n; k-- > 0;) {
+        size_t pivot = (size_t)work[k];
+        if (pivot != k) {
+            swap(n, m + k, m + pivot, n);
+        }
     }
+    divide_by(n * n, m, scale, m);
     return 1;
 }
 
@@ -260,7 +256,7 @@ static NEUROFMU_INLINE double robust_inverse(size_t n, const double *m, double t
     divide_by(n * n, m, scale, a);
     /* cutoff with every σ ≥ ε is the exact inverse: the singular values decide, no vectors */
     if (method == NEUROFMU_INVERSE_CUTOFF) {
-        jacobi_svd(n, a, b, NULL, s, gain);
+        jacobi_svd(n, a, b, NULL, s);
         for (j = 0; j < n; ++j) {
             s_max = s[j] > s_max ? s[j] : s_max;
             s_min = s[j] < s_min ? s[j] : s_min;
@@ -270,7 +266,7 @@ static NEUROFMU_INLINE double robust_inverse(size_t n, const double *m, double t
         }
         s_max = 0.0, s_min = INFINITY;
     }
-    jacobi_svd(n, a, b, v, s, gain);
+    jacobi_svd(n, a, b, v, s);
     for (j = 0; j < n; ++j) {
         s_max = s[j] > s_max ? s[j] : s_max;
         s_min = s[j] < s_min ? s[j] : s_min;
