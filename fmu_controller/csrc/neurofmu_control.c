@@ -81,14 +81,19 @@ static NEUROFMU_INLINE void jacobi_rotation(double alpha, double beta, double ga
     *t_gamma = sign * twice_g / w * gamma; /* tan·γ with the unscaled γ */
 }
 
-/* x·y over n entries (restrict: the two never overlap, so the compiler may vectorize) */
-static NEUROFMU_INLINE double dot(size_t n, const double *restrict x, const double *restrict y) {
+/* x·y over n entries, even and odd entries summed apart (two independent additions per pair
+ * of entries: half the dependency chain, and the compiler can use two-lane vectors) */
+static NEUROFMU_INLINE double dot(size_t n, const double *x, const double *y) {
     size_t i;
-    double sum = 0.0;
-    for (i = 0; i < n; ++i) {
-        sum += x[i] * y[i];
+    double even = 0.0, odd = 0.0;
+    for (i = 0; i + 1 < n; i += 2) {
+        even += x[i] * y[i];
+        odd += x[i + 1] * y[i + 1];
     }
-    return sum;
+    if (i < n) {
+        even += x[i] * y[i];
+    }
+    return even + odd;
 }
 
 /* (x, y) ← (c·x − s·y, s·x + c·y), entry by entry */
