@@ -81,21 +81,6 @@ static NEUROFMU_INLINE void jacobi_rotation(double alpha, double beta, double ga
     *t_gamma = sign * twice_g / w * gamma; /* tan·γ with the unscaled γ */
 }
 
-/* x·y over n entries, even and odd entries summed apart (two independent additions per pair
- * of entries: half the dependency chain, and the compiler can use two-lane vectors) */
-static NEUROFMU_INLINE double dot(size_t n, const double *x, const double *y) {
-    size_t i;
-    double even = 0.0, odd = 0.0;
-    for (i = 0; i + 1 < n; i += 2) {
-        even += x[i] * y[i];
-        odd += x[i + 1] * y[i + 1];
-    }
-    if (i < n) {
-        even += x[i] * y[i];
-    }
-    return even + odd;
-}
-
 /* (x, y) ← (c·x − s·y, s·x + c·y), entry by entry */
 static NEUROFMU_INLINE void rotate(size_t n, double *restrict x, double *restrict y, double c,
                                    double s) {
@@ -138,7 +123,7 @@ static NEUROFMU_INLINE void jacobi_svd(size_t n, const double *a, double *b, dou
     for (sweep = 0; sweep < JACOBI_MAX_SWEEPS; ++sweep) {
         int rotated = 0;
         for (j = 0; j < n; ++j) { /* squared column norms, exact at the start of a sweep */
-            s[j] = dot(n, b + j * n, b + j * n);
+            s[j] = neurofmu_dot(n, b + j * n, b + j * n);
         }
         for (r = 0; r < rounds; ++r) {
             for (k = 0; k < pairs; ++k) {
@@ -146,7 +131,7 @@ static NEUROFMU_INLINE void jacobi_svd(size_t n, const double *a, double *b, dou
                 if (!round_pair(n, r, k, &p, &q)) {
                     continue;
                 }
-                alpha = s[p], beta = s[q], gamma = dot(n, b + p * n, b + q * n);
+                alpha = s[p], beta = s[q], gamma = neurofmu_dot(n, b + p * n, b + q * n);
                 if (!not_orthogonal(alpha, beta, gamma)) {
                     continue;
                 }
@@ -165,7 +150,7 @@ static NEUROFMU_INLINE void jacobi_svd(size_t n, const double *a, double *b, dou
         }
     }
     for (j = 0; j < n; ++j) {
-        s[j] = sqrt(dot(n, b + j * n, b + j * n));
+        s[j] = sqrt(neurofmu_dot(n, b + j * n, b + j * n));
     }
 }
 

@@ -121,16 +121,27 @@ static NEUROFMU_INLINE double neurofmu_saturate(double value, double bound) {
     return value < -bound ? -bound : (value > bound ? bound : value);
 }
 
-/* y = M v (n×n row-major) */
+/* x·y over n entries, even and odd entries summed apart (two independent additions per pair
+ * of entries: half the dependency chain, and the compiler can use two-lane vectors) */
+static NEUROFMU_INLINE double neurofmu_dot(size_t n, const double *x, const double *y) {
+    size_t i;
+    double even = 0.0, odd = 0.0;
+    for (i = 0; i + 1 < n; i += 2) {
+        even += x[i] * y[i];
+        odd += x[i + 1] * y[i + 1];
+    }
+    if (i < n) {
+        even += x[i] * y[i];
+    }
+    return even + odd;
+}
+
+/* y = M v (n×n row-major), row by row */
 static NEUROFMU_INLINE void neurofmu_mat_vec(size_t n, const double *m, const double *v,
                                              double *y) {
-    size_t i, j;
+    size_t i;
     for (i = 0; i < n; ++i) {
-        double s = 0.0;
-        for (j = 0; j < n; ++j) {
-            s += m[i * n + j] * v[j];
-        }
-        y[i] = s;
+        y[i] = neurofmu_dot(n, m + i * n, v);
     }
 }
 

@@ -17,12 +17,7 @@
 #define PROJECTION_ATTEMPTS 3
 
 static NEUROFMU_INLINE double squared_norm(size_t count, const double *v) {
-    double s = 0.0;
-    size_t i;
-    for (i = 0; i < count; ++i) {
-        s += v[i] * v[i];
-    }
-    return s;
+    return neurofmu_dot(count, v, v);
 }
 
 static NEUROFMU_INLINE double offset_norm(size_t count, const double *w, const double *centre,
