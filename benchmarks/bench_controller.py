@@ -102,7 +102,7 @@ def _c_loop_us(lib: ctypes.CDLL, core: NativeCore, start: list[float], count: in
     best = float("inf")
     for _ in range(5):
         core.set_state(start)
-        ns = lib.neurofmu_bench_step_ns(core._handle, core.inputs, DT, core.outputs, count)
+        ns = lib.neurofmu_bench_step_ns(core.handle, core.inputs, DT, core.outputs, count)
         if ns < 0:
             return float("nan")
         best = min(best, ns / 1e3)

@@ -42,6 +42,7 @@ __all__ = [
     "STATUS_NAMES",
     "NativeCore",
     "NativeCoreError",
+    "Sizes",
     "compile_core",
     "daqp_sources",
     "default_library",
@@ -218,7 +219,9 @@ def default_library(*, sanitize: bool = False) -> Path:
 _P = ctypes.POINTER(ctypes.c_double)
 
 
-class _Sizes(ctypes.Structure):
+class Sizes(ctypes.Structure):
+    """``neurofmu_sizes``: n, m and the history capacity, fixed at creation."""
+
     _fields_ = (
         ("n", ctypes.c_size_t),
         ("n_constraints", ctypes.c_size_t),
@@ -292,9 +295,9 @@ class _Layout(ctypes.Structure):
 
 
 _LIBRARIES: dict[str, ctypes.CDLL] = {}
-_STEP_BY_ADDRESS = ctypes.CFUNCTYPE(
-    ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p
-)
+#: neurofmu_core_step_bound called by address with the handle as a plain int: the cheapest
+#: foreign call ctypes makes (one argument; the arrays and the step size are bound).
+_STEP_BOUND_BY_ADDRESS = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p)
 
 
 def load_library(path: Path | str | None = None) -> ctypes.CDLL:
@@ -307,13 +310,15 @@ def load_library(path: Path | str | None = None) -> ctypes.CDLL:
         raise NativeCoreError(8, f"{key} does not contain the native core")
     vp, sz, i = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int
     prototypes = {
-        "neurofmu_core_create": (vp, [ctypes.POINTER(_Sizes), vp, vp, ctypes.POINTER(i)]),
+        "neurofmu_core_create": (vp, [ctypes.POINTER(Sizes), vp, vp, ctypes.POINTER(i)]),
         "neurofmu_core_destroy": (None, [vp]),
         "neurofmu_core_message": (ctypes.c_char_p, [vp]),
         "neurofmu_core_has_qp": (i, []),
         "neurofmu_core_configure": (i, [vp, ctypes.POINTER(_Design)]),
         "neurofmu_core_reset": (i, [vp, _P]),
         "neurofmu_core_step": (i, [vp, _P, ctypes.c_double, _P]),
+        "neurofmu_core_bind": (i, [vp, _P, _P, _P]),
+        "neurofmu_core_step_bound": (i, [vp]),
         "neurofmu_core_outputs": (i, [vp, _P, _P]),
         "neurofmu_core_output_layout": (_Layout, [sz]),
         "neurofmu_core_state_capacity": (sz, [vp]),
@@ -445,6 +450,14 @@ class NativeCore:
     outputs : ctypes array
         The outputs of the last step (layout :attr:`layout`; the first ``layout.fmu_count`` are
         the FMU's outputs in :data:`fmu_controller.controller.FLAT_OUTPUTS` order).
+    dt : ctypes array of one double
+        The step size of the next bound step; with :attr:`inputs` and :attr:`outputs` it is
+        bound to the instance (``neurofmu_core_bind``).
+    handle : int
+        The instance (``neurofmu_core *``); replaced when the history capacity grows.
+    step_bound_call : ctypes function
+        ``step_bound_call(handle)`` is one step from the bound arrays (the facade's ``doStep``:
+        a one-argument foreign call costs ctypes about half of a four-argument one).
     """
 
     def __init__(
@@ -460,15 +473,16 @@ class NativeCore:
         self.config = config
         self.n = config.n
         self.layout = self.lib.neurofmu_core_output_layout(self.n)
-        self._handle = None
+        self.handle = None
         self.inputs = _double_array(inputs, 7 * self.n, "inputs")
         self.outputs = _double_array(outputs, self.layout.count, "outputs")
+        self.dt = (ctypes.c_double * 1)()  # the step size neurofmu_core_step_bound reads
         self._create(max(1, int(history_capacity)))
 
     # -- life cycle ------------------------------------------------------------------------
 
     def _create(self, capacity: int) -> None:
-        sizes = _Sizes(self.n, self.config.n_constraints, capacity)
+        sizes = Sizes(self.n, self.config.n_constraints, capacity)
         status = ctypes.c_int(0)
         handle = self.lib.neurofmu_core_create(ctypes.byref(sizes), None, None, status)
         if not handle:
@@ -487,42 +501,37 @@ class NativeCore:
         self._keep = arrays  # (the core copied them; kept for clarity of lifetime)
         self.capacity = capacity
         self._state_buffer = (ctypes.c_double * self.lib.neurofmu_core_state_capacity(handle))()
-        self._handle = handle
+        self.handle = handle
         self._step = self.lib.neurofmu_core_step
-        # the step with plain addresses: the cheapest foreign call ctypes makes (the facade's)
-        address = ctypes.cast(self.lib.neurofmu_core_step, ctypes.c_void_p).value
-        self.step_address_call = _STEP_BY_ADDRESS(address)
-        self.call_arguments = (
-            handle,
-            ctypes.addressof(self.inputs),
-            ctypes.addressof(self.outputs),
-        )
+        self._check(self.lib.neurofmu_core_bind(handle, self.inputs, self.dt, self.outputs))
+        address = ctypes.cast(self.lib.neurofmu_core_step_bound, ctypes.c_void_p).value
+        self.step_bound_call = _STEP_BOUND_BY_ADDRESS(address)
 
     def close(self) -> None:
         """Free the instance (also done when the object is collected)."""
-        if self._handle:
-            self.lib.neurofmu_core_destroy(self._handle)
-            self._handle = None
+        if self.handle:
+            self.lib.neurofmu_core_destroy(self.handle)
+            self.handle = None
 
     def __del__(self) -> None:
         self.close()
 
     def _check(self, code: int) -> None:
         if code != 0:
-            raise NativeCoreError(code, self.lib.neurofmu_core_message(self._handle).decode())
+            raise NativeCoreError(code, self.lib.neurofmu_core_message(self.handle).decode())
 
     # -- state -----------------------------------------------------------------------------
 
     def reset(self, x0: Sequence[float]) -> None:
         """x̂ = x0, W1 = W1⁰, W2 = W2⁰, no history, time 0."""
         values = (ctypes.c_double * self.n)(*np.asarray(x0, dtype=float).tolist())
-        self._check(self.lib.neurofmu_core_reset(self._handle, values))
+        self._check(self.lib.neurofmu_core_reset(self.handle, values))
 
     def get_state(self) -> list[float]:
         """The flat state (header ``neurofmu_core.h``): x̂, W1, W2, u_prev, time, L, history."""
         count = ctypes.c_size_t(0)
         buffer = self._state_buffer
-        self._check(self.lib.neurofmu_core_get_state(self._handle, buffer, len(buffer), count))
+        self._check(self.lib.neurofmu_core_get_state(self.handle, buffer, len(buffer), count))
         return buffer[: count.value]
 
     def set_state(self, values: Sequence[float]) -> None:
@@ -535,20 +544,20 @@ class NativeCore:
             if length == int(length) and length <= 1 << 24:
                 self._grow(int(length))
         array = (ctypes.c_double * len(values))(*values)
-        self._check(self.lib.neurofmu_core_set_state(self._handle, array, len(values)))
+        self._check(self.lib.neurofmu_core_set_state(self.handle, array, len(values)))
 
     def _grow(self, needed: int) -> None:
         state = self.get_state()
-        old = self._handle
-        self._handle = None
+        old = self.handle
+        self.handle = None
         try:
             self._create(max(needed, 2 * self.capacity))
         except BaseException:
-            self._handle = old
+            self.handle = old
             raise
         self.lib.neurofmu_core_destroy(old)
         array = (ctypes.c_double * len(state))(*state)
-        self._check(self.lib.neurofmu_core_set_state(self._handle, array, len(state)))
+        self._check(self.lib.neurofmu_core_set_state(self.handle, array, len(state)))
 
     def state_dict(self) -> dict[str, object]:
         """The state as :meth:`fmu_controller.controller.ControllerState.to_dict` writes it."""
@@ -589,15 +598,15 @@ class NativeCore:
     def step_inputs(self, dt: float) -> int:
         """One sample from :attr:`inputs`; outputs in :attr:`outputs`. Returns the status code
         (0 = ok; on an error the state is unchanged and :meth:`message` says why)."""
-        handle, inputs, outputs = self.call_arguments
-        return self.recover(self.step_address_call(handle, inputs, dt, outputs), dt)
+        self.dt[0] = dt
+        return self.recover(self.step_bound_call(self.handle), dt)
 
     def recover(self, code: int, dt: float) -> int:
         """The status of a step from :attr:`inputs` that returned ``code``: after a full
         history of (46) (which changed nothing), the step again with twice the capacity."""
         if code == _HISTORY_STATUS:
             self._grow(2 * self.capacity)
-            code = self._step(self._handle, self.inputs, dt, self.outputs)
+            code = self._step(self.handle, self.inputs, dt, self.outputs)
         return code
 
     def step(self, inputs: Sequence[float], dt: float) -> list[float]:
@@ -609,12 +618,12 @@ class NativeCore:
     def initial_outputs(self, inputs: Sequence[float]) -> list[float]:
         """Outputs at the current state without advancing (after initialisation)."""
         self.inputs[:] = inputs
-        self._check(self.lib.neurofmu_core_outputs(self._handle, self.inputs, self.outputs))
+        self._check(self.lib.neurofmu_core_outputs(self.handle, self.inputs, self.outputs))
         return self.outputs[:]
 
     def message(self) -> str:
         """The core's last message."""
-        return self.lib.neurofmu_core_message(self._handle).decode()
+        return self.lib.neurofmu_core_message(self.handle).decode()
 
     @property
     def has_qp(self) -> bool:

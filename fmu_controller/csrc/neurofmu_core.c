@@ -667,3 +667,27 @@ int neurofmu_core_step(neurofmu_core *c, const double *inputs, double dt, double
     }
     NEUROFMU_DISPATCH_N(c->sizes.n, core_step, c, inputs, dt, outputs)
 }
+
+int neurofmu_core_bind(neurofmu_core *c, const double *inputs, const double *dt,
+                       double *outputs) {
+    if (c == NULL) {
+        return NEUROFMU_E_ARGUMENT;
+    }
+    if (inputs == NULL || dt == NULL || outputs == NULL) {
+        neurofmu_set_message(c, "inputs, dt or outputs is NULL");
+        return NEUROFMU_E_ARGUMENT;
+    }
+    c->bound_inputs = inputs, c->bound_dt = dt, c->bound_outputs = outputs;
+    return NEUROFMU_OK;
+}
+
+int neurofmu_core_step_bound(neurofmu_core *c) {
+    if (c == NULL) {
+        return NEUROFMU_E_ARGUMENT;
+    }
+    if (c->bound_inputs == NULL) {
+        neurofmu_set_message(c, "no arrays bound (neurofmu_core_bind)");
+        return NEUROFMU_E_NOT_READY;
+    }
+    return neurofmu_core_step(c, c->bound_inputs, *c->bound_dt, c->bound_outputs);
+}

@@ -15,6 +15,7 @@
  *      (or neurofmu_core_set_state)
  *   4. neurofmu_core_outputs(core, in, out)      outputs at t without advancing (after init)
  *      neurofmu_core_step(core, in, dt, out)     one sample; no allocation, no design solve
+ *      (or neurofmu_core_bind once, then neurofmu_core_step_bound(core))
  *   5. neurofmu_core_destroy(core)
  *
  * Every function returning int returns NEUROFMU_OK or an error code; on error the instance's
@@ -177,6 +178,15 @@ NEUROFMU_CORE_API int neurofmu_core_reset(neurofmu_core *core, const double *x0)
 /* One sample: u(t) from inputs (7n), identifier over [t, t + dt]; outputs (output_count). */
 NEUROFMU_CORE_API int neurofmu_core_step(neurofmu_core *core, const double *inputs, double dt,
                                          double *outputs);
+
+/* Bound arrays, for callers whose cost per foreign call grows with its argument count (ctypes):
+ * neurofmu_core_bind records the caller's inputs (7n doubles), step size (one double) and
+ * outputs (output_count doubles), which must stay valid until rebound or destroyed; then
+ * neurofmu_core_step_bound(core) is neurofmu_core_step(core, inputs, *dt, outputs).
+ * NEUROFMU_E_NOT_READY when nothing is bound. */
+NEUROFMU_CORE_API int neurofmu_core_bind(neurofmu_core *core, const double *inputs,
+                                         const double *dt, double *outputs);
+NEUROFMU_CORE_API int neurofmu_core_step_bound(neurofmu_core *core);
 
 /* The outputs at the current state without advancing (valid after initialisation). */
 NEUROFMU_CORE_API int neurofmu_core_outputs(neurofmu_core *core, const double *inputs,

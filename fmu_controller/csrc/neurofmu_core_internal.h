@@ -81,6 +81,8 @@ struct neurofmu_core {
     double *ctl_u, *ctl_u1, *ctl_u2, *ctl_delta_star, *ctl_position_error, *ctl_inverse;
     double *zeros, *spare;
     double *step_outputs; /* the sample's outputs, copied to the caller's only on success */
+    const double *bound_inputs, *bound_dt; /* neurofmu_core_bind (NULL: none) */
+    double *bound_outputs;
 
     /* scratch (per step, preallocated) */
     double *scratch;

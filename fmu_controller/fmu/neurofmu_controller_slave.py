@@ -562,9 +562,9 @@ class NeuroController(Fmi2Slave):
                 self._log_error(f"doStep rejected: communication step size {step_size} <= 0")
                 return False
             core = self._core
-            if core is not None:  # one foreign call: the inputs and outputs live in its arrays
-                handle, inputs, outputs = core.call_arguments
-                code = core.step_address_call(handle, inputs, step_size, outputs)
+            if core is not None:  # one foreign call: inputs, outputs, step size are bound arrays
+                core.dt[0] = step_size
+                code = core.step_bound_call(core.handle)
                 if code != 0 and core.recover(code, step_size) != 0:
                     # the core checked the inputs and outputs and changed nothing
                     self._log_error(f"doStep at t = {current_time}: {core.message()}")

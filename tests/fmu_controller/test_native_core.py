@@ -34,6 +34,7 @@ from fmu_controller.native_core import (
     CSRC,
     NativeCore,
     NativeCoreError,
+    Sizes,
     compile_core,
     daqp_sources,
     load_library,
@@ -415,6 +416,35 @@ def test_caller_arrays_are_read_and_written_in_place(lib):
         NativeCore(config, lib, inputs=(ctypes.c_double * 13)())
     with pytest.raises(NativeCoreError, match="doubles"):
         NativeCore(config, lib, outputs=(ctypes.c_int * count)())
+
+
+def test_bound_step_equals_the_step_with_arguments(lib):
+    """neurofmu_core_step_bound (the facade's one-argument call) reads the bound inputs and step
+    size and writes the bound outputs exactly as neurofmu_core_step does with them as arguments;
+    without a binding it refuses, naming the call to make."""
+    config = _config(2, C.SLIDING, VEL)
+    signals = _signals(2, 50, 5)
+    bound, plain = NativeCore(config, lib), NativeCore(config, lib)
+    for core in (bound, plain):
+        core.reset(signals[0, :2])
+    for k, row in enumerate(signals.tolist()):
+        dt = DT * (1 + k % 3)  # the bound step size is read at every call
+        bound.inputs[:] = row
+        bound.dt[0] = dt
+        assert bound.step_bound_call(bound.handle) == 0
+        plain.inputs[:] = row
+        assert lib.neurofmu_core_step(plain.handle, plain.inputs, dt, plain.outputs) == 0
+        assert bound.outputs[:] == plain.outputs[:]
+    fresh = NativeCore(config, lib)
+    assert lib.neurofmu_core_bind(fresh.handle, None, fresh.dt, fresh.outputs) == 1
+    sizes = Sizes(2, 0, 1)
+    status = ctypes.c_int(0)
+    unbound = lib.neurofmu_core_create(ctypes.byref(sizes), None, None, status)
+    try:
+        assert lib.neurofmu_core_step_bound(unbound) == 9  # NEUROFMU_E_NOT_READY
+        assert b"neurofmu_core_bind" in lib.neurofmu_core_message(unbound)
+    finally:
+        lib.neurofmu_core_destroy(unbound)
 
 
 def test_design_field_out_of_range_is_named(lib):
