@@ -10,7 +10,7 @@ limit for n = 6, identify mode as a row of its own), in one run:
 - **NumPy**: :func:`fmu_controller.controller.controller_step`, the readable reference;
 
 and the ratios NumPy / C core and ctypes / C core. Times are process CPU time, best of several
-repeats, so other jobs on a shared machine count as little as possible.
+repeats (15 for the C core), so other jobs on a shared machine count as little as possible.
 """
 
 from __future__ import annotations
@@ -99,8 +99,10 @@ def _loop_library(folder: Path) -> ctypes.CDLL:
 
 
 def _c_loop_us(lib: ctypes.CDLL, core: NativeCore, start: list[float], count: int) -> float:
+    """Best of 15 runs of the same ``count`` samples from ``start`` (on a shared virtual
+    machine a run can lose 10-50 % to other guests for seconds at a time)."""
     best = float("inf")
-    for _ in range(5):
+    for _ in range(15):
         core.set_state(start)
         ns = lib.neurofmu_bench_step_ns(core.handle, core.inputs, DT, core.outputs, count)
         if ns < 0:
