@@ -89,7 +89,11 @@ class _Instance:
 
         self.md = read_model_description(str(fmu))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        unzipped = extract(str(fmu), unzipdir=str(folder / f"{fmu.stem}-{id(self)}"))
+        # a folder of its own: id(self) can repeat once an instance is freed, and extracting
+        # over a folder whose library is still loaded (the status shim is never unloaded)
+        # rewrites mapped code under the running process (two benchmark runs that ended in a
+        # segmentation fault are consistent with that)
+        unzipped = extract(str(fmu), unzipdir=tempfile.mkdtemp(prefix=f"{fmu.stem}-", dir=folder))
         self.slave = FMU2Slave(
             guid=self.md.guid,
             unzipDirectory=unzipped,

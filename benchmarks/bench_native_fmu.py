@@ -72,7 +72,7 @@ class _Slave:
             for v in md.modelVariables
             if v.causality == "output" and v.type == "Real"
         ]
-        directory = extract(str(fmu), unzipdir=str(folder / f"x-{id(self)}"))
+        directory = extract(str(fmu), unzipdir=tempfile.mkdtemp(prefix="x-", dir=folder))
         self.slave = FMU2Slave(
             guid=md.guid,
             unzipDirectory=directory,
