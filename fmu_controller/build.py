@@ -145,7 +145,8 @@ def _compile_status_shim(staging: Path, with_core: bool = True) -> bytes | None:
     data = (staging / "status_shim.so").read_bytes()
     for leftover in ("status_shim.so", *(p.name for p in sources)):
         (staging / leftover).unlink()
-    shutil.rmtree(staging / _NATIVE_STAGING, ignore_errors=not with_core)
+    if with_core:
+        shutil.rmtree(staging / _NATIVE_STAGING)
     return data
 
 

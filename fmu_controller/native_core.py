@@ -502,7 +502,6 @@ class NativeCore:
         self.capacity = capacity
         self._state_buffer = (ctypes.c_double * self.lib.neurofmu_core_state_capacity(handle))()
         self.handle = handle
-        self._step = self.lib.neurofmu_core_step
         self._check(self.lib.neurofmu_core_bind(handle, self.inputs, self.dt, self.outputs))
         address = ctypes.cast(self.lib.neurofmu_core_step_bound, ctypes.c_void_p).value
         self.step_bound_call = _STEP_BOUND_BY_ADDRESS(address)
@@ -605,8 +604,9 @@ class NativeCore:
         """The status of a step from :attr:`inputs` that returned ``code``: after a full
         history of (46) (which changed nothing), the step again with twice the capacity."""
         if code == _HISTORY_STATUS:
-            self._grow(2 * self.capacity)
-            code = self._step(self.handle, self.inputs, dt, self.outputs)
+            self._grow(2 * self.capacity)  # rebinds the arrays to the new instance
+            self.dt[0] = dt
+            code = self.step_bound_call(self.handle)
         return code
 
     def step(self, inputs: Sequence[float], dt: float) -> list[float]:

@@ -350,8 +350,7 @@ static int grow_history(NativeModel *model, char *message, size_t size) {
 
 int native_model_step(NativeModel *model, double *values, double h, char *message, size_t size) {
     if (model->core == NULL) return say(message, size, "the FMU is not initialised");
-    CHECK(check_inputs(values, message, size));
-    int status;
+    int status; /* the core checks the inputs and names a non-finite one */
     while ((status = neurofmu_core_step(model->core, &values[NV_VR_X], h, model->outputs)) ==
            NEUROFMU_E_HISTORY)
         CHECK(grow_history(model, message, size));
