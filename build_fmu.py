@@ -60,7 +60,8 @@ def build(
         default: none, the paper's unconstrained configuration.
     preset : {"paper", "velocity"}
         Parameter defaults of both controller FMUs: the paper's printed (position-level)
-        configuration, or ``ControllerConfig.velocity_level(compensator)`` for a robot.
+        configuration, or ``ControllerConfig.velocity_level(compensator, n=n)`` for a robot
+        (any n; every default per joint).
     compensator : str, optional
         The velocity preset's compensator (default: local optimal).
 
@@ -153,7 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BuildError as error:
         print(f"build_fmu: {error}", file=sys.stderr)
         return 1
-    except ValueError as error:  # e.g. the velocity preset for n != 2
+    except ValueError as error:  # e.g. an invalid preset configuration
         print(f"build_fmu: {error}", file=sys.stderr)
         return 2
     return 0

@@ -157,8 +157,17 @@ def _indices(name: str) -> str:
 
 
 def _flatten_parameter(name: str, value: Any, variables: Mapping[str, Any]) -> dict[str, Any]:
-    """Expand a list (of lists) value onto ``name[i]`` / ``name[i,j]`` variables."""
-    if name in variables or not isinstance(value, list | tuple):
+    """Expand a list (of lists) value onto ``name[i]`` / ``name[i,j]`` variables.
+
+    A single value for a vector ``name[i]`` (one index) is the same value for every element,
+    e.g. ``torque_limit = 50.0`` for ``torque_limit[1]`` … ``torque_limit[n]``.
+    """
+    if name in variables:
+        return {name: value}
+    if not isinstance(value, list | tuple):
+        elements = _expand(name, variables)
+        if elements and all("," not in _indices(element) for element in elements):
+            return dict.fromkeys(elements, value)
         return {name: value}
     out: dict[str, Any] = {}
     for i, item in enumerate(value, start=1):

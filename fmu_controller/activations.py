@@ -12,7 +12,6 @@ is evaluated with :func:`scipy.special.expit`, which does not overflow for large
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +19,7 @@ from scipy.special import expit
 
 from fmu_controller.errors import ConfigurationError
 
-__all__ = ["ActivationParameters", "logistic", "phi", "saturation", "sigma"]
+__all__ = ["ActivationParameters", "bound_vector", "logistic", "phi", "saturation", "sigma"]
 
 
 def _positive_vector(name: str, value: object) -> np.ndarray:
@@ -98,11 +97,38 @@ def phi(x: np.ndarray, p: ActivationParameters) -> np.ndarray:
     return logistic(x, p) + p.c
 
 
-def saturation(u: np.ndarray, bound: float) -> np.ndarray:
-    """Element-wise saturation γ(u) of (3): u_i if |u_i| < bound, else bound·sign(u_i).
+def saturation(u: np.ndarray, bound: np.ndarray | float) -> np.ndarray:
+    """Element-wise saturation γ(u) of (3): u_i if |u_i| < b_i, else b_i·sign(u_i).
 
-    ``bound = math.inf`` means no saturation (γ(u) = u).
+    ``bound`` is one b for every channel or a vector of n; ``math.inf`` entries mean no
+    saturation of that channel (γ(u)_i = u_i; NaN stays NaN).
     """
-    if math.isinf(bound):
-        return np.asarray(u, dtype=float)
-    return np.clip(np.asarray(u, dtype=float), -bound, bound)
+    return np.clip(np.asarray(u, dtype=float), np.negative(bound), bound)
+
+
+def bound_vector(name: str, value: object, n: int) -> np.ndarray:
+    """Validate a per-channel bound (b of (3), an actuator limit): shape (n,), entries > 0.
+
+    A scalar means the same bound for every channel; ``math.inf`` means none. The array is
+    read-only.
+
+    Raises
+    ------
+    ConfigurationError
+        Naming ``name``, for a wrong length, a non-number, NaN or an entry ≤ 0.
+    """
+    if isinstance(value, bool | np.bool_):
+        raise ConfigurationError(name, f"must be a real number or a vector of {n}, got a bool")
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ConfigurationError(name, f"must be a real number or a vector of {n}") from exc
+    if array.ndim == 0:
+        array = np.full(n, float(array))
+    if array.shape != (n,):
+        raise ConfigurationError(name, f"must be one number or {n} entries, got {array.shape}")
+    for i, entry in enumerate(array.tolist(), start=1):
+        if not entry > 0.0:  # also NaN
+            raise ConfigurationError(name, f"must be > 0 (inf = none), got {entry:g} at entry {i}")
+    array.setflags(write=False)
+    return array

@@ -197,16 +197,17 @@ def feedback_linearization(
     return Linearization(u1=u1, w2phi_inverse=inverse, condition=condition)
 
 
-def apply_input_limits(gamma_u: np.ndarray, input_bound: float, torque_limit: float) -> np.ndarray:
+def apply_input_limits(
+    gamma_u: np.ndarray, input_bound: np.ndarray, torque_limit: np.ndarray
+) -> np.ndarray:
     """The applied input ``u`` for a desired ``γ(u)`` of (39): saturation (3), then actuator limit.
 
-    Inside ``|γ| < b`` the saturation (3) is the identity, so ``u = γ(u)``; outside, no ``u``
-    realises the desired value and the closest realisable one, ``b·sign``, is applied. The
-    actuator limit ``torque_limit`` clips the result (``inf`` = none).
+    Inside ``|γ_i| < b_i`` the saturation (3) is the identity, so ``u = γ(u)``; outside, no
+    ``u`` realises the desired value and the closest realisable one, ``b_i·sign``, is applied.
+    The actuator limit ``torque_limit_i`` clips the result. Both are per joint (vectors of n);
+    ``inf`` entries mean none.
     """
-    bound = min(input_bound, torque_limit)
-    if math.isinf(bound):
-        return gamma_u
+    bound = np.minimum(input_bound, torque_limit)
     return np.clip(gamma_u, -bound, bound)
 
 

@@ -199,7 +199,11 @@ class ControlResult:
     Attributes
     ----------
     u : numpy.ndarray
-        Applied input (after saturation (3) and the actuator limit).
+        Applied input (after saturation (3) and the actuator limit): what drives the plant,
+        and what the identifier learns from.
+    command : numpy.ndarray
+        The input asked for before the limits: γ(u) of (39), the PD law (87) or
+        ``u_excitation``.
     u1, u2 : numpy.ndarray
         U1 of (40) and U2 of the compensator (zeros for PD and in identify mode).
     delta_star : numpy.ndarray
@@ -213,6 +217,7 @@ class ControlResult:
     """
 
     u: np.ndarray
+    command: np.ndarray
     u1: np.ndarray
     u2: np.ndarray
     delta_star: np.ndarray
@@ -389,6 +394,7 @@ def compute_control(
     u = apply_input_limits(command, idc.input_bound, config.torque_limit)
     return ControlResult(
         u=u,
+        command=command,
         u1=u1,
         u2=u2,
         delta_star=delta_star,

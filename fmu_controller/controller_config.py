@@ -11,16 +11,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from dataclasses import dataclass, field
 from enum import IntEnum
 
 import numpy as np
 
+from fmu_controller.activations import bound_vector
 from fmu_controller.compensators import local_optimal_design, sliding_lyapunov_matrix
 from fmu_controller.control_law import InverseMethod
 from fmu_controller.errors import ConfigurationError
-from fmu_controller.identifier_config import IdentifierConfig, SingularWeightWarning
+from fmu_controller.identifier_config import IdentifierConfig
 
 __all__ = [
     "Compensator",
@@ -101,12 +101,12 @@ def _vector(name: str, value: object, size: int) -> np.ndarray:
     return array
 
 
-def _scalar(name: str, value: object, *, positive: bool, allow_inf: bool = False) -> float:
+def _scalar(name: str, value: object, *, positive: bool) -> float:
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
         raise ConfigurationError(name, f"must be a real number, got {value!r}") from exc
-    if math.isnan(number) or (math.isinf(number) and not allow_inf):
+    if not math.isfinite(number):
         raise ConfigurationError(name, f"must be finite, got {number!r}")
     if positive and not number > 0.0:
         raise ConfigurationError(name, f"must be > 0, got {number!r}")
@@ -175,8 +175,10 @@ class ControllerConfig:
     qp_on_input : bool
         False (default): (77) as printed, on ``U1 + U2``. True: on the applied
         ``γ(u) = U1 + [W2φ]⁻¹U2`` of (39), ``A0 (U1 + [W2φ]⁻¹U2) ≤ B0`` (e.g. torque bounds).
-    torque_limit : float
-        Actuator limit |u_i| ≤ torque_limit applied last (inf = none).
+    torque_limit : float or numpy.ndarray
+        Actuator limit per joint, |u_i| ≤ torque_limit_i, applied last (inf = none); a scalar
+        means the same limit for every joint. Stored as a read-only vector of n. The identifier
+        learns from the limited u, the torque that drives the plant.
     lambda_outer : numpy.ndarray
         Λ of the velocity-level outer loop (eigenvalues with positive real part).
     inverse_method, inverse_threshold
@@ -211,7 +213,7 @@ class ControllerConfig:
     k_local_optimal: float | None = None
     a0: np.ndarray | None = None
     b0: np.ndarray | None = None
-    torque_limit: float = math.inf
+    torque_limit: np.ndarray | float = math.inf
     lambda_outer: np.ndarray | None = None
     inverse_method: InverseMethod = InverseMethod.CUTOFF
     inverse_threshold: float = 1e-3
@@ -268,11 +270,7 @@ class ControllerConfig:
             set_(self, flag, bool(getattr(self, flag)))
         for name in ("boundary_layer", "disturbance_bound", "difference_interval"):
             set_(self, name, _scalar(name, getattr(self, name), positive=False))
-        set_(
-            self,
-            "torque_limit",
-            _scalar("torque_limit", self.torque_limit, positive=True, allow_inf=True),
-        )
+        set_(self, "torque_limit", bound_vector("torque_limit", self.torque_limit, n))
         set_(self, "k_local_optimal", self._normalised_k_local_optimal())
         a0 = np.zeros((0, n)) if self.a0 is None else self.a0
         set_(self, "a0", _matrix("a0", a0, None, n))
@@ -361,19 +359,22 @@ class ControllerConfig:
 
     @classmethod
     def paper(
-        cls, compensator: Compensator | int | str = Compensator.LOCAL_OPTIMAL, **changes: object
+        cls,
+        compensator: Compensator | int | str = Compensator.LOCAL_OPTIMAL,
+        n: int = 2,
+        **changes: object,
     ) -> ControllerConfig:
         """Section 4 of the paper, position level (x = θ).
 
-        IdentifierConfig.paper() (A = diag(−1.5, −1), W1⁰, W2⁰ of Section 4, r = 5, ...), PD
+        IdentifierConfig.paper(n) (A = diag(−1.5, −1), W1⁰, W2⁰ of Section 4, r = 5, ...), PD
         gains 10, 5 (87); (B) with τ = one sample (the paper's (89) actually uses the measured
         θ̇, i.e. (43)); (C) the printed (90) ``U2 = −10 sgn(θ − θ*)`` (k = 10, without P3⁻¹,
         no boundary layer); (D) Q4 = I/2, R4 = I/20 and the printed gain (92), k = 20.
-        No torque limit.
+        No torque limit. For n ≠ 2 the paper's weights do not exist: pass ``identifier``
+        (or :meth:`IdentifierConfig.paper` refuses, naming what to set).
         """
         compensator = _enum("compensator", Compensator, compensator)
         params: dict[str, object] = {
-            "identifier": IdentifierConfig.paper(),
             "compensator": compensator,
             "level": ControlLevel.POSITION,
             "mode": Mode.CONTROL,
@@ -383,6 +384,8 @@ class ControllerConfig:
             "k_local_optimal": 20.0,
         }
         params.update(changes)
+        if "identifier" not in params:
+            params["identifier"] = IdentifierConfig.paper(n)
         return cls(**params)  # type: ignore[arg-type]
 
     @classmethod
@@ -390,15 +393,23 @@ class ControllerConfig:
         cls,
         compensator: Compensator | int | str = Compensator.LOCAL_OPTIMAL,
         control_period: float = 1e-3,
+        n: int = 2,
         **changes: object,
     ) -> ControllerConfig:
         """Good velocity-level defaults per compensator (x = θ̇), measured in docs/controller.md.
 
-        The values (:data:`VELOCITY_DEFAULTS`) were tuned for a 1 ms control period. For a
-        coarser ``control_period`` T the sampled-data loop gain of (C), (D) and NONE, which is
-        proportional to T/‖W2φ‖, is kept by scaling their W2⁰ (and r) by T/1 ms — an empirical
-        rule that keeps them bounded up to 10 ms (with less accuracy, see the documentation).
-        Keyword ``changes`` override any field.
+        The values (:data:`VELOCITY_DEFAULTS`) were tuned on the paper's two-link arm for a
+        1 ms control period. For a coarser ``control_period`` T the sampled-data loop gain of
+        (C), (D) and NONE, which is proportional to T/‖W2φ‖, is kept by scaling their W2⁰ (and
+        r) by T/1 ms — an empirical rule that keeps them bounded up to 10 ms (with less
+        accuracy, see the documentation).
+
+        For any ``n`` every default is per joint: W1⁰ = 0, W2⁰ = s·I, r, A, Λ, K1P, K2P, Q4,
+        R4 and the gains are scalar·I (the paper's two channels repeated where they differ),
+        and ``torque_limit`` is the same for every joint. They are valid for any n but sized
+        for the two-link arm: W2⁰ (an estimate of M(θ)⁻¹), r, the gains and the torque limits
+        must be chosen for the arm. Keyword ``changes`` override any field, e.g.
+        ``torque_limit=[150, 150, 150, 28, 28, 28]``.
         """
         compensator = _enum("compensator", Compensator, compensator)
         period = _scalar("control_period", control_period, positive=True)
@@ -409,10 +420,7 @@ class ControllerConfig:
             factor = period / 1e-3
             identifier_changes["w2_0"] = factor * identifier_changes["w2_0"]
             identifier_changes["r"] = factor * identifier_changes["r"]
-        with warnings.catch_warnings():  # the paper's W2⁰ warns; the replaced one may not
-            warnings.simplefilter("ignore", SingularWeightWarning)
-            base = IdentifierConfig.paper()
-        identifier = dataclasses.replace(base, **identifier_changes)
+        identifier = IdentifierConfig.paper(n, **_per_joint(n, identifier_changes))
         params: dict[str, object] = {
             "identifier": identifier,
             "compensator": compensator,
@@ -424,40 +432,47 @@ class ControllerConfig:
         return cls(**params)  # type: ignore[arg-type]
 
 
-def _velocity_identifier(w2_scale: float, r: float, a: float | None = None) -> dict[str, object]:
-    changes: dict[str, object] = {"w1_0": np.zeros((2, 2)), "w2_0": w2_scale * np.eye(2), "r": r}
-    if a is not None:
-        changes["a_matrix"] = a * np.eye(2)
-    return changes
+def _per_joint(n: int, scalars: dict[str, float]) -> dict[str, object]:
+    """Identifier fields given as scalars, as n×n matrices: ``w1_0``, ``w2_0``, ``a_matrix``
+    are scalar·I, ``r`` stays a number."""
+    return {name: value if name == "r" else value * np.eye(n) for name, value in scalars.items()}
 
 
-#: Velocity-level defaults per compensator (n = 2), chosen from the closed-loop exploration of
-#: docs/scripts/explore_velocity_level.py (numbers in docs/controller.md). Common: W1⁰ = 0,
-#: Λ = 2·I, 50 N·m torque limit, the paper's activations, K1P = K2P = diag(5, 2), η = 0.1.
+#: Velocity-level defaults per compensator, chosen on the paper's two-link arm from the
+#: closed-loop exploration of docs/scripts/explore_velocity_level.py (numbers in
+#: docs/controller.md). Every entry is per joint: identifier scalars s mean s·I (``r`` is the
+#: projection radius), ``torque_limit`` is each joint's limit. Common: W1⁰ = 0, Λ = 2·I, a
+#: 50 N·m torque limit, the paper's activations, K1P = K2P = diag(5, 2, …), η = 0.1.
 #: (A)/(B) are incremental laws (docs §3) and need W2φ larger than the largest eigenvalue of the
-#: arm's M⁻¹ (≈ 65): W2⁰ = 60·I, with a fast A = −20·I.
+#: arm's M⁻¹ (≈ 65 for the two-link arm): W2⁰ = 60·I, with a fast A = −20·I.
 VELOCITY_DEFAULTS: dict[Compensator, dict[str, object]] = {
     Compensator.PD: {
-        "identifier": _velocity_identifier(1.0, 0.5),
+        "identifier": {"w1_0": 0.0, "w2_0": 1.0, "r": 0.5},
         "kp": 10.0,
         "kd": 5.0,
         "torque_limit": 50.0,
     },
-    Compensator.EXACT: {"identifier": _velocity_identifier(60.0, 5.0, -20.0), "torque_limit": 50.0},
+    Compensator.EXACT: {
+        "identifier": {"w1_0": 0.0, "w2_0": 60.0, "r": 5.0, "a_matrix": -20.0},
+        "torque_limit": 50.0,
+    },
     Compensator.APPROXIMATE: {
-        "identifier": _velocity_identifier(60.0, 5.0, -20.0),
+        "identifier": {"w1_0": 0.0, "w2_0": 60.0, "r": 5.0, "a_matrix": -20.0},
         "torque_limit": 50.0,
     },
     Compensator.SLIDING: {
-        "identifier": _velocity_identifier(1.0, 0.5),
+        "identifier": {"w1_0": 0.0, "w2_0": 1.0, "r": 0.5},
         "k_sliding": 5.0,
         "boundary_layer": 0.3,
         "torque_limit": 50.0,
     },
     Compensator.LOCAL_OPTIMAL: {
-        "identifier": _velocity_identifier(1.0, 0.5),
-        "r4": np.eye(2) / 40.0,
+        "identifier": {"w1_0": 0.0, "w2_0": 1.0, "r": 0.5},
+        "r4": 1.0 / 40.0,
         "torque_limit": 50.0,
     },
-    Compensator.NONE: {"identifier": _velocity_identifier(1.0, 0.5), "torque_limit": 50.0},
+    Compensator.NONE: {
+        "identifier": {"w1_0": 0.0, "w2_0": 1.0, "r": 0.5},
+        "torque_limit": 50.0,
+    },
 }

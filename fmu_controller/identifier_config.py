@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fmu_controller.activations import ActivationParameters
+from fmu_controller.activations import ActivationParameters, bound_vector
 from fmu_controller.errors import ConfigurationError
 
 __all__ = ["IdentifierConfig", "SingularWeightWarning"]
@@ -94,8 +94,9 @@ class IdentifierConfig:
         :class:`SingularWeightWarning` is issued when r ≥ σmin(W2⁰).
     w1_0, w2_0 : np.ndarray
         Initial (and, for W2, projection-centre) weights W1⁰, W2⁰, shape (n, n).
-    input_bound : float
-        Bound b of the saturation γ (3); ``math.inf`` = no saturation.
+    input_bound : float or np.ndarray
+        Bounds b_i of the saturation γ (3), one per channel (a scalar means the same for every
+        channel); ``math.inf`` = no saturation. Stored as a read-only vector of n.
     series_parallel : bool
         True: activations evaluated at the measured state, σ(x), φ(x) (84); False: parallel
         form σ(x̂), φ(x̂) (2).
@@ -114,7 +115,7 @@ class IdentifierConfig:
     r: float
     w1_0: np.ndarray
     w2_0: np.ndarray
-    input_bound: float
+    input_bound: np.ndarray | float
     series_parallel: bool
     substeps: int
     learning: bool = True
@@ -184,10 +185,7 @@ class IdentifierConfig:
             )
         setattr_(self, "r", r)
 
-        input_bound = _real("input_bound", self.input_bound)
-        if not input_bound > 0.0:
-            raise ConfigurationError("input_bound", f"must be > 0 (inf = none), got {input_bound}")
-        setattr_(self, "input_bound", input_bound)
+        setattr_(self, "input_bound", bound_vector("input_bound", self.input_bound, n))
 
         setattr_(self, "series_parallel", _flag("series_parallel", self.series_parallel))
         if (
@@ -220,26 +218,51 @@ class IdentifierConfig:
         return self._dead_zone_threshold
 
     @classmethod
-    def paper(cls) -> IdentifierConfig:
-        """The identifier of Section 4 (84).
+    def paper(cls, n: int = 2, **changes: object) -> IdentifierConfig:
+        """The identifier of Section 4 (84), for n = 2 as printed and channel by channel for n.
 
-        A = diag(−1.5, −1), a = b = 2, c = 1/2, W1⁰ = [[0.51, 3.8], [−2.3, 1.51]],
+        n = 2: A = diag(−1.5, −1), a = b = 2, c = 1/2, W1⁰ = [[0.51, 3.8], [−2.3, 1.51]],
         W2⁰ = [[3.12, −2.78], [5.52, −4.021]], η = 0.1, r = 5, K1P = K2P = diag(5, 2),
         Q0 = I, series-parallel (σ(x), φ(x)), no input saturation, one RK4 sub-step.
         Note that r = 5 ≥ σmin(W2⁰) ≈ 0.35 (W2⁰ is nearly singular), so this configuration
         issues a :class:`SingularWeightWarning`.
+
+        Other n: the per-channel settings repeat the paper's two channels (A = −diag(1.5, 1,
+        1.5, …), K1P = K2P = diag(5, 2, 5, …), a = b = 2, c = 1/2, η = 0.1, Q0 = I). The
+        weights W1⁰, W2⁰ and the radius r came from the paper's Remark-4 search on its own
+        two-link arm and do not generalise: for n ≠ 2 they must be given in ``changes``.
+        Keyword ``changes`` override any field.
+
+        Raises
+        ------
+        ConfigurationError
+            For n ≠ 2 without ``w1_0``, ``w2_0`` and ``r`` (naming the first one missing).
         """
-        return cls(
-            a_matrix=np.diag([-1.5, -1.0]),
-            activation=ActivationParameters.paper(2),
-            k1p=np.diag([5.0, 2.0]),
-            k2p=np.diag([5.0, 2.0]),
-            eta=0.1,
-            q0=np.eye(2),
-            r=5.0,
-            w1_0=np.array([[0.51, 3.8], [-2.3, 1.51]]),
-            w2_0=np.array([[3.12, -2.78], [5.52, -4.021]]),
-            input_bound=math.inf,
-            series_parallel=True,
-            substeps=1,
-        )
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise ConfigurationError("n", f"must be a positive integer, got {n!r}")
+        rates = np.diag(np.resize([5.0, 2.0], n))
+        fields: dict[str, object] = {
+            "a_matrix": np.diag(-np.resize([1.5, 1.0], n)),
+            "activation": ActivationParameters.paper(n),
+            "k1p": rates,
+            "k2p": rates,
+            "eta": 0.1,
+            "q0": np.eye(n),
+            "input_bound": math.inf,
+            "series_parallel": True,
+            "substeps": 1,
+        }
+        if n == 2:
+            fields["r"] = 5.0
+            fields["w1_0"] = np.array([[0.51, 3.8], [-2.3, 1.51]])
+            fields["w2_0"] = np.array([[3.12, -2.78], [5.52, -4.021]])
+        else:
+            for name in ("w1_0", "w2_0", "r"):
+                if name not in changes:
+                    raise ConfigurationError(
+                        name,
+                        f"the paper's W1⁰, W2⁰ and r (Section 4) are for n = 2: for n = {n} "
+                        "give w1_0, w2_0 and r (for example from the Remark-4 search)",
+                    )
+        fields.update(changes)
+        return cls(**fields)  # type: ignore[arg-type]

@@ -241,8 +241,6 @@ _INT_FIELDS = (
     "substeps",
 )
 _SCALAR_FIELDS = (
-    "input_bound",
-    "torque_limit",
     "r",
     "dead_zone_threshold",
     "boundary_layer",
@@ -267,6 +265,8 @@ _ARRAY_FIELDS = (
     "r4",
     "a0",
     "b0",
+    "input_bound",
+    "torque_limit",
 )
 
 
@@ -378,8 +378,6 @@ def design_arrays(config: ControllerConfig) -> tuple[dict[str, int], dict[str, f
         "substeps": int(idc.substeps),
     }
     scalars = {
-        "input_bound": float(idc.input_bound),
-        "torque_limit": float(config.torque_limit),
         "r": float(idc.r),
         "dead_zone_threshold": float(idc.dead_zone_threshold),
         "boundary_layer": float(config.boundary_layer),
@@ -404,6 +402,8 @@ def design_arrays(config: ControllerConfig) -> tuple[dict[str, int], dict[str, f
         "r4": config.r4,
         "a0": config.a0,
         "b0": config.b0,
+        "input_bound": idc.input_bound,
+        "torque_limit": config.torque_limit,
     }
     arrays = {k: np.ascontiguousarray(v, dtype=float) for k, v in values.items()}
     return ints, scalars, arrays

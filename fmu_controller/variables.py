@@ -209,7 +209,12 @@ def interface(n: int, m: int) -> list[Group]:
             "W2_0", "real", "parameter", mat, f"initial weight and projection centre W2⁰; {w2_unit}"
         ),
         Group(
-            "input_bound", "real", "parameter", (), "saturation bound of γ (3), inf = none", "N.m"
+            "input_bound",
+            "real",
+            "parameter",
+            v,
+            "saturation bound b_i of γ (3) per joint, inf = none",
+            "N.m",
         ),
         Group(
             "series_parallel",
@@ -279,7 +284,14 @@ def interface(n: int, m: int) -> list[Group]:
             (m,),
             "constraint bound B0 of (77); unit: N·m (that of U1 + U)",
         ),
-        Group("torque_limit", "real", "parameter", (), "actuator limit on |u|, inf = none", "N.m"),
+        Group(
+            "torque_limit",
+            "real",
+            "parameter",
+            v,
+            "actuator limit |u_i| <= torque_limit_i per joint, inf = none",
+            "N.m",
+        ),
         Group(
             "lambda_outer", "real", "parameter", mat, "outer-loop gain Λ (velocity level)", "1/s"
         ),
@@ -377,59 +389,34 @@ def default_configuration(n: int, preset: str = "paper", compensator: str | None
 
     ``preset="paper"``, n = 2: the paper's Section 4 configuration ``ControllerConfig.paper()``
     (local optimal compensator with the printed gain (92), W1⁰, W2⁰ of Remark 4, ...). Other n:
-    the same settings channel by channel (A = −diag(1.5, 1, 1.5, ...), K1P = K2P =
-    diag(5, 2, 5, ...), a = b = 2, c = 1/2, η = 0.1, Q0 = I) with W1⁰ = 0, W2⁰ = 3·I and r = 1
-    (the paper's weights exist for n = 2 only). ``preset="velocity"`` (n = 2 only): the
-    velocity-level defaults ``ControllerConfig.velocity_level(compensator)`` (``level = 1``;
-    compensator by name or number, default: local optimal).
+    the same settings channel by channel (``IdentifierConfig.paper(n)``: A = −diag(1.5, 1,
+    1.5, ...), K1P = K2P = diag(5, 2, 5, ...), a = b = 2, c = 1/2, η = 0.1, Q0 = I) with
+    W1⁰ = 0, W2⁰ = 3·I and r = 1 (the paper's weights exist for n = 2 only).
+    ``preset="velocity"``, any n: the velocity-level defaults
+    ``ControllerConfig.velocity_level(compensator, n=n)`` (``level = 1``, every default per
+    joint; compensator by name or number, default: local optimal).
 
     Raises
     ------
     ValueError
-        For an unknown preset, the velocity preset with n ≠ 2, or a compensator given to the
-        paper preset.
+        For an unknown preset or a compensator given to the paper preset.
     """
     if preset not in PRESETS:
         raise ValueError(f"preset: must be one of {', '.join(PRESETS)}, got {preset!r}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if preset == "velocity":
-            if n != 2:
-                raise ValueError(f"preset velocity: defined for n = 2 only, got n = {n}")
             if compensator is None:
-                return _controller.ControllerConfig.velocity_level()
-            return _controller.ControllerConfig.velocity_level(compensator)
+                return _controller.ControllerConfig.velocity_level(n=n)
+            return _controller.ControllerConfig.velocity_level(compensator, n=n)
         if compensator is not None:
             raise ValueError("compensator: only the velocity preset takes one")
         if n == 2:
             return _controller.ControllerConfig.paper()
-        pattern = np.resize(np.array([1.5, 1.0]), n)
-        rates = np.diag(np.resize(np.array([5.0, 2.0]), n))
-        identifier = _identifier_config.IdentifierConfig(
-            a_matrix=-np.diag(pattern),
-            activation=_activations.ActivationParameters.paper(n),
-            k1p=rates,
-            k2p=rates,
-            eta=0.1,
-            q0=np.eye(n),
-            r=1.0,
-            w1_0=np.zeros((n, n)),
-            w2_0=3.0 * np.eye(n),
-            input_bound=math.inf,
-            series_parallel=True,
-            substeps=1,
+        identifier = _identifier_config.IdentifierConfig.paper(
+            n, w1_0=np.zeros((n, n)), w2_0=3.0 * np.eye(n), r=1.0
         )
-        paper = _controller.ControllerConfig.paper()
-        return _controller.ControllerConfig(
-            identifier=identifier,
-            compensator=paper.compensator,
-            level=paper.level,
-            mode=paper.mode,
-            k_sliding=paper.k_sliding,
-            sliding_p3_inverse=paper.sliding_p3_inverse,
-            boundary_layer=paper.boundary_layer,
-            k_local_optimal=paper.k_local_optimal,
-        )
+        return _controller.ControllerConfig.paper(identifier=identifier)
 
 
 def _inverse_methods() -> list[Any]:

@@ -409,7 +409,7 @@ static NEUROFMU_INLINE int compensation(neurofmu_core *c, size_t n, const double
         double tau_used;
         /* dx̂/dt of (2)/(84) with the previous sample's input (the algebraic loop) */
         for (i = 0; i < n; ++i) {
-            v[i] = phi[i] * neurofmu_saturate(c->u_prev[i], c->input_bound);
+            v[i] = phi[i] * neurofmu_saturate(c->u_prev[i], c->input_bound[i]);
         }
         neurofmu_mat_vec(n, c->a_matrix, c->x_hat, dx_hat);
         neurofmu_mat_vec(n, c->w1, sigma, tmp);
@@ -456,7 +456,6 @@ static NEUROFMU_INLINE int compute_control(size_t n, neurofmu_core *c, const dou
     double *sigma = work + 3 * n, *phi = work + 4 * n, *tmp = work + 5 * n;
     double *command = work + 6 * n, *w2phi = work + 7 * n;
     double *rest = w2phi + n * n;
-    double bound;
     int status;
 
     out->qp_exitflag = 0;
@@ -524,9 +523,8 @@ static NEUROFMU_INLINE int compute_control(size_t n, neurofmu_core *c, const dou
         }
     }
     /* saturation (3) then the actuator limit: apply_input_limits */
-    bound = c->input_bound < c->torque_limit ? c->input_bound : c->torque_limit;
     for (i = 0; i < n; ++i) {
-        out->u[i] = isinf(bound) ? command[i] : neurofmu_saturate(command[i], bound);
+        out->u[i] = neurofmu_saturate(command[i], c->u_bound[i]); /* INFINITY: u = command */
     }
     return NEUROFMU_OK;
 }

@@ -54,7 +54,7 @@ static size_t scratch_count(size_t n, size_t m) {
 /* Doubles of everything but the scratch. */
 static size_t data_count(const neurofmu_sizes *s) {
     size_t n = s->n, nn = n * n, m = s->n_constraints;
-    size_t design = 12 * nn + 3 * n + m * n + m;
+    size_t design = 12 * nn + 6 * n + m * n + m;
     size_t state = 2 * n + 2 * nn + s->history_capacity * (n + 1);
     size_t step = (n + 2 * nn) + (5 * n + nn) + n + n; /* new state, control, zeros, x copy */
     size_t outputs = output_layout(n).count;
@@ -117,6 +117,9 @@ neurofmu_core *neurofmu_core_create(const neurofmu_sizes *sizes, neurofmu_alloca
     CARVE(r4, nn);
     CARVE(a0, m * n);
     CARVE(b0, m);
+    CARVE(input_bound, n);
+    CARVE(torque_limit, n);
+    CARVE(u_bound, n);
     CARVE(x_hat, n);
     CARVE(w1, nn);
     CARVE(w2, nn);
@@ -188,6 +191,25 @@ static int copy_array(neurofmu_core *c, const char *name, const double *from, si
     return NEUROFMU_OK;
 }
 
+/* n bounds > 0, INFINITY allowed (= none) */
+static int copy_bounds(neurofmu_core *c, const char *name, const double *from, size_t count,
+                       double *to) {
+    size_t i;
+    if (from == NULL) {
+        neurofmu_set_message(c, "design field %s: missing (NULL)", name);
+        return NEUROFMU_E_DESIGN;
+    }
+    for (i = 0; i < count; ++i) {
+        if (isnan(from[i]) || !(from[i] > 0.0)) {
+            neurofmu_set_message(c, "design field %s[%zu] = %g: must be > 0 (inf allowed)", name,
+                                 i, from[i]);
+            return NEUROFMU_E_DESIGN;
+        }
+    }
+    memcpy(to, from, count * sizeof(double));
+    return NEUROFMU_OK;
+}
+
 static int check_scalar(neurofmu_core *c, const char *name, double value, int strictly,
                         int allow_inf) {
     int ok = !isnan(value) && (allow_inf || isfinite(value)) &&
@@ -209,7 +231,7 @@ static int check_choice(neurofmu_core *c, const char *name, int value, int count
 }
 
 int neurofmu_core_configure(neurofmu_core *c, const neurofmu_design *d) {
-    size_t n, nn, m;
+    size_t i, n, nn, m;
     int status = NEUROFMU_OK;
     if (c == NULL) {
         return NEUROFMU_E_ARGUMENT;
@@ -237,8 +259,8 @@ int neurofmu_core_configure(neurofmu_core *c, const neurofmu_design *d) {
         c->configured = 0;
         return NEUROFMU_E_DESIGN;
     }
-    CHECK(check_scalar(c, "input_bound", d->input_bound, 1, 1));
-    CHECK(check_scalar(c, "torque_limit", d->torque_limit, 1, 1));
+    CHECK(copy_bounds(c, "input_bound", d->input_bound, n, c->input_bound));
+    CHECK(copy_bounds(c, "torque_limit", d->torque_limit, n, c->torque_limit));
     CHECK(check_scalar(c, "r", d->r, 1, 0));
     CHECK(check_scalar(c, "dead_zone_threshold", d->dead_zone_threshold, 0, 0));
     CHECK(check_scalar(c, "boundary_layer", d->boundary_layer, 0, 0));
@@ -274,8 +296,10 @@ int neurofmu_core_configure(neurofmu_core *c, const neurofmu_design *d) {
     c->uses_dx = d->identifier_uses_dx != 0;
     c->qp_on_input = d->qp_on_input != 0;
     c->substeps = d->substeps;
-    c->input_bound = d->input_bound;
-    c->torque_limit = d->torque_limit;
+    for (i = 0; i < n; ++i) { /* apply_input_limits: saturation (3), then the actuator */
+        c->u_bound[i] = c->input_bound[i] < c->torque_limit[i] ? c->input_bound[i]
+                                                               : c->torque_limit[i];
+    }
     c->r = d->r;
     c->dead_zone_threshold = d->dead_zone_threshold;
     c->boundary_layer = d->boundary_layer;

@@ -96,8 +96,6 @@ typedef struct {
     int qp_on_input;         /* (77) on γ(u) = U1 + [W2φ]⁻¹U2 instead of U1 + U2 */
     int substeps;            /* RK4 sub-steps per step, 1 … 10000 */
     /* scalars */
-    double input_bound;         /* b of the saturation γ (3), > 0, INFINITY = none */
-    double torque_limit;        /* |u_i| ≤ torque_limit, > 0, INFINITY = none */
     double r;                   /* projection radius (16), > 0 */
     double dead_zone_threshold; /* DERIVED: η / λmin(Q0) of (17), ≥ 0 */
     double boundary_layer;      /* ε of Remark 7, ≥ 0 (0 = sgn) */
@@ -116,6 +114,8 @@ typedef struct {
     const double *r4;           /* R4 of Ψ (72); m > 0 only (may be NULL when m = 0) */
     const double *a0;           /* A0 of (77), m×n; m > 0 only */
     const double *b0;           /* B0 of (77), m; m > 0 only */
+    const double *input_bound;  /* b_i of the saturation γ (3), n entries > 0, INFINITY = none */
+    const double *torque_limit; /* |u_i| ≤ torque_limit_i, n entries > 0, INFINITY = none */
 } neurofmu_design;
 
 /* ---- inputs and outputs: flat arrays ------------------------------------------------------- */

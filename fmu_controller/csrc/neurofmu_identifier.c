@@ -67,7 +67,7 @@ static NEUROFMU_INLINE void regressors(const neurofmu_core *c, size_t n, plant_t
     size_t i;
     neurofmu_activations(c, n, c->series_parallel ? p->x : x_hat, p->sigma, p->phi);
     for (i = 0; i < n; ++i) {
-        p->v[i] = p->phi[i] * neurofmu_saturate(p->u[i], c->input_bound); /* φ γ(u) */
+        p->v[i] = p->phi[i] * neurofmu_saturate(p->u[i], c->input_bound[i]); /* φ γ(u) */
     }
 }
 

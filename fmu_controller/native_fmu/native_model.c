@@ -86,10 +86,10 @@ static int check_choice(const double *v, size_t vr, const char *name, int count,
     return 0;
 }
 
-static int check_scalar(const double *v, size_t vr, const char *name, int positive, int allow_inf,
+static int check_scalar(const double *v, size_t vr, const char *name, int positive,
                         char *message, size_t size) {
     double x = v[vr];
-    if (isnan(x) || (isinf(x) && !allow_inf))
+    if (!isfinite(x))
         return say(message, size, "invalid parameter %s: must be finite, got %g", name, x);
     if (positive && !(x > 0.0))
         return say(message, size, "invalid parameter %s: must be > 0, got %g", name, x);
@@ -106,6 +106,18 @@ static int check_vector(const double *v, size_t vr, size_t count, const char *na
                        name);
         if (positive && !(v[vr + i] > 0.0))
             return say(message, size, "invalid parameter %s: every entry must be > 0", name);
+    }
+    return 0;
+}
+
+/* n bounds > 0 per joint, inf = none (input_bound, torque_limit: bound_vector in Python) */
+static int check_bounds(const double *v, size_t vr, const char *name, char *message,
+                        size_t size) {
+    for (size_t i = 0; i < NV_N; i++) {
+        if (isnan(v[vr + i]) || !(v[vr + i] > 0.0))
+            return say(message, size,
+                       "invalid parameter %s: must be > 0 (inf = none), got %g at entry %zu", name,
+                       v[vr + i], i + 1);
     }
     return 0;
 }
@@ -136,13 +148,11 @@ static int check_parameters(const double *v, char *message, size_t size) {
     CHECK(check_vector(v, NV_VR_W1_0, NN, "W1_0", 0, message, size));
     CHECK(check_vector(v, NV_VR_A0, NV_M * NV_N, "a0", 0, message, size));
     CHECK(check_vector(v, NV_VR_B0, NV_M, "b0", 0, message, size));
-    if (isnan(v[NV_VR_INPUT_BOUND]) || !(v[NV_VR_INPUT_BOUND] > 0.0))
-        return say(message, size, "invalid parameter input_bound: must be > 0 (inf = none), got %g",
-                   v[NV_VR_INPUT_BOUND]);
-    CHECK(check_scalar(v, NV_VR_TORQUE_LIMIT, "torque_limit", 1, 1, message, size));
-    CHECK(check_scalar(v, NV_VR_BOUNDARY_LAYER, "boundary_layer", 0, 0, message, size));
-    CHECK(check_scalar(v, NV_VR_DIFFERENCE_INTERVAL, "difference_interval", 0, 0, message, size));
-    CHECK(check_scalar(v, NV_VR_INVERSE_THRESHOLD, "inverse_threshold", 1, 0, message, size));
+    CHECK(check_bounds(v, NV_VR_INPUT_BOUND, "input_bound", message, size));
+    CHECK(check_bounds(v, NV_VR_TORQUE_LIMIT, "torque_limit", message, size));
+    CHECK(check_scalar(v, NV_VR_BOUNDARY_LAYER, "boundary_layer", 0, message, size));
+    CHECK(check_scalar(v, NV_VR_DIFFERENCE_INTERVAL, "difference_interval", 0, message, size));
+    CHECK(check_scalar(v, NV_VR_INVERSE_THRESHOLD, "inverse_threshold", 1, message, size));
     if (NV_M > 0 && !neurofmu_core_has_qp())
         return say(message, size, "invalid parameter n_constraints: this build has no QP solver "
                                   "for the constraints of (77)");
@@ -206,8 +216,8 @@ static int configure(NativeModel *model, const double *v, size_t capacity, neuro
     d.identifier_uses_dx = v[NV_VR_IDENTIFIER_USES_DX] != 0.0;
     d.qp_on_input = v[NV_VR_QP_ON_INPUT] != 0.0;
     d.substeps = (int)v[NV_VR_SUBSTEPS];
-    d.input_bound = v[NV_VR_INPUT_BOUND];
-    d.torque_limit = v[NV_VR_TORQUE_LIMIT];
+    d.input_bound = &v[NV_VR_INPUT_BOUND];
+    d.torque_limit = &v[NV_VR_TORQUE_LIMIT];
     d.r = p.r;
     d.dead_zone_threshold = derived.dead_zone_threshold;
     d.boundary_layer = v[NV_VR_BOUNDARY_LAYER];

@@ -127,3 +127,21 @@ def test_unknown_variables_are_named(lag_loop, test_fmus):
         Master(bad)
     with pytest.raises(ScenarioError, match=r"components\.plant\.parameters\.zz"):
         run_system(System([Component("plant", test_fmus["lag"], {"zz": 1.0})]), 1.0, H)
+
+
+def test_one_value_for_a_vector_parameter_sets_every_element():
+    """``torque_limit = 50.0`` in a scenario means the same limit on every joint; a list sets
+    them one by one; a matrix is not guessed from one number."""
+    from cosim.master import _flatten_parameter
+
+    variables = dict.fromkeys(["torque_limit[1]", "torque_limit[2]", "A[1,1]", "A[2,2]", "eta"])
+    assert _flatten_parameter("torque_limit", 50.0, variables) == {
+        "torque_limit[1]": 50.0,
+        "torque_limit[2]": 50.0,
+    }
+    assert _flatten_parameter("torque_limit", [150.0, 28.0], variables) == {
+        "torque_limit[1]": 150.0,
+        "torque_limit[2]": 28.0,
+    }
+    assert _flatten_parameter("eta", 0.1, variables) == {"eta": 0.1}
+    assert _flatten_parameter("A", -1.0, variables) == {"A": -1.0}  # then "has no variable 'A'"

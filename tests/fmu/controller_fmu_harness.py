@@ -92,8 +92,10 @@ class Controller:
         return 0
 
     def set(self, values: Mapping[str, float | int | bool]) -> int:
+        """Set variables by name; a scalar for a vector group (``torque_limit``) sets every
+        element, as in scenario files."""
         by_type: dict[str, tuple[list[int], list]] = {}
-        for name, value in values.items():
+        for name, value in self._elements(values):
             refs, vals = by_type.setdefault(self.u.types[name], ([], []))
             refs.append(self.u.vr[name])
             vals.append(value)
@@ -102,6 +104,17 @@ class Controller:
             for kind, (refs, vals) in by_type.items()
         ]
         return max(statuses, default=0)
+
+    def _elements(self, values: Mapping[str, float | int | bool]) -> list[tuple[str, object]]:
+        out = []
+        for name, value in values.items():
+            elements = (
+                [name]
+                if name in self.u.vr
+                else [v for v in self.u.vr if v.startswith(f"{name}[") and "," not in v]
+            )
+            out += [(element, value) for element in elements or [name]]
+        return out
 
     def set_vector(self, name: str, values) -> None:
         self.set({f"{name}[{i + 1}]": float(v) for i, v in enumerate(values)})

@@ -40,8 +40,8 @@ PAPER_DEFAULTS = {
     "k_local_optimal": 20.0,  # (92)
     "q4": 0.5 * np.eye(2),  # Q = 1/2 of Section 4 (D)
     "r4": np.eye(2) / 20.0,  # R = 1/20 of Section 4 (D)
-    "input_bound": math.inf,
-    "torque_limit": math.inf,
+    "input_bound": np.full(2, math.inf),
+    "torque_limit": np.full(2, math.inf),
 }
 
 OK, ERROR = 0, 3  # fmi2Status
@@ -84,12 +84,11 @@ def expected_interface(n: int, m: int) -> dict[str, list[str]]:
     parameters = []
     for p in ("A", "K1P", "K2P", "Q0", "W1_0", "W2_0", "kp", "kd", "q4", "r4", "lambda_outer"):
         parameters += names(p, mat)
-    for p in ("act_a", "act_b", "act_c"):
+    for p in ("act_a", "act_b", "act_c", "input_bound", "torque_limit"):
         parameters += names(p, v)
     parameters += [
         "eta",
         "r",
-        "input_bound",
         "series_parallel",
         "substeps",
         "learning",
@@ -100,7 +99,6 @@ def expected_interface(n: int, m: int) -> dict[str, list[str]]:
         "boundary_layer",
         "difference_interval",
         "k_local_optimal",
-        "torque_limit",
     ]
     parameters += names("a0", (m, n)) + names("b0", (m,))
     return {"input": inputs, "output": outputs, "parameter": parameters}
@@ -275,12 +273,18 @@ def test_identify_mode_applies_the_excitation(unpacked: Unpacked):
             assert c.vector("u").tolist() == [7.0 * math.sin(t), 0.0]
 
 
-def test_torque_limit_clips_the_control(unpacked: Unpacked):
+@pytest.mark.parametrize(
+    "limits",
+    [{"torque_limit": 2.0}, {"torque_limit[1]": 2.0, "torque_limit[2]": 0.5}],
+    ids=["one for every joint", "per joint"],
+)
+def test_torque_limit_clips_the_control_joint_by_joint(unpacked: Unpacked, limits):
+    bound = np.array([limits.get("torque_limit[1]", 2.0), limits.get("torque_limit[2]", 2.0)])
     with controller(unpacked) as c:
-        c.initialize({"compensator": PD, "torque_limit": 2.0}, initial_inputs())
-        np.testing.assert_array_equal(
-            c.vector("u"), np.clip(-10.0 * (X0 - XREF) - 5.0 * (DX0 - DXREF), -2.0, 2.0)
-        )
+        c.initialize({"compensator": PD, **limits}, initial_inputs())
+        pd = -10.0 * (X0 - XREF) - 5.0 * (DX0 - DXREF)
+        assert np.all(np.abs(pd) > bound)  # both joints limited
+        np.testing.assert_array_equal(c.vector("u"), np.clip(pd, -bound, bound))
 
 
 def test_start_values_are_the_outputs_after_default_initialization(unpacked: Unpacked):

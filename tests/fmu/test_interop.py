@@ -24,10 +24,11 @@ H = 0.01
 STEPS = 300
 STEP_NS = round(H * 1e9)
 
+LIMITS = {"torque_limit[1]": 20.0, "torque_limit[2]": 20.0}  # per joint
 CONFIGURATIONS = {
     "identify": {"mode": 0},
-    "sliding": {"compensator": 3, "torque_limit": 20.0, "k_sliding": 5.0},
-    "approximate": {"compensator": 2, "torque_limit": 20.0, "eta": 0.05},
+    "sliding": {"compensator": 3, **LIMITS, "k_sliding": 5.0},
+    "approximate": {"compensator": 2, **LIMITS, "eta": 0.05},
 }
 
 

@@ -102,6 +102,13 @@ SCENARIOS = {
     "local optimal LQ": {"compensator": LOCAL_OPTIMAL, "k_local_optimal": -1.0},
     "none, velocity level": {"compensator": NONE, "level": 1},
     "sliding, velocity level": {"compensator": SLIDING, "level": 1},
+    # per-joint limits that act: joint 2 saturated by γ (3), joint 1 by the actuator limit
+    "per-joint limits": {
+        "compensator": SLIDING,
+        "torque_limit[1]": 1.0,
+        "torque_limit[2]": 20.0,
+        "input_bound[2]": 0.2,
+    },
 }
 
 
@@ -338,6 +345,10 @@ def test_a_state_with_invalid_parameters_is_refused_atomically(unpacked_native: 
         ({"K1P[1,2]": -9.0, "K1P[2,1]": 9.0}, "invalid parameter K1P"),
         ({"r": 1e3}, "invalid parameter r"),
         ({"input_bound": 0.0}, "invalid parameter input_bound"),
+        (
+            {"torque_limit[2]": -1.0},
+            "invalid parameter torque_limit: must be > 0 (inf = none), got -1 at entry 2",
+        ),
         (
             {"k_local_optimal": -1.0, "A[1,2]": 2.0},
             "infeasible design: Riccati (70) has no symmetric positive-definite solution",

@@ -47,11 +47,40 @@ def test_the_velocity_preset_sets_both_fmus_defaults_to_velocity_level(velocity_
     assert float(starts["r"]) == ident.r
 
 
+@pytest.fixture(scope="module")
+def velocity_dist_n6(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Both controller FMUs as a UR5 user builds them: ``--n 6 --preset velocity
+    --compensator exact``."""
+    import build_fmu
+
+    dist = tmp_path_factory.mktemp("dist-velocity-n6")
+    argv = ["--dist", str(dist), "--n", "6", "--preset", "velocity", "--compensator", "exact"]
+    assert build_fmu.main([*argv, "--only", "controller", "--only", "native"]) == 0
+    return dist
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("name", ["NeuroController.fmu", "NeuroControllerNative.fmu"])
+def test_the_velocity_preset_at_n_6_passes_the_strict_gate_with_per_joint_defaults(
+    velocity_dist_n6, name
+):
+    from cosim.validation import Options, validate_fmu
+
+    fmu = velocity_dist_n6 / name
+    expected = ControllerConfig.velocity_level(Compensator.EXACT, n=6)
+    starts = _starts(fmu)
+    assert int(starts["n"]) == 6
+    assert int(starts["compensator"]) == Compensator.EXACT
+    for i in range(1, 7):
+        assert float(starts[f"torque_limit[{i}]"]) == expected.torque_limit[i - 1] == 50.0
+        assert float(starts[f"W2_0[{i},{i}]"]) == expected.identifier.w2_0[i - 1, i - 1]
+    report = validate_fmu(fmu, options=Options(policy="strict"), jobs=2)
+    assert [f"{r.name}: {r.detail}" for r in report.results if not r.passed] == []
+
+
 def test_a_bad_preset_is_refused_at_build_time(tmp_path, capsys):
     import build_fmu
 
-    assert build_fmu.main(["--dist", str(tmp_path), "--preset", "velocity", "--n", "3"]) == 2
-    assert "n = 2 only" in capsys.readouterr().err
     assert build_fmu.main(["--dist", str(tmp_path), "--compensator", "sliding"]) == 2
     assert "--preset velocity" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())

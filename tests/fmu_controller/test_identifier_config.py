@@ -34,7 +34,7 @@ def test_paper_configuration_section_4() -> None:
     np.testing.assert_array_equal(config.w2_0, [[3.12, -2.78], [5.52, -4.021]])
     assert config.series_parallel
     assert config.learning
-    assert math.isinf(config.input_bound)
+    assert np.all(np.isinf(config.input_bound))
     assert config.dead_zone_threshold == pytest.approx(0.1)  # η / λmin(I)
 
 
@@ -108,7 +108,7 @@ BAD_VALUES = [
     ("w2_0", np.array([[math.inf, 0.0], [0.0, 1.0]]), "finite"),
     ("input_bound", 0.0, "> 0"),
     ("input_bound", -math.inf, "> 0"),
-    ("input_bound", NAN, "NaN"),
+    ("input_bound", NAN, "> 0"),
     ("series_parallel", 1, "bool"),
     ("substeps", 0, "[1, 10000]"),
     ("substeps", 10**400, "[1, 10000]"),

@@ -258,6 +258,28 @@ def test_native_core_equals_the_reference_for_each_option(lib, name):
     assert _run_both(lib, _config(n, compensator, level, **changes), 1_500, seed=7) > 0
 
 
+#: per-joint limits at n = 6 that the signals of _signals drive into saturation: a UR5-like
+#: torque limit (strong joints, weak wrist) and an input bound γ (3) on two other joints
+PER_JOINT_LIMITS = {
+    "torque_limit": [20.0, 20.0, 20.0, 1.0, 1.0, 1.0],
+    "identifier": {"input_bound": [math.inf, 1.5, math.inf, math.inf, 0.8, math.inf]},
+}
+
+
+@pytest.mark.parametrize("compensator", [C.PD, C.EXACT, C.SLIDING, C.LOCAL_OPTIMAL])
+def test_native_core_equals_the_reference_with_per_joint_limits_active_at_n_6(lib, compensator):
+    config = _config(6, compensator, VEL, **PER_JOINT_LIMITS)
+    assert _run_both(lib, config, 1_500, seed=11) == 1_500
+    core = NativeCore(config, lib)  # the limits were active, joint by joint
+    signals = _signals(6, 1_500, 11)
+    core.reset(signals[0, :6] + 0.05)
+    u = np.array([core.step(row.tolist(), DT)[:6] for row in signals])
+    bound = np.minimum(config.torque_limit, config.identifier.input_bound)
+    assert np.all(np.abs(u) <= bound)
+    limited = [1, 3, 4, 5]  # the joints whose bound is below what the signals ask for
+    assert np.all((np.abs(u) == bound)[:, limited].any(axis=0)), "a limit never acted"
+
+
 @pytest.mark.parametrize(("n", "qp_on_input"), [(2, False), (3, True)])
 def test_native_core_solves_the_constrained_qp_77_like_the_reference(lib, n, qp_on_input):
     if not lib.neurofmu_core_has_qp():
@@ -487,15 +509,16 @@ _SANITIZER_DRIVER = textwrap.dedent(
         double W2[9] = {2, 0.1, 0, 0, 2, 0.2, 0.1, 0, 2}, Z[9] = {0};
         double act_a[3] = {2, 2, 2}, act_b[3] = {2, 2, 2}, act_c[3] = {0.5, 0.5, 0.5};
         double a0[6] = {1, 0, 0, 0, 1, 0}, b0[2] = {0.5, 0.5};
+        double bound[3] = {INFINITY, 3.0, INFINITY}, limit[3] = {20.0, 5.0, INFINITY};
         double in[21], out[64], state[256];
         for (comp = 0; comp < 6; ++comp) {
             for (level = 0; level < 2; ++level) {
                 neurofmu_sizes sizes = {n, comp == 4 && neurofmu_core_has_qp() ? m : 0, 4};
                 neurofmu_core *c = neurofmu_core_create(&sizes, NULL, NULL, &status);
                 neurofmu_design d = {1, comp, level, comp % 3, 1, 1, level, 1, 2,
-                                     INFINITY, 20.0, 0.5, 0.01, 0.05, 0.002, 1e-3,
+                                     0.5, 0.01, 0.05, 0.002, 1e-3,
                                      A, act_a, act_b, act_c, I, I, Z, W2, I, I, I, I, I, I,
-                                     I, a0, b0};
+                                     I, a0, b0, bound, limit};
                 if (c == NULL || neurofmu_core_configure(c, &d) != NEUROFMU_OK) {
                     fprintf(stderr, "configure: %s\n", neurofmu_core_message(c));
                     return 1;
