@@ -210,12 +210,14 @@ def platform_folder() -> tuple[str, str]:
     raise PlantBuildError(f"no C build recipe for platform {sys.platform!r} (Linux and macOS only)")
 
 
-def compile_library(workdir: Path, output: Path) -> None:
-    """Compile ``workdir/twolinkrobot.c`` (with its headers beside it) into ``output``."""
+def compile_library(
+    workdir: Path, output: Path, sources: tuple[str, ...] = ("twolinkrobot.c",)
+) -> None:
+    """Compile ``sources`` of ``workdir`` (with their headers beside them) into ``output``."""
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not compiler:
         raise PlantBuildError("no C compiler found (set $CC or install cc/gcc)")
-    command = [compiler, *CFLAGS, "-o", str(output), "twolinkrobot.c", "-lm"]
+    command = [compiler, *CFLAGS, "-o", str(output), *sources, "-lm"]
     result = subprocess.run(command, cwd=workdir, capture_output=True, text=True, check=False)
     if result.returncode != 0:
         raise PlantBuildError(f"{' '.join(command)} failed:\n{result.stderr}")
