@@ -6,6 +6,7 @@ a baseline measured in the same run, so figures from a noisy machine stay compar
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import sys
 from pathlib import Path
@@ -16,7 +17,18 @@ def main(argv: list[str]) -> int:
     available = sorted(
         p.stem.removeprefix("bench_") for p in Path(__file__).parent.glob("bench_*.py")
     )
-    selected = argv or available
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks",
+        description="Speed measurements, each printed with ratios against a baseline measured "
+        "in the same run (build the FMUs first: python build_fmu.py).",
+    )
+    parser.add_argument(
+        "names",
+        nargs="*",
+        metavar="NAME",
+        help=f"benchmarks to run (default: all): {', '.join(available)}",
+    )
+    selected = parser.parse_args(argv).names or available
     unknown = [name for name in selected if name not in available]
     if unknown:
         print(f"benchmarks: unknown benchmark {unknown[0]!r}; available: {', '.join(available)}")

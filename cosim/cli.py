@@ -87,11 +87,12 @@ def _cmd_info(args: argparse.Namespace) -> int:
     import zipfile
 
     try:
-        print(describe(path))
+        text = describe(path)
     except (zipfile.BadZipFile, KeyError) as error:
         return _fail(f"{path}: not a readable FMU ({error})")
     except Exception as error:  # fmpy's reader: a malformed modelDescription.xml
         return _fail(f"{path}: not a readable FMU: {str(error).splitlines()[0]}")
+    print(text)  # a reader that leaves early (`| head`) ends in main's BrokenPipeError
     return 0
 
 
@@ -356,7 +357,7 @@ def _estimated_steps(scenario: object) -> float:
 
 EXAMPLES = """\
 examples:
-  neurofmu build                                  # dist/NeuroController.fmu + dist/TwoLinkRobot.fmu
+  neurofmu build                                  # three FMUs into dist/: two controllers, robot
   neurofmu list                                   # the scenarios of Section 4
   neurofmu run pd_b --stop-time 100               # results/pd_b.csv + .json
   neurofmu run neuro_d --set plant.D=2            # override a parameter
@@ -570,7 +571,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
+        return 0
     except Exception as error:  # one line; NEUROFMU_DEBUG=1 shows the traceback
         import os
 

@@ -75,3 +75,15 @@ def test_readme_and_fmu_docs_show_the_robot_preset_and_its_wiring():
             assert symbol in text, (doc, symbol)
     readme = (ROOT / "README.md").read_text()
     assert "components.plant.fmu=" in readme  # running it against your own plant FMU
+
+
+def test_what_the_readme_commands_write_is_ignored_by_git():
+    """`build_fmu.py --dist dist-velocity`, `--dist dist-n3` and `validate --junit report.xml`
+    (the README's commands) leave nothing untracked."""
+    import subprocess
+
+    ignored = subprocess.run(
+        ["git", "check-ignore", "--no-index", "dist-velocity/x.fmu", "dist-n3/x.fmu", "report.xml"],
+        cwd=ROOT, capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert ignored.stdout.split() == ["dist-velocity/x.fmu", "dist-n3/x.fmu", "report.xml"]

@@ -373,3 +373,40 @@ def test_the_readme_command_runs_the_controller_against_another_plant_fmu(
     assert main([*args, "--no-progress"]) == 0
     meta = json.loads((tmp_path / "r" / "velocity.json").read_text())
     assert meta["components"]["plant"]["path"] == str(other)
+
+
+def test_the_top_level_help_says_build_makes_all_three_fmus():
+    help_text = build_parser().format_help()
+    line = next(x for x in help_text.splitlines() if x.strip().startswith("neurofmu build "))
+    assert "three FMUs" in line
+
+
+@pytest.mark.timeout(120)
+def test_info_into_a_reader_that_leaves_early_ends_quietly_with_exit_0(controller_fmu):
+    """`neurofmu info X.fmu | head -1`: the reader closes the pipe before the table is written."""
+    import subprocess
+    import sys
+
+    process = subprocess.Popen(
+        [sys.executable, "-m", "cosim.cli", "info", str(controller_fmu)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    process.stdout.close()  # the reader is gone before anything was written
+    _, stderr = process.communicate(timeout=100)
+    assert process.returncode == 0
+    assert stderr == b""
+
+
+@pytest.mark.timeout(120)
+def test_the_benchmarks_runner_has_a_help_that_lists_them():
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-m", "benchmarks", "--help"],
+        capture_output=True, text=True, timeout=100, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "usage: python -m benchmarks" in done.stdout
+    assert "controller_fmu" in done.stdout  # the available names
