@@ -400,12 +400,17 @@ def non_finite_inputs(ctx: CheckContext) -> Outcome:
 @register(
     "smoke-run",
     "behaviour",
-    "the default experiment runs (OK statuses; non-finite outputs: policy)",
+    "the default experiment runs (OK statuses, finite outputs from finite inputs)",
     clause="FMI 2.0 §4.2.2 (fmi2DoStep returns fmi2OK for a completed step) over the experiment "
     "of §2.2.5 (DefaultExperiment)",
 )
 def smoke_run(ctx: CheckContext) -> Outcome:
-    """Run the default experiment (at most ``max_steps`` steps): OK statuses, finite outputs."""
+    """Run the default experiment (at most ``max_steps`` steps): OK statuses, finite outputs.
+
+    A non-finite output from finite inputs, while every step returned fmi2OK, fails: the FMU
+    called a step OK whose result is unusable. With a non-finite input value it may be that
+    value passed through, which is legal: then it is a policy finding.
+    """
     fut = ctx.fmu_under_test()
     n = _steps(fut, ctx.options.max_steps)
     instance, trajectory = _started(fut)
@@ -419,8 +424,9 @@ def smoke_run(ctx: CheckContext) -> Outcome:
         raise CheckFailure(
             f"{trajectory.names[j]} is {float(values[k, j])!r} at "
             f"t={fmt_time(trajectory.times[k])} ({int(bad.sum())} non-finite samples in "
-            f"{len(signals)} outputs: {', '.join(signals[:6])})",
-            policy=True,
+            f"{len(signals)} outputs: {', '.join(signals[:6])})"
+            + ("" if fut.drive.finite else "; an input is non-finite (passed through?)"),
+            policy=not fut.drive.finite,
         )
     return Outcome.ok(
         f"{len(trajectory.times) - 1} steps of {fmt_time(fut.step_size)} s to "
@@ -459,7 +465,11 @@ def variable_step(ctx: CheckContext) -> Outcome:
     instance.close()
     values = trajectory.array()
     if not np.isfinite(values).all():
-        raise CheckFailure("non-finite outputs with varying communication step sizes", policy=True)
+        raise CheckFailure(
+            "non-finite outputs with varying communication step sizes"
+            + ("" if fut.drive.finite else "; an input is non-finite (passed through?)"),
+            policy=not fut.drive.finite,  # as smoke-run: from finite inputs it is a defect
+        )
     return Outcome.ok(
         f"{n} steps with sizes h/4 … 2h (h={fmt_time(h)} s): OK, outputs finite"
         + _ended(instance.ended)

@@ -221,6 +221,13 @@ class Drive:
     times: np.ndarray | None = None
     table: np.ndarray | None = None
 
+    @property
+    def finite(self) -> bool:
+        """True when every value the inputs take is finite (then a non-finite output is the
+        FMU's own making, not a value passed through)."""
+        values = self.start if self.table is None else self.table
+        return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
+
     def at(self, t: float) -> list[float]:
         """Input values at time ``t``."""
         if self.times is None or self.table is None:

@@ -62,7 +62,8 @@ def test_sound_fmu_passes_every_check(test_fmu_reports):
     ("defect", "expected", "phrase"),
     [
         ("state_liar", {"state-get-set": "fail", "state-serialize": "fail"}, "=true is a lie"),
-        ("nan_output", {"smoke-run": "warn", "variable-step": "warn"}, "non-finite"),
+        # NaN from finite inputs while stepping fmi2OK: a defect (smoke-run), not a policy
+        ("nan_output", {"smoke-run": "fail", "variable-step": "fail"}, "non-finite"),
         ("missing_unit", {"units": "warn"}, "damping"),
     ],
 )
@@ -77,7 +78,7 @@ def test_broken_fmu_fails_exactly_the_right_checks(test_fmu_reports, defect, exp
 
 @pytest.mark.parametrize(
     ("defect", "checks"),
-    [("nan_output", ["smoke-run", "variable-step"]), ("missing_unit", ["units"])],
+    [("missing_unit", ["units"])],
 )
 def test_policy_findings_fail_with_policy_strict(test_fmus, defect, checks):
     report = validate_fmu(test_fmus[defect], checks, Options(policy="strict"), jobs=2)

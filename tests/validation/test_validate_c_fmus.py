@@ -7,6 +7,7 @@ feed-through without units that passes NaN on (Feedthrough). See ``c_test_fmus.p
 
 from __future__ import annotations
 
+import c_test_fmus
 import pytest
 
 from cosim.validation import FmuReport, Options, validate_fmu
@@ -202,3 +203,17 @@ def test_a_model_structure_omitting_an_output_fails_in_fmpy_and_our_check(c_fmus
     assert report.result("model-structure").detail == (
         "1 problem(s): Outputs omits the output(s) y"
     )
+
+
+def test_a_non_finite_input_passed_through_stays_a_policy_finding(c_fmus, tmp_path):
+    """The feedthrough variant (y = u) driven with u = NaN from its reference inputs: the NaN
+    output is the input passed on, which FMI allows — smoke-run only warns, naming the input."""
+    fmu = c_fmus["feedthrough"]
+    model = c_test_fmus.model_identifier("feedthrough")
+    folder = tmp_path / "ref" / model
+    folder.mkdir(parents=True)
+    (folder / f"{model}_in.csv").write_text('"time","u"\n0.0,nan\n10.0,nan\n')
+    report = validate_fmu(fmu, ["smoke-run"], Options(reference=str(tmp_path / "ref")), jobs=1)
+    result = report.result("smoke-run")
+    assert result.verdict == "warn", result.detail
+    assert "an input is non-finite" in result.detail
