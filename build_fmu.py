@@ -7,6 +7,7 @@ Usage::
     python build_fmu.py --n 3 --only controller --dist out/
     python build_fmu.py --only native        # NeuroControllerNative.fmu alone (no Python in it)
     python build_fmu.py --n-constraints 4   # controller with QP constraint rows a0[k,j], b0[k] (77)
+    python build_fmu.py --plant plant_models/robots/ur5.urdf   # dist/ur5.fmu, a serial-arm plant
 
 The build is idempotent: re-running overwrites the FMUs with identical content. Any problem
 reported by ``fmpy.validation.validate_fmu`` fails the build with a non-zero exit code.
@@ -44,6 +45,7 @@ def build(
     n_constraints: int | None = None,
     preset: str = "paper",
     compensator: str | None = None,
+    plants: Sequence[Path] = (),
 ) -> list[Path]:
     """Build the requested FMUs into ``dist`` and validate them.
 
@@ -64,6 +66,8 @@ def build(
         (any n; every default per joint).
     compensator : str, optional
         The velocity preset's compensator (default: local optimal).
+    plants : sequence of Path
+        URDF files: one serial-arm plant FMU ``<robot>.fmu`` each (n fixed by the URDF).
 
     Returns
     -------
@@ -80,6 +84,15 @@ def build(
         from plant_models.build import build_plant_fmu
 
         built.append(build_plant_fmu(dist))
+    if plants:
+        from plant_models.build import build_arm_fmu
+        from plant_models.urdf import UrdfError
+
+        for urdf in plants:
+            try:
+                built.append(build_arm_fmu(urdf, dist))
+            except UrdfError as error:
+                raise ValueError(f"--plant {urdf}: {error}") from error
     if "controller" in only:
         from fmu_controller.build import build_controller_fmu
 
@@ -116,6 +129,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--only", choices=TARGETS, action="append", help="build only this FMU (repeatable)"
     )
     parser.add_argument(
+        "--plant",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="URDF",
+        help="build a serial-arm plant FMU <robot>.fmu from this URDF (repeatable); alone, only "
+        "the arm is built (add --only to build others too)",
+    )
+    parser.add_argument(
         "--preset",
         choices=PRESETS,
         default="paper",
@@ -141,7 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("build_fmu: --compensator: only with --preset velocity", file=sys.stderr)
         return 2
     try:
-        targets = args.only or TARGETS
+        targets = args.only or (() if args.plant else TARGETS)
         for fmu in build(
             args.dist,
             n=args.n,
@@ -149,6 +171,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             n_constraints=args.n_constraints,
             preset=args.preset,
             compensator=args.compensator,
+            plants=args.plant,
         ):
             print(f"built and validated {fmu}")
     except BuildError as error:

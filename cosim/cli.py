@@ -60,6 +60,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
     argv += ["--preset", args.preset]
     if args.compensator is not None:
         argv += ["--compensator", args.compensator]
+    argv += [a for urdf in args.plant for a in ("--plant", str(urdf))]
     return build_fmu.main(argv)
 
 
@@ -441,6 +442,14 @@ def build_parser() -> argparse.ArgumentParser:
         choices=COMPENSATORS,
         default=None,
         help="compensator of the velocity preset (default: local_optimal)",
+    )
+    p.add_argument(
+        "--plant",
+        action="append",
+        default=[],
+        metavar="URDF",
+        help="build a serial-arm plant FMU <robot>.fmu from this URDF (repeatable; alone, only "
+        "the arm is built)",
     )
     p.set_defaults(func=_cmd_build)
 

@@ -1,10 +1,13 @@
-"""Build ``TwoLinkRobot.fmu`` (FMI 2.0 co-simulation) from the C sources in ``csrc/``.
+"""Build the plant FMUs (FMI 2.0 co-simulation) from the C sources in ``csrc/``.
 
-Steps: generate ``twolinkrobot_variables.h`` and ``modelDescription.xml`` from
-:data:`plant_models.variables.VARIABLES`, compile ``twolinkrobot.c`` with the system C compiler
-(``$CC``, else ``cc``) into ``binaries/<platform>/TwoLinkRobot.<ext>``, ship the sources in
-``sources/`` and zip everything with fixed timestamps, so the build is deterministic and
-idempotent (building twice gives byte-identical FMUs on one machine).
+Each plant is a :class:`PlantSpec`: a model file on the shared plumbing ``fmi2_plant.c`` and a
+variable table. ``TwoLinkRobot.fmu`` comes from :data:`plant_models.variables.VARIABLES`; a
+serial arm from a URDF (:func:`build_arm_fmu`, table :func:`plant_models.arm_variables.
+arm_variables`). Steps: generate the C variable header and ``modelDescription.xml`` from the
+table, compile with the system C compiler (``$CC``, else ``cc``) into
+``binaries/<platform>/<identifier>.<ext>``, ship the sources in ``sources/`` and zip everything
+with fixed timestamps, so the build is deterministic and idempotent (building twice gives
+byte-identical FMUs on one machine).
 """
 
 from __future__ import annotations
@@ -18,36 +21,87 @@ import sys
 import tempfile
 import uuid
 import zipfile
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from plant_models.arm_variables import arm_variables
+from plant_models.urdf import SerialChain, read_urdf
 from plant_models.variables import UNITS, VARIABLES, Variable, base_name
 
-MODEL_IDENTIFIER = "TwoLinkRobot"
-SOURCE_FILES = (
-    "twolinkrobot.c",
-    "twolinkrobot.h",
+#: The plumbing and the FMI headers every plant FMU ships.
+COMMON_SOURCES = (
+    "fmi2_plant.c",
+    "plant_model.h",
     "fmi2Functions.h",
     "fmi2FunctionTypes.h",
     "fmi2TypesPlatform.h",
 )
-GENERATED_HEADER = "twolinkrobot_variables.h"
+#: Units beyond the two-link robot's (SI base-unit exponents).
+_EXTRA_UNITS = {"kg.m2": {"kg": 1, "m": 2}}
 CFLAGS = ("-O2", "-ffp-contract=off", "-shared", "-fPIC", "-Wall", "-Wextra")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _RULE_ENUM = {
-    "any": "TLR_RULE_ANY",
-    "positive": "TLR_RULE_POSITIVE",
-    "nonnegative": "TLR_RULE_NONNEGATIVE",
-    "finite": "TLR_RULE_FINITE",
-    "not_nan": "TLR_RULE_NOT_NAN",
-    "nonnegative_or_inf": "TLR_RULE_NONNEGATIVE_OR_INF",
+    "any": "PLANT_RULE_ANY",
+    "positive": "PLANT_RULE_POSITIVE",
+    "nonnegative": "PLANT_RULE_NONNEGATIVE",
+    "finite": "PLANT_RULE_FINITE",
+    "not_nan": "PLANT_RULE_NOT_NAN",
+    "nonnegative_or_inf": "PLANT_RULE_NONNEGATIVE_OR_INF",
 }
-_CAUSALITY_ENUM = {"output": "TLR_OUTPUT", "input": "TLR_INPUT", "parameter": "TLR_PARAMETER"}
+_CAUSALITY_ENUM = {"output": "PLANT_OUTPUT", "input": "PLANT_INPUT", "parameter": "PLANT_PARAMETER"}
 
 
 class PlantBuildError(RuntimeError):
     """The plant FMU could not be compiled or packed."""
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """What differs between two plant FMUs: the model file, its table, its description.
+
+    Attributes
+    ----------
+    identifier : str
+        FMI model identifier (file names, the library).
+    description : str
+        The model description's ``description``.
+    variables : tuple of Variable
+        The variable table (Reals numbered 0, 1, …; at most one Integer, the noise seed).
+    model_sources : tuple of str
+        The model's C files and headers in ``csrc/`` (compiled: the ``.c`` ones).
+    prefix : str
+        Prefix of the generated C names (``TLR_REALS``, ``SA_REALS``, …).
+    generated : dict of str to str
+        Generated files shipped beside the sources (the variable header is added).
+    header_name : str
+        Name of the generated variable header.
+    """
+
+    identifier: str
+    description: str
+    variables: tuple[Variable, ...]
+    model_sources: tuple[str, ...]
+    prefix: str
+    header_name: str
+    generated: dict[str, str] = field(default_factory=dict)
+    step_size: float = 0.01
+
+    @property
+    def source_files(self) -> tuple[str, ...]:
+        return (*self.model_sources, *COMMON_SOURCES)
+
+
+TWO_LINK = PlantSpec(
+    identifier="TwoLinkRobot",
+    description="Planar two-link robot arm, Rodriguez &amp; Yu (2012) eq. (79), with the "
+    "robustness change at t_change; fixed-step RK4",
+    variables=VARIABLES,
+    model_sources=("twolinkrobot.c", "twolinkrobot.h"),
+    prefix="TLR",
+    header_name="twolinkrobot_variables.h",
+)
 
 
 def _source_text(name: str) -> str:
@@ -68,19 +122,21 @@ def _c_offset(field: str) -> str:
     return f"offsetof(ModelData, {field})"
 
 
-def _fmu_guid() -> str:
+def _fmu_guid(spec: PlantSpec) -> str:
     digest = hashlib.sha256()
-    for name in SOURCE_FILES:
+    for name in spec.source_files:
         digest.update(_source_text(name).encode())
-    digest.update(repr(VARIABLES).encode())
+    for name, text in sorted(spec.generated.items()):
+        digest.update(name.encode() + text.encode())
+    digest.update(repr(spec.variables).encode())
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "neurofmu:" + digest.hexdigest())) + "}"
 
 
-def variables_header(guid: str) -> str:
-    """C header with the GUID and the Real variable table indexed by value reference."""
-    reals = [v for v in VARIABLES if v.type == "Real"]
+def variables_header(spec: PlantSpec, guid: str) -> str:
+    """C header with the GUID and the variable tables indexed by value reference."""
+    reals = [v for v in spec.variables if v.type == "Real"]
+    integers = [v for v in spec.variables if v.type == "Integer"]
     assert [v.value_reference for v in reals] == list(range(len(reals)))
-    seed = next(v for v in VARIABLES if v.name == "noise_seed")
     rows = []
     for v in reals:
         start = _c_double(v.start) if v.start is not None else "0.0"
@@ -88,20 +144,35 @@ def variables_header(guid: str) -> str:
             f'    {{"{v.name}", {_c_offset(v.field)}, {_CAUSALITY_ENUM[v.causality]}, '
             f"{_RULE_ENUM[v.rule]}, {start}}},"
         )
+    p, guard = spec.prefix, spec.header_name.upper().replace(".", "_")
+    if integers:
+        integer_table = [
+            f"static const PlantInteger {p}_INTEGERS[{p}_N_INTEGERS] = {{",
+            *(
+                f'    {{"{v.name}", {v.value_reference}u, offsetof(ModelData, {v.field}), '
+                f"{int(v.start)}}},"  # type: ignore[arg-type]
+                for v in integers
+            ),
+            "};",
+        ]
+    else:
+        integer_table = [f"#define {p}_INTEGERS NULL"]
     return "\n".join(
         [
-            "/* Generated by plant_models/build.py from plant_models/variables.py: do not edit. */",
-            "#ifndef TWOLINKROBOT_VARIABLES_H",
-            "#define TWOLINKROBOT_VARIABLES_H",
+            "/* Generated by plant_models/build.py from the plant's variables: do not edit. */",
+            f"#ifndef {guard}",
+            f"#define {guard}",
             "#include <math.h>",
-            '#include "twolinkrobot.h"',
-            f'#define TLR_GUID "{guid}"',
-            f"#define TLR_N_REALS {len(reals)}u",
-            f"#define TLR_VR_NOISE_SEED {seed.value_reference}u",
-            f"#define TLR_NOISE_SEED_START {int(seed.start)}",  # type: ignore[arg-type]
-            "static const TLRReal TLR_REALS[TLR_N_REALS] = {",
+            "#include <stddef.h>",
+            f'#include "{spec.model_sources[1]}"',
+            f'#define {p}_GUID "{guid}"',
+            f'#define {p}_MODEL_NAME "{spec.identifier}"',
+            f"#define {p}_N_REALS {len(reals)}u",
+            f"#define {p}_N_INTEGERS {len(integers)}u",
+            f"static const PlantReal {p}_REALS[{p}_N_REALS] = {{",
             *rows,
             "};",
+            *integer_table,
             "#endif",
             "",
         ]
@@ -117,21 +188,23 @@ def _xml_start(v: Variable) -> str:
     return f' start="{"INF" if math.isinf(value) else repr(value)}"'
 
 
-def model_description(guid: str) -> str:
-    """The FMI 2.0 ``modelDescription.xml`` of the plant FMU."""
-    index = {v.name: i + 1 for i, v in enumerate(VARIABLES)}
+def model_description(spec: PlantSpec, guid: str) -> str:
+    """The FMI 2.0 ``modelDescription.xml`` of a plant FMU."""
+    variables = spec.variables
+    index = {v.name: i + 1 for i, v in enumerate(variables)}
+    units = {**UNITS, **_EXTRA_UNITS}
+    used = {v.unit for v in variables}
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         "<fmiModelDescription",
         '  fmiVersion="2.0"',
-        f'  modelName="{MODEL_IDENTIFIER}"',
+        f'  modelName="{spec.identifier}"',
         f'  guid="{guid}"',
-        '  description="Planar two-link robot arm, Rodriguez &amp; Yu (2012) eq. (79), with the '
-        'robustness change at t_change; fixed-step RK4"',
+        f'  description="{spec.description}"',
         '  generationTool="neurofmu plant_models.build"',
         '  variableNamingConvention="structured"',
         '  numberOfEventIndicators="0">',
-        f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}"',
+        f'  <CoSimulation modelIdentifier="{spec.identifier}"',
         '    canHandleVariableCommunicationStepSize="true"',
         '    canInterpolateInputs="false"',
         '    canRunAsynchronuously="false"',
@@ -141,12 +214,14 @@ def model_description(guid: str) -> str:
         '    canSerializeFMUstate="true"',
         '    providesDirectionalDerivative="false">',
         "    <SourceFiles>",
-        '      <File name="twolinkrobot.c"/>',
+        *(f'      <File name="{name}"/>' for name in spec.source_files if name.endswith(".c")),
         "    </SourceFiles>",
         "  </CoSimulation>",
         "  <UnitDefinitions>",
     ]
-    for name, exponents in UNITS.items():
+    for name, exponents in units.items():
+        if name not in used:
+            continue
         attrs = " ".join(f'{k}="{e}"' for k, e in exponents.items())
         lines += [f"    <Unit name={quoteattr(name)}>", f"      <BaseUnit {attrs}/>", "    </Unit>"]
     lines += [
@@ -154,10 +229,10 @@ def model_description(guid: str) -> str:
         "  <LogCategories>",
         '    <Category name="logStatusError" description="bad inputs, parameters, states"/>',
         "  </LogCategories>",
-        '  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.01"/>',
+        f'  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="{spec.step_size!r}"/>',
         "  <ModelVariables>",
     ]
-    for i, v in enumerate(VARIABLES):
+    for i, v in enumerate(variables):
         variability = {"output": "continuous", "input": "continuous", "parameter": "fixed"}[
             v.causality
         ]
@@ -174,8 +249,8 @@ def model_description(guid: str) -> str:
         lines.append(f"      <{v.type}{unit}{_xml_start(v)}/>")
         lines.append("    </ScalarVariable>")
     lines += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
-    inputs = [index[v.name] for v in VARIABLES if v.causality == "input"]
-    outputs = [v for v in VARIABLES if v.causality == "output"]
+    inputs = [index[v.name] for v in variables if v.causality == "input"]
+    outputs = [v for v in variables if v.causality == "output"]
     for v in outputs:
         feedthrough = inputs if "tau" in v.depends else []
         deps = " ".join(map(str, feedthrough))
@@ -184,7 +259,7 @@ def model_description(guid: str) -> str:
     for v in outputs:
         deps = [
             str(index[w.name])
-            for w in VARIABLES
+            for w in variables
             if w.causality in ("input", "parameter") and base_name(w.name) in v.depends
         ]
         # the joint-wise initial values only drive their own joint's outputs
@@ -193,8 +268,8 @@ def model_description(guid: str) -> str:
             deps = [
                 d
                 for d in deps
-                if not VARIABLES[int(d) - 1].name.endswith("]")
-                or VARIABLES[int(d) - 1].name.endswith(own)
+                if not variables[int(d) - 1].name.endswith("]")
+                or variables[int(d) - 1].name.endswith(own)
             ]
         lines.append(f'      <Unknown index="{index[v.name]}" dependencies="{" ".join(deps)}"/>')
     lines += ["    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>", ""]
@@ -255,21 +330,63 @@ def build_plant_fmu(dist: Path) -> Path:
     PlantBuildError
         If there is no C compiler for this platform or compilation fails.
     """
+    return build_fmu(TWO_LINK, dist)
+
+
+def arm_spec(chain: SerialChain) -> PlantSpec:
+    """The plant FMU of a serial arm: ``serial_arm_fmu.c`` on the chain's variable table."""
+    identifier = _identifier(chain.name)
+    return PlantSpec(
+        identifier=identifier,
+        description=f"Serial arm {chain.name!r} with {chain.n} revolute joints from its URDF: "
+        "rigid-body dynamics (RNEA, CRBA, Cholesky), joint friction, a payload that changes "
+        "at t_change, optional disturbance; fixed-step RK4",
+        variables=arm_variables(chain),
+        model_sources=("serial_arm_fmu.c", "serial_arm_fmu.h", "serial_arm.c", "serial_arm.h"),
+        prefix="SA",
+        header_name="serial_arm_variables.h",
+        generated={"serial_arm_size.h": f"/* Generated: the joints. */\n#define SA_N {chain.n}\n"},
+        step_size=1e-3,
+    )
+
+
+def build_arm_fmu(urdf: Path, dist: Path) -> Path:
+    """Build ``dist/<robot>.fmu`` from a URDF (n fixed at build time) and return its path.
+
+    Raises
+    ------
+    plant_models.urdf.UrdfError
+        For a URDF feature the plant cannot honour (one line naming it).
+    PlantBuildError
+        If compilation fails.
+    """
+    return build_fmu(arm_spec(read_urdf(urdf)), dist)
+
+
+def _identifier(name: str) -> str:
+    """A C identifier and file name from a robot's name (``"ur5"``, ``"panda"``)."""
+    cleaned = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in name)
+    return cleaned if cleaned and not cleaned[0].isdigit() else f"arm_{cleaned}"
+
+
+def build_fmu(spec: PlantSpec, dist: Path) -> Path:
+    """Build ``dist/<spec.identifier>.fmu`` (see :func:`build_plant_fmu`)."""
     dist = Path(dist)
     dist.mkdir(parents=True, exist_ok=True)
     platform, ext = platform_folder()
-    guid = _fmu_guid()
-    sources = {name: _source_text(name).encode() for name in SOURCE_FILES}
-    sources[GENERATED_HEADER] = variables_header(guid).encode()
-    with tempfile.TemporaryDirectory(prefix="twolinkrobot-") as tmp:
+    guid = _fmu_guid(spec)
+    sources = {name: _source_text(name).encode() for name in spec.source_files}
+    sources |= {name: text.encode() for name, text in spec.generated.items()}
+    sources[spec.header_name] = variables_header(spec, guid).encode()
+    with tempfile.TemporaryDirectory(prefix=f"{spec.identifier}-") as tmp:
         work = Path(tmp)
         for name, content in sources.items():
             (work / name).write_bytes(content)
-        library = work / (MODEL_IDENTIFIER + ext)
-        compile_library(work, library)
+        library = work / (spec.identifier + ext)
+        compile_library(work, library, tuple(n for n in spec.source_files if n.endswith(".c")))
         files = {f"sources/{name}": content for name, content in sources.items()}
-        files[f"binaries/{platform}/{MODEL_IDENTIFIER}{ext}"] = library.read_bytes()
-    files["modelDescription.xml"] = model_description(guid).encode()
-    target = dist / f"{MODEL_IDENTIFIER}.fmu"
+        files[f"binaries/{platform}/{spec.identifier}{ext}"] = library.read_bytes()
+    files["modelDescription.xml"] = model_description(spec, guid).encode()
+    target = dist / f"{spec.identifier}.fmu"
     write_fmu_zip(target, files)
     return target

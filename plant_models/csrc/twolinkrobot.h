@@ -18,35 +18,19 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "plant_model.h"
+
 /* Serialized FMU state: header (magic, version, payload size, FNV-1a checksum) + ModelData. */
 #define TLR_STATE_MAGIC 0x53524C54u /* "TLRS" little-endian */
-#define TLR_STATE_VERSION 1u
+#define TLR_STATE_VERSION 2u /* 2: the plant-common header first */
 
 /* Largest number of RK4 sub-steps accepted in one fmi2DoStep (guards against h_internal that
  * is positive but absurdly small, which would otherwise hang the host). */
 #define TLR_MAX_SUBSTEPS 100000000.0
 
-typedef enum {
-    TLR_INSTANTIATED = 0,
-    TLR_INITIALIZATION = 1,
-    TLR_STEP = 2,
-    TLR_TERMINATED = 3
-} TLRMode;
-
-typedef enum { TLR_OUTPUT = 0, TLR_INPUT = 1, TLR_PARAMETER = 2 } TLRCausality;
-
-/* Admissibility rules, mirrored from plant_models.parameters.RULES. */
-typedef enum {
-    TLR_RULE_ANY = 0,
-    TLR_RULE_POSITIVE,
-    TLR_RULE_NONNEGATIVE,
-    TLR_RULE_FINITE,
-    TLR_RULE_NOT_NAN,
-    TLR_RULE_NONNEGATIVE_OR_INF
-} TLRRule;
-
 /* Everything that makes up the FMU state: copied whole by fmi2GetFMUstate and serialized. */
 typedef struct {
+    PlantHeader head; /* mode, start time, time (plant_model.h) */
     /* parameters (variability fixed) */
     double m[2], l[2], r[2], v[2], k[2];
     double eps, g;
@@ -55,12 +39,10 @@ typedef struct {
     double m_after[2], l_after[2];
     double D, h_internal, torque_limit, noise_std;
     int32_t noise_seed;
-    int32_t mode; /* TLRMode */
+    int32_t reserved;
     /* inputs */
     double tau[2];
-    /* time and continuous state x = (theta1, theta2, dtheta1, dtheta2) */
-    double start_time;
-    double time;
+    /* continuous state x = (theta1, theta2, dtheta1, dtheta2) */
     double x[4];
     /* sensor-noise generator (SplitMix64) and the sample of the current communication point */
     uint64_t rng;
@@ -68,13 +50,5 @@ typedef struct {
     /* outputs */
     double y_theta[2], y_dtheta[2], y_ddtheta[2], y_energy;
 } ModelData;
-
-typedef struct {
-    const char *name;
-    size_t offset; /* of the double in ModelData */
-    int causality; /* TLRCausality */
-    int rule;      /* TLRRule */
-    double start;
-} TLRReal;
 
 #endif /* TWOLINKROBOT_H */

@@ -64,7 +64,7 @@ def test_serialized_state_restores_in_another_instance(make_plant):
 
 def hostile_blobs(blob: bytes) -> dict[str, bytes]:
     header, payload = blob[:16], blob[16:]
-    negative_mass = struct.pack("<d", -1.0) + payload[8:]
+    negative_mass = payload[:M1_OFFSET] + struct.pack("<d", -1.0) + payload[M1_OFFSET + 8 :]
     return {
         "empty": b"",
         "truncated": blob[:-1],
@@ -80,10 +80,11 @@ def hostile_blobs(blob: bytes) -> dict[str, bytes]:
     }  # fmt: skip
 
 
-#: Layout of ModelData (twolinkrobot.h): 25 parameter doubles, int32 seed, int32 mode, tau[2],
-#: start_time, time, x[4], ...
-MODE_OFFSET = 25 * 8 + 4
-X_OFFSET = 25 * 8 + 8 + 4 * 8
+#: Layout of ModelData (twolinkrobot.h): the plant header (int32 mode, int32 reserved,
+#: start_time, time), 25 parameter doubles, int32 seed, int32 reserved, tau[2], x[4], ...
+MODE_OFFSET = 0
+M1_OFFSET = 24  # m[1], the first parameter
+X_OFFSET = 24 + 25 * 8 + 8 + 2 * 8
 
 
 def _forge(header: bytes, payload: bytes, offset: int, value: bytes) -> bytes:

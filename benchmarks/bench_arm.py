@@ -1,0 +1,74 @@
+"""Cost of a serial-arm plant FMU's ``doStep`` for n = 2, 6 and 7, against TwoLinkRobot.fmu.
+
+Measured in one run, interleaved, through fmpy's ``FMU2Slave``: a 1-ms communication step with
+the 1-ms internal RK4 step (one RK4 step of the dynamics, four evaluations of RNEA + CRBA +
+Cholesky), τ set before each step. The baseline is the hand-written TwoLinkRobot at the same
+step; the ratio says what the generic code costs. The real-time factor is 1 ms over the time
+per step.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from plant_models.build import build_arm_fmu, build_plant_fmu
+from plant_models.serial_arm import ROBOTS
+
+H = 1e-3
+
+
+class _Stepper:
+    def __init__(self, fmu: Path) -> None:
+        md = read_model_description(str(fmu))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.n = sum(1 for name in vr if name.startswith("tau["))
+        self.tau = [vr[f"tau[{i + 1}]"] for i in range(self.n)]
+        self.slave = FMU2Slave(
+            guid=md.guid, unzipDirectory=extract(str(fmu)),
+            modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench",
+        )  # fmt: skip
+        self.slave.instantiate()
+        self.slave.setupExperiment(startTime=0.0)
+        self.slave.enterInitializationMode()
+        self.slave.exitInitializationMode()
+        self.t = 0.0
+
+    def run(self, steps: int) -> float:
+        """Seconds per step over ``steps`` steps."""
+        set_real, do_step = self.slave.setReal, self.slave.doStep
+        values = [0.1] * self.n
+        start = time.perf_counter()
+        for _ in range(steps):
+            set_real(self.tau, values)
+            do_step(self.t, H)
+            self.t += H
+        return (time.perf_counter() - start) / steps
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory(prefix="bench-arm-") as tmp:
+        dist = Path(tmp)
+        fmus = {"TwoLinkRobot (hand-written, n = 2)": build_plant_fmu(dist)}
+        for name, n in (("two_link", 2), ("ur5", 6), ("panda", 7)):
+            fmus[f"{name} (URDF, n = {n})"] = build_arm_fmu(ROBOTS / f"{name}.urdf", dist)
+        steppers = {label: _Stepper(fmu) for label, fmu in fmus.items()}
+        best = dict.fromkeys(steppers, float("inf"))
+        for _ in range(7):  # interleaved rounds; the best of each (a shared VM stalls at times)
+            for label, stepper in steppers.items():
+                best[label] = min(best[label], stepper.run(2000))
+        baseline = next(iter(best.values()))
+        print(f"doStep of {H * 1e3:g} ms (one RK4 step) with setReal of tau, best of 7 × 2000:")
+        for label, seconds in best.items():
+            print(
+                f"  {label:36s} {seconds * 1e6:7.2f} µs  {seconds / baseline:5.2f}× TwoLinkRobot"
+                f"  {H / seconds:8.0f}× real time"
+            )
+
+
+if __name__ == "__main__":
+    main()

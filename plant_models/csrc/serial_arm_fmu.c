@@ -1,0 +1,182 @@
+/* SerialArm FMI 2.0 co-simulation FMU, the model file (serial_arm_fmu.h); the FMI entry points
+ * are fmi2_plant.c's. Build: cc -O2 -shared -fPIC serial_arm_fmu.c serial_arm.c fmi2_plant.c -lm
+ * with the generated serial_arm_size.h and serial_arm_variables.h beside it.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "serial_arm.h"
+#include "serial_arm_fmu.h"
+#include "serial_arm_variables.h"
+
+#define SA_PI 3.14159265358979323846
+
+/* the rigid-body model of one side of t_change (the payload differs) */
+static int phase_model(const ModelData *d, int after, serial_arm_model *model, char *message,
+                       size_t size) {
+    serial_arm_parameters p;
+    p.n = SA_N;
+    p.origin_xyz = d->joint_xyz;
+    p.origin_rpy = d->joint_rpy;
+    p.axis = d->axis;
+    p.mass = d->mass;
+    p.com = d->com;
+    p.inertia = d->inertia;
+    p.damping = d->damping;
+    p.friction = d->friction;
+    p.friction_smoothing = d->friction_smoothing;
+    p.gravity = d->g;
+    p.payload_mass = after ? d->payload_mass_after : d->payload_mass;
+    p.payload_com = after ? d->payload_com_after : d->payload_com;
+    return serial_arm_configure(model, &p, message, size);
+}
+
+static void applied_torque(const ModelData *d, double *tau) {
+    size_t i;
+    for (i = 0; i < SA_N; i++) {
+        double lim = d->torque_limit[i];
+        tau[i] = d->tau[i];
+        if (lim > 0.0 && lim < INFINITY) tau[i] = fmin(fmax(tau[i], -lim), lim);
+    }
+}
+
+/* q̈ at time t: the rigid body under τ + d(t) (friction inside serial_arm_forward_dynamics) */
+static int accel(const serial_arm_model *model, const ModelData *d, int after, double t,
+                 const double *x, const double *tau, double *qdd) {
+    double total[SA_N], work[SERIAL_ARM_WORK(SA_N)];
+    double dist = after ? d->D * sin(SA_PI * t / 3.0) : 0.0;
+    size_t i;
+    for (i = 0; i < SA_N; i++) total[i] = tau[i] + dist;
+    return serial_arm_forward_dynamics(model, x, x + SA_N, total, qdd, work);
+}
+
+/* one RK4 step of the state x = (θ, θ̇) with τ held; 1 when M(q) is singular */
+static int rk4(const serial_arm_model *model, const ModelData *d, int after, double *x,
+               const double *tau, double t, double h) {
+    double k[4][2 * SA_N], y[2 * SA_N];
+    static const double c[4] = {0.0, 0.5, 0.5, 1.0};
+    size_t i;
+    int s;
+    for (s = 0; s < 4; s++) {
+        for (i = 0; i < 2 * SA_N; i++) y[i] = s == 0 ? x[i] : x[i] + c[s] * h * k[s - 1][i];
+        memcpy(k[s], y + SA_N, SA_N * sizeof(double));
+        if (accel(model, d, after, t + c[s] * h, y, tau, k[s] + SA_N)) return 1;
+    }
+    for (i = 0; i < 2 * SA_N; i++)
+        x[i] = x[i] + h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
+    return 0;
+}
+
+/* [t0, t1] inside one phase, the last sub-step landing on t1; 1 with *bad_time on failure */
+static int segment(const serial_arm_model *model, const ModelData *d, int after, double *x,
+                   const double *tau, double t0, double t1, double *bad_time) {
+    long long n, i;
+    double count;
+    size_t j;
+    if (t1 <= t0) return 0;
+    count = ceil((t1 - t0) / d->h_internal - 1e-9);
+    n = count < 1.0 ? 1 : (long long)count;
+    for (i = 0; i < n; i++) {
+        double ta = t0 + (double)i * d->h_internal;
+        double tb = (i == n - 1) ? t1 : t0 + (double)(i + 1) * d->h_internal;
+        int bad = rk4(model, d, after, x, tau, ta, tb - ta);
+        for (j = 0; j < 2 * SA_N && !bad; j++) bad = !isfinite(x[j]);
+        if (bad) {
+            *bad_time = tb;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* ---- the model interface ------------------------------------------------------------------ */
+
+static int sa_check(const void *data, char *message, size_t size) {
+    const ModelData *d = (const ModelData *)data;
+    serial_arm_model model;
+    char reason[256];
+    int after;
+    for (after = 0; after < 2; after++) {
+        if (phase_model(d, after, &model, reason, sizeof reason) != SERIAL_ARM_OK) {
+            if (message != NULL) snprintf(message, size, "invalid parameters: %s", reason);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+static void sa_preinitial(void *data) {
+    ModelData *d = (ModelData *)data;
+    d->head.time = d->head.start_time;
+    memcpy(d->x, d->theta0, sizeof d->theta0);
+    memcpy(d->x + SA_N, d->dtheta0, sizeof d->dtheta0);
+}
+
+static void sa_seed(void *data) { (void)data; /* nothing random */ }
+
+static void sa_update_outputs(void *data) {
+    ModelData *d = (ModelData *)data;
+    serial_arm_model model;
+    double tau[SA_N];
+    int after = d->head.time >= d->t_change;
+    memcpy(d->y_theta, d->x, sizeof d->y_theta);
+    memcpy(d->y_dtheta, d->x + SA_N, sizeof d->y_dtheta);
+    if (phase_model(d, after, &model, NULL, 0) != SERIAL_ARM_OK) { /* parameters not yet valid */
+        memset(d->y_ddtheta, 0, sizeof d->y_ddtheta);
+        d->y_energy = 0.0;
+        return;
+    }
+    applied_torque(d, tau);
+    if (accel(&model, d, after, d->head.time, d->x, tau, d->y_ddtheta))
+        memset(d->y_ddtheta, 0, sizeof d->y_ddtheta);
+    d->y_energy = serial_arm_energy(&model, d->x, d->x + SA_N);
+}
+
+static void sa_sample(void *data) { sa_update_outputs(data); }
+
+static int sa_do_step(void *data, double t0, double h, char *message, size_t size) {
+    ModelData *d = (ModelData *)data;
+    serial_arm_model before, after;
+    double x[2 * SA_N], tau[SA_N], t1 = t0 + h, bad_time = 0.0;
+    int failed;
+    if (h / d->h_internal > SA_MAX_SUBSTEPS) {
+        snprintf(message, size, "h_internal = %.17g needs more than %.0f sub-steps for a step "
+                                "of %.17g s", d->h_internal, SA_MAX_SUBSTEPS, h);
+        return 1;
+    }
+    if (phase_model(d, 0, &before, message, size) || phase_model(d, 1, &after, message, size))
+        return 1;
+    applied_torque(d, tau);
+    memcpy(x, d->x, sizeof x);
+    if (t0 < d->t_change && d->t_change < t1) { /* the payload changes inside this step */
+        failed = segment(&before, d, 0, x, tau, t0, d->t_change, &bad_time) ||
+                 segment(&after, d, 1, x, tau, d->t_change, t1, &bad_time);
+    } else if (t0 >= d->t_change) {
+        failed = segment(&after, d, 1, x, tau, t0, t1, &bad_time);
+    } else {
+        failed = segment(&before, d, 0, x, tau, t0, t1, &bad_time);
+    }
+    if (failed) {
+        snprintf(message, size, "the state became non-finite at t = %.17g (step from %.17g); "
+                                "the state is left at the start of the step", bad_time, t0);
+        return 1;
+    }
+    memcpy(d->x, x, sizeof x);
+    return 0;
+}
+
+static const char *sa_invalid_state(const void *data) {
+    const ModelData *d = (const ModelData *)data;
+    size_t i;
+    for (i = 0; i < 2 * SA_N; i++)
+        if (!isfinite(d->x[i])) return "state x";
+    return NULL;
+}
+
+const PlantModel PLANT_MODEL = {
+    SA_MODEL_NAME,     SA_GUID,        sizeof(ModelData), SA_STATE_MAGIC,
+    SA_STATE_VERSION,  SA_REALS,       SA_N_REALS,        SA_INTEGERS,
+    SA_N_INTEGERS,     sa_check,       sa_preinitial,     sa_seed,
+    sa_sample,         sa_update_outputs, sa_do_step,     sa_invalid_state,
+};
