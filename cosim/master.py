@@ -159,15 +159,28 @@ def _indices(name: str) -> str:
 def _flatten_parameter(name: str, value: Any, variables: Mapping[str, Any]) -> dict[str, Any]:
     """Expand a list (of lists) value onto ``name[i]`` / ``name[i,j]`` variables.
 
-    A single value for a vector ``name[i]`` (one index) is the same value for every element,
-    e.g. ``torque_limit = 50.0`` for ``torque_limit[1]`` … ``torque_limit[n]``.
+    A single number for a vector ``name[i]`` is the same value for every element
+    (``torque_limit = 50.0`` sets ``torque_limit[1]`` … ``torque_limit[n]``); for a square matrix
+    ``name[i,j]`` it is that number times the identity (``A = -20.0`` is −20·I), the
+    convention of the controller's configuration.
     """
     if name in variables:
         return {name: value}
     if not isinstance(value, list | tuple):
         elements = _expand(name, variables)
-        if elements and all("," not in _indices(element) for element in elements):
+        indices = [tuple(int(k) for k in _indices(e)[1:-1].split(",")) for e in elements]
+        if elements and all(len(index) == 1 for index in indices):
             return dict.fromkeys(elements, value)
+        rows = {index[0] for index in indices}
+        if (
+            elements
+            and all(len(index) == 2 for index in indices)
+            and len(elements) == len(rows) ** 2
+        ):
+            zero = 0 if isinstance(value, int) else 0.0
+            return {
+                e: (value if i == j else zero) for e, (i, j) in zip(elements, indices, strict=True)
+            }
         return {name: value}
     out: dict[str, Any] = {}
     for i, item in enumerate(value, start=1):

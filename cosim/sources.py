@@ -10,6 +10,8 @@ any FMU output. The sources of the paper's Section 4 are:
   with its first and second time derivatives (ϕ(x*, t) = ẋ* of (39) at position level; θ̇* and
   θ̈* at velocity level). ``transition > 0`` replaces each jump by a quintic smooth step of that
   duration, so that θ̇* and θ̈* exist (the velocity-level controller differentiates them).
+- :class:`JointTrajectory` -- a smooth joint-space reference for an arm of any n (every joint
+  moving about its centre, started from rest), with exact derivatives.
 - :class:`Sine` -- the identification input τ1 = 7 sin t, τ2 = 0 of Section 4.
 - :class:`Constant` -- constant values.
 """
@@ -167,6 +169,60 @@ class Reference(Source):
 
 
 @dataclass(frozen=True)
+class JointTrajectory(Source):
+    """Joint i follows ``θ*_i = centre_i + s(t/ramp)·amplitude_i·sin(omega_i t + phase_i)``.
+
+    ``s`` is the quintic smooth step (0 → 1 over ``ramp`` seconds; ``ramp = 0``: 1 from the
+    start), so the reference starts at the centre at rest when ``ramp > 0``. Outputs, as
+    :class:`Reference` (so the same wiring serves any arm): ``theta[1..n]``, ``dtheta[1..n]``,
+    ``ddtheta[1..n]``, with the exact first and second derivatives.
+    """
+
+    kind: ClassVar[str] = "joint_trajectory"
+    centre: tuple[float, ...] = (0.0, 0.0)
+    amplitude: tuple[float, ...] | float = 0.5
+    omega: tuple[float, ...] | float = 0.5
+    phase: tuple[float, ...] | float = 0.0
+    ramp: float = 2.0
+
+    def __post_init__(self) -> None:
+        centre = self.centre
+        n = 1 if isinstance(centre, int | float) else len(centre)
+        if n == 0:
+            raise ScenarioError("centre", "must not be empty")
+        for name in ("centre", "amplitude", "omega", "phase"):
+            values = _vector(name, getattr(self, name), n)
+            if not all(math.isfinite(v) for v in values):
+                raise ScenarioError(name, f"must be finite, got {list(values)!r}")
+            object.__setattr__(self, name, values)
+        if isinstance(self.ramp, bool) or not isinstance(self.ramp, int | float):
+            raise ScenarioError("ramp", f"must be a number, got {self.ramp!r}")
+        if not (math.isfinite(self.ramp) and self.ramp >= 0.0):
+            raise ScenarioError("ramp", f"must be finite and >= 0, got {self.ramp!r}")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        n = len(self.centre)
+        return tuple(
+            f"{base}[{i + 1}]" for base in ("theta", "dtheta", "ddtheta") for i in range(n)
+        )
+
+    def values(self, t: float) -> tuple[float, ...]:
+        if self.ramp > 0.0:
+            s, ds, dds = _smooth_step(t / self.ramp)
+            ds, dds = ds / self.ramp, dds / (self.ramp * self.ramp)
+        else:
+            s, ds, dds = 1.0, 0.0, 0.0
+        theta, dtheta, ddtheta = [], [], []
+        for c, a, w, p in zip(self.centre, self.amplitude, self.omega, self.phase, strict=True):  # type: ignore[arg-type]
+            wave, dwave = a * math.sin(w * t + p), a * w * math.cos(w * t + p)
+            theta.append(c + s * wave)
+            dtheta.append(ds * wave + s * dwave)
+            ddtheta.append(dds * wave + 2.0 * ds * dwave - s * w * w * wave)
+        return (*theta, *dtheta, *ddtheta)
+
+
+@dataclass(frozen=True)
 class Sine(Source):
     """Sinusoids ``value[i] = amplitude[i]·sin(omega[i]·t + phase[i]) + offset[i]``.
 
@@ -220,7 +276,9 @@ class Constant(Source):
         return self.value
 
 
-SOURCE_TYPES: dict[str, type[Source]] = {cls.kind: cls for cls in (Reference, Sine, Constant)}
+SOURCE_TYPES: dict[str, type[Source]] = {
+    cls.kind: cls for cls in (Reference, JointTrajectory, Sine, Constant)
+}
 
 
 def make_source(settings: Mapping[str, Any], where: str = "source") -> Source:

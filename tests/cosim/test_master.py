@@ -131,10 +131,12 @@ def test_unknown_variables_are_named(lag_loop, test_fmus):
 
 def test_one_value_for_a_vector_parameter_sets_every_element():
     """``torque_limit = 50.0`` in a scenario means the same limit on every joint; a list sets
-    them one by one; a matrix is not guessed from one number."""
+    them one by one; one number for a square matrix is that number times the identity."""
     from cosim.master import _flatten_parameter
 
-    variables = dict.fromkeys(["torque_limit[1]", "torque_limit[2]", "A[1,1]", "A[2,2]", "eta"])
+    matrix = ["A[1,1]", "A[1,2]", "A[2,1]", "A[2,2]"]
+    names = ["torque_limit[1]", "torque_limit[2]", *matrix, "a0[1,1]", "a0[1,2]", "eta"]
+    variables = dict.fromkeys(names)
     assert _flatten_parameter("torque_limit", 50.0, variables) == {
         "torque_limit[1]": 50.0,
         "torque_limit[2]": 50.0,
@@ -144,4 +146,8 @@ def test_one_value_for_a_vector_parameter_sets_every_element():
         "torque_limit[2]": 28.0,
     }
     assert _flatten_parameter("eta", 0.1, variables) == {"eta": 0.1}
-    assert _flatten_parameter("A", -1.0, variables) == {"A": -1.0}  # then "has no variable 'A'"
+    assert _flatten_parameter("A", -20.0, variables) == dict(
+        zip(matrix, [-20.0, 0.0, 0.0, -20.0], strict=True)
+    )
+    assert _flatten_parameter("a0", 1.0, variables) == {"a0": 1.0}  # 1×2: not guessed
+    assert _flatten_parameter("nope", 1.0, variables) == {"nope": 1.0}  # "has no variable"

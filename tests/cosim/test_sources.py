@@ -69,3 +69,36 @@ def test_make_source_names_bad_keys():
         make_source({"type": "triangle"}, "sources.ref")
     with pytest.raises(ScenarioError, match=r"sources.ref.period: must be > 0"):
         make_source({"type": "reference", "period": -1.0}, "sources.ref")
+
+
+def test_joint_trajectory_starts_at_rest_on_its_centre_and_has_exact_derivatives():
+    from cosim.sources import JointTrajectory, make_source
+
+    source = make_source(
+        {"type": "joint_trajectory", "centre": [0.1, -1.2, 1.4], "amplitude": [0.6, 0.4, 0.5],
+         "omega": [0.5, 0.4, 0.6], "phase": 0.3, "ramp": 2.0}, "sources.reference"
+    )  # fmt: skip
+    assert isinstance(source, JointTrajectory)
+    assert source.names[:3] == ("theta[1]", "theta[2]", "theta[3]")
+    start = source.values(0.0)
+    assert start[:3] == (0.1, -1.2, 1.4)
+    assert start[3:] == (0.0,) * 6  # at rest, no acceleration
+    h = 1e-5
+    for t in (0.7, 1.9, 2.3, 5.3):  # inside the ramp and after it
+        before, now, after = (np.array(source.values(t + d)) for d in (-h, 0.0, h))
+        np.testing.assert_allclose(now[3:6], (after[:3] - before[:3]) / (2 * h), atol=1e-8)
+        np.testing.assert_allclose(now[6:], (after[3:6] - before[3:6]) / (2 * h), atol=1e-6)
+    # θ̈* stays continuous where the ramp ends (the quintic step's second derivative is 0 there)
+    end = [np.array(source.values(2.0 + d)) for d in (-1e-9, 1e-9)]
+    np.testing.assert_allclose(end[0], end[1], atol=1e-7)
+
+
+def test_joint_trajectory_settings_are_checked_by_name():
+    from cosim.errors import ScenarioError
+    from cosim.sources import make_source
+
+    with pytest.raises(ScenarioError, match=r"sources\.reference\.amplitude"):
+        make_source({"type": "joint_trajectory", "centre": [0, 0], "amplitude": [1, 2, 3]},
+                    "sources.reference")  # fmt: skip
+    with pytest.raises(ScenarioError, match=r"sources\.reference\.ramp"):
+        make_source({"type": "joint_trajectory", "ramp": -1.0}, "sources.reference")

@@ -1,0 +1,57 @@
+"""The 6-joint arm experiment end to end: the n = 6 native controller on the UR5 plant FMU.
+
+Both FMUs are built as a user builds them (``build_fmu.py --n 6 --preset velocity --only
+native --plant ur5.urdf``); the scenarios are the shipped ``ur5_*`` files, run across the
+payload change at t = 20 s.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import build_fmu
+from cosim.runner import run_scenario
+from cosim.scenario import load_scenario
+from plant_models.serial_arm import ROBOTS
+
+UR5_LIMITS = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
+
+
+@pytest.fixture(scope="module")
+def ur5_dist(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    dist = tmp_path_factory.mktemp("dist-ur5")
+    argv = ["--dist", str(dist), "--n", "6", "--preset", "velocity", "--only", "native"]
+    assert build_fmu.main([*argv, "--plant", str(ROBOTS / "ur5.urdf")]) == 0
+    return dist
+
+
+def _run(name: str, dist: Path):
+    record = run_scenario(load_scenario(name, dist=dist), keep_result=True)
+    assert not record.outcome.diverged, record.outcome.reason
+    return record
+
+
+@pytest.mark.timeout(600)
+def test_the_exact_compensator_tracks_every_ur5_joint_through_the_payload_change(ur5_dist):
+    record = _run("ur5_exact", ur5_dist)
+    for joint in range(1, 7):
+        assert record.metrics[f"rms_theta{joint}_before"] < 0.05, joint
+        assert record.metrics[f"rms_theta{joint}_after"] < 0.05, joint
+    result = record.outcome.result
+    torque = np.column_stack([result[f"controller.u[{i}]"] for i in range(1, 7)])
+    assert np.all(np.abs(torque) <= UR5_LIMITS)  # no joint above its own effort limit
+    assert np.abs(torque[:, 1]).max() > 28.0  # the shoulder needs more than the wrist's limit
+
+
+@pytest.mark.timeout(600)
+def test_learning_is_what_makes_the_sliding_mode_compensator_work_on_the_ur5(ur5_dist):
+    """With W2⁰ = I (the two-link preset's) far below the UR5's M⁻¹, frozen weights leave
+    the shoulder off by radians; learning brings it about ten times closer (measured over the
+    20 s after the change: 0.23 against 2.3 rad)."""
+    on = _run("ur5_sliding", ur5_dist)
+    frozen = _run("ur5_sliding_frozen", ur5_dist)
+    assert frozen.metrics["rms_theta2_after"] > 1.0
+    assert on.metrics["rms_theta2_after"] < 0.3 * frozen.metrics["rms_theta2_after"]
