@@ -7,7 +7,7 @@ Usage::
     python build_fmu.py --n 3 --only controller --dist out/
     python build_fmu.py --only native        # NeuroControllerNative.fmu alone (no Python in it)
     python build_fmu.py --n-constraints 4   # controller with QP constraint rows a0[k,j], b0[k] (77)
-    python build_fmu.py --plant plant_models/robots/ur5.urdf   # dist/ur5.fmu, a serial-arm plant
+    python build_fmu.py --plant plant_models/robots/ur5.urdf   # dist/ur5.fmu, ur5_baseline.fmu
 
 The build is idempotent: re-running overwrites the FMUs with identical content. Any problem
 reported by ``fmpy.validation.validate_fmu`` fails the build with a non-zero exit code.
@@ -67,7 +67,8 @@ def build(
     compensator : str, optional
         The velocity preset's compensator (default: local optimal).
     plants : sequence of Path
-        URDF files: one serial-arm plant FMU ``<robot>.fmu`` each (n fixed by the URDF).
+        URDF files: a serial-arm plant FMU ``<robot>.fmu`` each (n fixed by the URDF), and
+        ``<robot>_baseline.fmu``, its model-based reference controllers (nominal model).
 
     Returns
     -------
@@ -85,12 +86,12 @@ def build(
 
         built.append(build_plant_fmu(dist))
     if plants:
-        from plant_models.build import build_arm_fmu
+        from plant_models.build import build_arm_fmu, build_baseline_fmu
         from plant_models.urdf import UrdfError
 
         for urdf in plants:
             try:
-                built.append(build_arm_fmu(urdf, dist))
+                built += [build_arm_fmu(urdf, dist), build_baseline_fmu(urdf, dist)]
             except UrdfError as error:
                 raise ValueError(f"--plant {urdf}: {error}") from error
     if "controller" in only:
@@ -134,8 +135,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="append",
         default=[],
         metavar="URDF",
-        help="build a serial-arm plant FMU <robot>.fmu from this URDF (repeatable); alone, only "
-        "the arm is built (add --only to build others too)",
+        help="build a serial-arm plant FMU <robot>.fmu and its model-based baselines "
+        "<robot>_baseline.fmu from this URDF (repeatable); alone, only these are built (add "
+        "--only to build others too)",
     )
     parser.add_argument(
         "--preset",

@@ -17,7 +17,7 @@ import numpy as np
 from plant_models.urdf import SerialChain
 from plant_models.variables import Variable
 
-__all__ = ["DEFAULTS", "arm_variables"]
+__all__ = ["DEFAULTS", "arm_variables", "baseline_variables"]
 
 #: Plant settings that the URDF does not give (all FMU parameters).
 DEFAULTS = {
@@ -134,3 +134,59 @@ _SCALARS = (  # (name, unit, description, rule)
      "finite"),
     ("h_internal", "s", "internal fixed RK4 step; the last sub-step is shortened", "positive"),
 )  # fmt: skip
+
+
+def baseline_variables(chain: SerialChain) -> tuple[Variable, ...]:
+    """Every variable of the arm's model-based reference controllers (``arm_baseline_fmu.c``).
+
+    Inputs: the measured ``theta[i]``, ``dtheta[i]`` and the reference ``theta_ref[i]``,
+    ``dtheta_ref[i]``, ``ddtheta_ref[i]``; output ``tau[i]``; parameters: the nominal chain (as
+    the plant's, without payload), ``kp[i]``, ``kd[i]``, ``torque_limit[i]`` and ``law``.
+    """
+    n = chain.n
+    table: list[Variable] = []
+    joint = [f"{i + 1} ({name})" for i, name in enumerate(chain.joint_names)]
+    inputs = ("theta", "dtheta", "theta_ref", "dtheta_ref", "ddtheta_ref")
+
+    def real(name: str, causality: str, unit: str | None, text: str, **kw: object) -> None:
+        table.append(Variable(name, len(table), "Real", causality, unit, text, **kw))  # type: ignore[arg-type]
+
+    gains = ("kp", "kd", "torque_limit", "mass", "damping", "friction", "g", *_CHAIN)
+    for i in range(n):
+        real(f"tau[{i + 1}]", "output", "N.m", f"torque of joint {joint[i]} (clipped)",
+             start=None, field=f"y_tau[{i}]", depends=(*inputs, *gains, "law"))  # fmt: skip
+    texts = ("measured angle", "measured rate", "reference angle", "reference rate",
+             "reference acceleration")  # fmt: skip
+    units = ("rad", "rad/s", "rad", "rad/s", "rad/s2")
+    for base, unit, text in zip(inputs, units, texts, strict=True):
+        for i in range(n):
+            real(f"{base}[{i + 1}]", "input", unit, f"{text} of joint {joint[i]}", start=0.0,
+                 field=f"{base}[{i}]")  # fmt: skip
+    effort = np.where(np.isfinite(chain.effort), chain.effort, 0.0)
+
+    def parameter(name: str, unit: str | None, text: str, start: float, field: str, rule: str):
+        real(name, "parameter", unit, text, start=float(start), field=field, rule=rule)
+
+    kp_text = "proportional gain of joint {i} (computed torque: 1/s2)"
+    kd_text = "derivative gain of joint {i} (computed torque: 1/s)"
+    shared = _per_joint_scalars(chain, effort, np.zeros(n))
+    per_joint = (
+        ("kp", "N.m/rad", kp_text, np.full(n, 100.0), "finite"),
+        ("kd", "N.m.s/rad", kd_text, np.full(n, 20.0), "finite"),
+        *(row for row in shared if row[0] not in ("theta0", "dtheta0")),
+    )
+    for name, unit, text, values, rule in per_joint:
+        for i in range(n):
+            parameter(f"{name}[{i + 1}]", unit, text.format(i=joint[i]), values[i],
+                      f"{name}[{i}]", rule)  # fmt: skip
+    for name, entries, unit, text, values, rule in _per_joint_vectors(chain):
+        values = np.asarray(values, dtype=float).reshape(n, len(entries))
+        for i in range(n):
+            for k, entry in enumerate(entries):
+                parameter(f"{name}[{i + 1},{k + 1}]", unit, text.format(i=joint[i], k=entry),
+                          values[i, k], f"{name}[{len(entries) * i + k}]", rule)  # fmt: skip
+    for name, unit, text, rule in _SCALARS[:2]:  # friction_smoothing, g
+        parameter(name, unit, text, DEFAULTS[name], name, rule)
+    law_text = "0 = PD with gravity compensation, 1 = computed torque (nominal model)"
+    table.append(Variable("law", 1000, "Integer", "parameter", None, law_text, 1, "law"))
+    return tuple(table)

@@ -26,7 +26,7 @@ from importlib import resources
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from plant_models.arm_variables import arm_variables
+from plant_models.arm_variables import arm_variables, baseline_variables
 from plant_models.urdf import SerialChain, read_urdf
 from plant_models.variables import UNITS, VARIABLES, Variable, base_name
 
@@ -39,7 +39,7 @@ COMMON_SOURCES = (
     "fmi2TypesPlatform.h",
 )
 #: Units beyond the two-link robot's (SI base-unit exponents).
-_EXTRA_UNITS = {"kg.m2": {"kg": 1, "m": 2}}
+_EXTRA_UNITS = {"kg.m2": {"kg": 1, "m": 2}, "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1}}
 CFLAGS = ("-O2", "-ffp-contract=off", "-shared", "-fPIC", "-Wall", "-Wextra")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _RULE_ENUM = {
@@ -249,10 +249,13 @@ def model_description(spec: PlantSpec, guid: str) -> str:
         lines.append(f"      <{v.type}{unit}{_xml_start(v)}/>")
         lines.append("    </ScalarVariable>")
     lines += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
-    inputs = [index[v.name] for v in variables if v.causality == "input"]
     outputs = [v for v in variables if v.causality == "output"]
     for v in outputs:
-        feedthrough = inputs if "tau" in v.depends else []
+        feedthrough = [
+            index[w.name]
+            for w in variables
+            if w.causality == "input" and base_name(w.name) in v.depends
+        ]
         deps = " ".join(map(str, feedthrough))
         lines.append(f'      <Unknown index="{index[v.name]}" dependencies="{deps}"/>')
     lines += ["    </Outputs>", "    <InitialUnknowns>"]
@@ -350,6 +353,21 @@ def arm_spec(chain: SerialChain) -> PlantSpec:
     )
 
 
+def baseline_spec(chain: SerialChain) -> PlantSpec:
+    """The model-based reference controllers of a serial arm (``arm_baseline_fmu.c``)."""
+    return PlantSpec(
+        identifier=_identifier(chain.name) + "_baseline",
+        description=f"Model-based reference controllers of {chain.name!r} from its URDF (the "
+        "nominal model, no payload): law 0 = PD with gravity compensation, 1 = computed torque",
+        variables=baseline_variables(chain),
+        model_sources=("arm_baseline_fmu.c", "arm_baseline_fmu.h", "serial_arm.c", "serial_arm.h"),
+        prefix="SA",
+        header_name="serial_arm_variables.h",
+        generated={"serial_arm_size.h": f"/* Generated: the joints. */\n#define SA_N {chain.n}\n"},
+        step_size=1e-3,
+    )
+
+
 def build_arm_fmu(urdf: Path, dist: Path) -> Path:
     """Build ``dist/<robot>.fmu`` from a URDF (n fixed at build time) and return its path.
 
@@ -361,6 +379,11 @@ def build_arm_fmu(urdf: Path, dist: Path) -> Path:
         If compilation fails.
     """
     return build_fmu(arm_spec(read_urdf(urdf)), dist)
+
+
+def build_baseline_fmu(urdf: Path, dist: Path) -> Path:
+    """Build ``dist/<robot>_baseline.fmu``, the arm's model-based reference controllers."""
+    return build_fmu(baseline_spec(read_urdf(urdf)), dist)
 
 
 def _identifier(name: str) -> str:
