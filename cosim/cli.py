@@ -240,6 +240,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     names = list(args.only or DEMO_SCENARIOS)
     if args.learning_map is None:
         args.learning_map = not args.only
+    if args.arm is None:
+        args.arm = not args.only
     jobs = [(name, str(dist), str(out)) for name in names]
     # longest first so that two workers finish together
     from .scenario import load_scenario
@@ -276,6 +278,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         except (ScenarioError, SimulationError, OSError, ValueError) as error:
             print(f"demo: learning map: error: {error}", flush=True)
             failures += 1
+    if args.arm:
+        from .arm_report import ARM_SCENARIOS, run_arm_scenarios
+
+        print(f"demo: the 6-joint arm, {len(ARM_SCENARIOS)} ur5_* scenarios -> {out / 'arm'}")
+        failures += run_arm_scenarios(dist / "ur5", out / "arm")
     index = write_report(out, report, title="Reproduction of Section 4", force=args.force)
     print(f"wrote {index}; demo took {time.perf_counter() - started:.0f} s", flush=True)
     return 1 if failures else 0
@@ -556,6 +563,13 @@ def build_parser() -> argparse.ArgumentParser:
         action=argparse.BooleanOptionalAction,
         default=None,
         help="run the 'where learning matters' sweep (default: on without --only)",
+    )
+    p.add_argument(
+        "--arm",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="run the 6-joint arm (UR5) experiment into OUT/arm, with its FMUs in DIST/ur5, for "
+        "the report's section 'A 6-joint arm' (default: on without --only)",
     )
     p.set_defaults(func=_cmd_demo)
     return parser

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from .ablation import ablation_rows
+from .arm_report import arm_section
 from .errors import InputError
 from .metrics import columns
 from .plots import plot_control_run, plot_overview
@@ -158,6 +159,7 @@ def write_report(
     lines += identification_section(runs, figures, manifest)
     lines += summary_figure(runs, figures, manifest)
     lines += _metrics_section(runs)
+    lines += arm_section(Path(results) / "arm", figures)
     lines += _paper_comparison(runs)
     lines += _run_figures(runs, figures, manifest)
     lines += _runs_list(runs)

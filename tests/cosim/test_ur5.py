@@ -55,3 +55,21 @@ def test_learning_is_what_makes_the_sliding_mode_compensator_work_on_the_ur5(ur5
     frozen = _run("ur5_sliding_frozen", ur5_dist)
     assert frozen.metrics["rms_theta2_after"] > 1.0
     assert on.metrics["rms_theta2_after"] < 0.3 * frozen.metrics["rms_theta2_after"]
+
+
+@pytest.mark.timeout(900)
+def test_the_report_section_on_the_arm_has_its_table_figures_and_verdict(ur5_dist, tmp_path):
+    from cosim.arm_report import ARM_SCENARIOS, arm_section, run_arm_scenarios
+
+    results, figures = tmp_path / "arm", tmp_path / "figures"
+    figures.mkdir()
+    assert run_arm_scenarios(ur5_dist, results) == 0
+    lines = arm_section(results, figures)
+    text = "\n".join(lines)
+    assert lines[0] == "## A 6-joint arm"
+    table = [line for line in lines if line.startswith("| ") and "RMS" not in line]
+    assert len(table) == len(ARM_SCENARIOS)  # every run has its row
+    assert "**Verdict.**" in text
+    assert (figures / "arm_best.png").is_file()
+    assert (figures / "arm_worst.png").is_file()
+    assert arm_section(tmp_path / "nothing", figures) == []  # no arm runs: no empty section
