@@ -455,8 +455,9 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="URDF",
-        help="build a serial-arm plant FMU <robot>.fmu from this URDF (repeatable; alone, only "
-        "the arm is built)",
+        help="build a serial-arm plant FMU <robot>.fmu and its model-based baselines "
+        "<robot>_baseline.fmu from this URDF (repeatable; default: none; alone, only these are "
+        "built)",
     )
     p.set_defaults(func=_cmd_build)
 

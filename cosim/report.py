@@ -159,7 +159,8 @@ def write_report(
     lines += identification_section(runs, figures, manifest)
     lines += summary_figure(runs, figures, manifest)
     lines += _metrics_section(runs)
-    lines += arm_section(Path(results) / "arm", figures)
+    arm_runs = Path(results) / "arm"  # neurofmu demo's; a folder of ur5_* runs is read as is
+    lines += arm_section(arm_runs if arm_runs.is_dir() else Path(results), figures)
     lines += _paper_comparison(runs)
     lines += _run_figures(runs, figures, manifest)
     lines += _runs_list(runs)
