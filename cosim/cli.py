@@ -64,6 +64,28 @@ def _cmd_build(args: argparse.Namespace) -> int:
     return build_fmu.main(argv)
 
 
+def _cmd_design(args: argparse.Namespace) -> int:
+    from .design import probe_plant, propose, write_design
+
+    fmu = Path(args.fmu)
+    if not fmu.is_file():
+        return _fail(f"{fmu}: no such FMU file")
+    probe = probe_plant(fmu, poses=args.poses, spread=args.spread, seed=args.seed)
+    design = propose(probe)
+    n = len(design.torque_limit)
+    print(f"{fmu.name}: {n} joints, {len(probe.poses)} poses within theta0 ± {args.spread:g} rad")
+    print(f"  eigenvalues of M(q)^-1: {design.lambda_min:.4g} .. {design.lambda_max:.4g}")
+    print("  max |G_i(q)| (N.m):     " + ", ".join(f"{g:.4g}" for g in design.gravity_max))
+    print("  torque limits (N.m):    " + ", ".join(f"{v:g}" for v in design.torque_limit))
+    print(f"  proposal: W2_0 = {design.w2_scale:g}·I, r = {design.r:g}, A = {design.a:g}·I, "
+          f"lambda_outer = {design.lambda_outer:g}·I, torque_limit = the plant's")  # fmt: skip
+    for joint in design.weak_joints:
+        print(f"  warning: joint {joint} carries more gravity load than its torque limit")
+    out = Path(args.out) if args.out else Path(f"design_{fmu.stem}.toml")
+    print(f"wrote {write_design(design, out, fmu.name)}")
+    return 0
+
+
 def _cmd_list(args: argparse.Namespace) -> int:
     from .scenario import list_scenarios, read_scenario_data
 
@@ -460,6 +482,28 @@ def build_parser() -> argparse.ArgumentParser:
         "built)",
     )
     p.set_defaults(func=_cmd_build)
+
+    p = sub.add_parser(
+        "design",
+        help="propose W2_0, r, gains and torque limits for an arm plant FMU (probed through FMI)",
+        description="Probe an arm plant FMU (inputs tau[i], outputs ddtheta[i], parameters "
+        "theta0[i]) at poses around its theta0: M(q)^-1 and G(q) through FMI only, then propose "
+        "the velocity-level exact compensator's W2_0, r, A, lambda_outer and torque limits "
+        "(docs/serial_arm.md, 'Choosing the weights and gains'), written as a scenario base.",
+    )
+    p.add_argument("fmu", help="the plant FMU")
+    p.add_argument("--poses", type=positive_int, default=50, help="poses probed (default: 50)")
+    p.add_argument(
+        "--spread",
+        type=float,
+        default=1.0,
+        help="poses uniform within theta0 ± SPREAD rad (default: 1.0)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the poses (default: 0)")
+    p.add_argument(
+        "--out", default=None, help="scenario base to write (default: design_<plant>.toml)"
+    )
+    p.set_defaults(func=_cmd_design)
 
     p = sub.add_parser("list", help="list the scenarios")
     p.set_defaults(func=_cmd_list)

@@ -73,3 +73,32 @@ def test_the_report_section_on_the_arm_has_its_table_figures_and_verdict(ur5_dis
     assert (figures / "arm_best.png").is_file()
     assert (figures / "arm_worst.png").is_file()
     assert arm_section(tmp_path / "nothing", figures) == []  # no arm runs: no empty section
+
+
+@pytest.mark.timeout(600)
+def test_design_probes_the_plant_through_fmi_and_its_proposal_tracks(ur5_dist, tmp_path):
+    """M(q)⁻¹ and G(q) from the FMU's ddtheta at rest equal the dynamics' own; the proposed
+    W2⁰ follows the two-link ratio 60/65·λmax(M⁻¹); the exact compensator with it tracks."""
+    from cosim.cli import main
+    from cosim.design import probe_plant, propose
+    from plant_models.serial_arm import SerialArm
+    from plant_models.urdf import read_urdf
+
+    probe = probe_plant(ur5_dist / "ur5.fmu", poses=8, seed=3)
+    arm = SerialArm(read_urdf(ROBOTS / "ur5.urdf"))
+    for q, inverse, gravity in zip(probe.poses, probe.inverse_inertia, probe.gravity, strict=True):
+        expected = np.linalg.inv(arm.mass_matrix(q))
+        np.testing.assert_allclose(inverse, expected, rtol=0, atol=1e-9 * np.abs(expected).max())
+        np.testing.assert_allclose(gravity, arm.gravity_torque(q), rtol=0, atol=1e-8)
+    design = propose(probe)
+    assert design.w2_scale == pytest.approx(60.0 / 65.0 * design.lambda_max, rel=0.05)
+    assert design.r < design.w2_scale  # r < σmin(W2⁰): W2 stays invertible (16)
+    np.testing.assert_array_equal(design.torque_limit, UR5_LIMITS)
+    base = tmp_path / "design_ur5.toml"
+    assert main(["design", str(ur5_dist / "ur5.fmu"), "--poses", "8", "--out", str(base)]) == 0
+    scenario = tmp_path / "ur5_designed.toml"  # the UR5 experiment with the proposal on top
+    scenario.write_text('extends = "ur5_exact"\n' + base.read_text())
+    record = run_scenario(load_scenario(scenario, dist=ur5_dist))
+    assert not record.outcome.diverged
+    for joint in range(1, 7):
+        assert record.metrics[f"rms_theta{joint}_after"] < 0.05, joint
