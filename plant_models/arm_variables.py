@@ -11,6 +11,7 @@ a user can change the payload, the friction or a link in any FMI tool. Value ref
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -68,17 +69,7 @@ def arm_variables(chain: SerialChain) -> tuple[Variable, ...]:
         real(name, "parameter", unit, text, start=float(start), field=field, rule=rule)
 
     effort = np.where(np.isfinite(chain.effort), chain.effort, 0.0)
-    zeros = np.zeros(n)
-    for name, unit, text, values, rule in _per_joint_scalars(chain, effort, zeros):
-        for i in range(n):
-            parameter(f"{name}[{i + 1}]", unit, text.format(i=joint[i]), values[i],
-                      f"{name}[{i}]", rule)  # fmt: skip
-    for name, entries, unit, text, values, rule in _per_joint_vectors(chain):
-        values = np.asarray(values, dtype=float).reshape(n, len(entries))
-        for i in range(n):
-            for k, entry in enumerate(entries):
-                parameter(f"{name}[{i + 1},{k + 1}]", unit, text.format(i=joint[i], k=entry),
-                          values[i, k], f"{name}[{len(entries) * i + k}]", rule)  # fmt: skip
+    _chain_parameters(chain, parameter, _per_joint_scalars(chain, effort, np.zeros(n)))
     for name, unit, text, rule in _SCALARS:
         parameter(name, unit, text, DEFAULTS[name], name, rule)
     for suffix, when in (("", "before t_change"), ("_after", "from t_change on")):
@@ -90,6 +81,23 @@ def arm_variables(chain: SerialChain) -> tuple[Variable, ...]:
                       f"position {axis} of the payload in the last link's frame {when}", 0.0,
                       f"payload_com{suffix}[{k}]", "finite")  # fmt: skip
     return tuple(table)
+
+
+def _chain_parameters(chain: SerialChain, parameter: Callable[..., None], per_joint) -> None:
+    """The one-per-joint parameters ``per_joint`` (rows of :func:`_per_joint_scalars`), then
+    the chain's vectors (:func:`_per_joint_vectors`), through ``parameter``."""
+    n = chain.n
+    joint = [f"{i + 1} ({name})" for i, name in enumerate(chain.joint_names)]
+    for name, unit, text, values, rule in per_joint:
+        for i in range(n):
+            parameter(f"{name}[{i + 1}]", unit, text.format(i=joint[i]), values[i],
+                      f"{name}[{i}]", rule)  # fmt: skip
+    for name, entries, unit, text, values, rule in _per_joint_vectors(chain):
+        values = np.asarray(values, dtype=float).reshape(n, len(entries))
+        for i in range(n):
+            for k, entry in enumerate(entries):
+                parameter(f"{name}[{i + 1},{k + 1}]", unit, text.format(i=joint[i], k=entry),
+                          values[i, k], f"{name}[{len(entries) * i + k}]", rule)  # fmt: skip
 
 
 def _per_joint_scalars(chain: SerialChain, effort: np.ndarray, zeros: np.ndarray) -> tuple:
@@ -175,16 +183,7 @@ def baseline_variables(chain: SerialChain) -> tuple[Variable, ...]:
         ("kd", "N.m.s/rad", kd_text, np.full(n, 20.0), "finite"),
         *(row for row in shared if row[0] not in ("theta0", "dtheta0")),
     )
-    for name, unit, text, values, rule in per_joint:
-        for i in range(n):
-            parameter(f"{name}[{i + 1}]", unit, text.format(i=joint[i]), values[i],
-                      f"{name}[{i}]", rule)  # fmt: skip
-    for name, entries, unit, text, values, rule in _per_joint_vectors(chain):
-        values = np.asarray(values, dtype=float).reshape(n, len(entries))
-        for i in range(n):
-            for k, entry in enumerate(entries):
-                parameter(f"{name}[{i + 1},{k + 1}]", unit, text.format(i=joint[i], k=entry),
-                          values[i, k], f"{name}[{len(entries) * i + k}]", rule)  # fmt: skip
+    _chain_parameters(chain, parameter, per_joint)
     for name, unit, text, rule in _SCALARS[:2]:  # friction_smoothing, g
         parameter(name, unit, text, DEFAULTS[name], name, rule)
     law_text = "0 = PD with gravity compensation, 1 = computed torque (nominal model)"

@@ -338,29 +338,38 @@ def build_plant_fmu(dist: Path) -> Path:
 
 def arm_spec(chain: SerialChain) -> PlantSpec:
     """The plant FMU of a serial arm: ``serial_arm_fmu.c`` on the chain's variable table."""
-    identifier = _identifier(chain.name)
-    return PlantSpec(
-        identifier=identifier,
-        description=f"Serial arm {chain.name!r} with {chain.n} revolute joints from its URDF: "
-        "rigid-body dynamics (RNEA, CRBA, Cholesky), joint friction, a payload that changes "
-        "at t_change, optional disturbance; fixed-step RK4",
-        variables=arm_variables(chain),
-        model_sources=("serial_arm_fmu.c", "serial_arm_fmu.h", "serial_arm.c", "serial_arm.h"),
-        prefix="SA",
-        header_name="serial_arm_variables.h",
-        generated={"serial_arm_size.h": f"/* Generated: the joints. */\n#define SA_N {chain.n}\n"},
-        step_size=1e-3,
+    return _chain_spec(
+        chain,
+        "",
+        f"Serial arm {chain.name!r} with {chain.n} revolute joints from its URDF: rigid-body "
+        "dynamics (RNEA, CRBA, Cholesky), joint friction, a payload that changes at t_change, "
+        "optional disturbance; fixed-step RK4",
+        "serial_arm_fmu",
+        arm_variables(chain),
     )
 
 
 def baseline_spec(chain: SerialChain) -> PlantSpec:
     """The model-based reference controllers of a serial arm (``arm_baseline_fmu.c``)."""
+    return _chain_spec(
+        chain,
+        "_baseline",
+        f"Model-based reference controllers of {chain.name!r} from its URDF (the nominal "
+        "model, no payload): law 0 = PD with gravity compensation, 1 = computed torque",
+        "arm_baseline_fmu",
+        baseline_variables(chain),
+    )
+
+
+def _chain_spec(
+    chain: SerialChain, suffix: str, description: str, model: str, variables: tuple
+) -> PlantSpec:
+    """An FMU of the chain: the model file ``model.c`` on serial_arm.c and the plumbing."""
     return PlantSpec(
-        identifier=_identifier(chain.name) + "_baseline",
-        description=f"Model-based reference controllers of {chain.name!r} from its URDF (the "
-        "nominal model, no payload): law 0 = PD with gravity compensation, 1 = computed torque",
-        variables=baseline_variables(chain),
-        model_sources=("arm_baseline_fmu.c", "arm_baseline_fmu.h", "serial_arm.c", "serial_arm.h"),
+        identifier=_identifier(chain.name) + suffix,
+        description=description,
+        variables=variables,
+        model_sources=(f"{model}.c", f"{model}.h", "serial_arm.c", "serial_arm.h"),
         prefix="SA",
         header_name="serial_arm_variables.h",
         generated={"serial_arm_size.h": f"/* Generated: the joints. */\n#define SA_N {chain.n}\n"},
