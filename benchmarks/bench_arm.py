@@ -1,10 +1,15 @@
-"""Cost of a serial-arm plant FMU's ``doStep`` for n = 2, 6 and 7, against TwoLinkRobot.fmu.
+"""Cost of the arm: the plant FMU's ``doStep`` for n = 2, 6, 7, and the n = 6 closed loop.
 
-Measured in one run, interleaved, through fmpy's ``FMU2Slave``: a 1-ms communication step with
-the 1-ms internal RK4 step (one RK4 step of the dynamics, four evaluations of RNEA + CRBA +
-Cholesky), τ set before each step. The baseline is the hand-written TwoLinkRobot at the same
-step; the ratio says what the generic code costs. The real-time factor is 1 ms over the time
-per step.
+- **doStep**, measured in one run, interleaved, through fmpy's ``FMU2Slave``: a 1-ms
+  communication step with the 1-ms internal RK4 step (one RK4 step of the dynamics, four
+  evaluations of RNEA + CRBA + Cholesky), τ set before each step. The baseline is the
+  hand-written TwoLinkRobot at the same step; the ratio says what the generic code costs.
+- **closed loop**: the whole ``ur5_exact`` experiment (40 s at 1 ms, our Gauss–Seidel master,
+  recording included) with the native controller at n = 6, against the same loop with a
+  do-nothing controller FMU of the same interface in its place (CPU time of this process, best
+  of 3 interleaved runs). The real-time factor is 1 ms over the time per step (target ≥ 20).
+
+Usage: ``python -m benchmarks arm``.
 """
 
 from __future__ import annotations
@@ -50,6 +55,42 @@ class _Stepper:
         return (time.perf_counter() - start) / steps
 
 
+def _loop_cost(dist: Path) -> tuple[float, int]:
+    """CPU µs per step of the ur5_exact experiment with the FMUs of ``dist``; and its steps."""
+    from cosim.master import Master
+    from cosim.scenario import load_scenario
+
+    scenario = load_scenario("ur5_exact", dist=dist)
+    sim = scenario.simulation
+    with Master(scenario.system) as master:
+        start = time.process_time()
+        outcome = master.run(sim.stop_time, sim.step_size, sim.output_interval, progress=False)
+        cpu = time.process_time() - start
+    return cpu / outcome.steps * 1e6, outcome.steps
+
+
+def closed_loop(folder: Path) -> None:
+    """The n = 6 closed loop with the native controller and with a do-nothing one."""
+    import shutil
+
+    from benchmarks.bench_native_fmu import _null_twin
+    from fmu_controller.native_fmu.build import build_native_controller_fmu
+
+    dist = folder / "ur5"
+    native = build_native_controller_fmu(dist, n=6, preset="velocity", compensator="exact")
+    build_arm_fmu(ROBOTS / "ur5.urdf", dist)
+    null = _null_twin(native, folder)
+    shutil.copy(dist / "ur5.fmu", null.parent / "ur5.fmu")
+    best = [float("inf"), float("inf")]
+    for _ in range(3):
+        for k, where in enumerate((dist, null.parent)):
+            best[k] = min(best[k], _loop_cost(where)[0])
+    print("ur5_exact closed loop, 40 s at 1 ms through cosim.master (CPU time, best of 3):")
+    print(f"  native controller, n = 6  {best[0]:7.2f} µs/step  {1e3 / best[0]:5.1f}× real time")
+    print(f"  do-nothing controller     {best[1]:7.2f} µs/step  {1e3 / best[1]:5.1f}× real time")
+    print(f"  ratio                     {best[0] / best[1]:7.2f}   (target: >= 20× real time)")
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-arm-") as tmp:
         dist = Path(tmp)
@@ -68,6 +109,7 @@ def main() -> None:
                 f"  {label:36s} {seconds * 1e6:7.2f} µs  {seconds / baseline:5.2f}× TwoLinkRobot"
                 f"  {H / seconds:8.0f}× real time"
             )
+        closed_loop(dist)
 
 
 if __name__ == "__main__":

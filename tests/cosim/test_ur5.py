@@ -102,3 +102,18 @@ def test_design_probes_the_plant_through_fmi_and_its_proposal_tracks(ur5_dist, t
     assert not record.outcome.diverged
     for joint in range(1, 7):
         assert record.metrics[f"rms_theta{joint}_after"] < 0.05, joint
+
+
+@pytest.mark.timeout(900)
+def test_the_seven_joint_panda_is_tracked_with_the_designed_weights(tmp_path_factory):
+    """The other arm: n = 7, W2⁰ and r as `neurofmu design` proposes them for the Panda."""
+    dist = tmp_path_factory.mktemp("dist-panda")
+    argv = ["--dist", str(dist), "--n", "7", "--preset", "velocity", "--only", "native"]
+    assert build_fmu.main([*argv, "--plant", str(ROBOTS / "panda.urdf")]) == 0
+    record = _run("panda_exact", dist)
+    for joint in range(1, 8):
+        assert record.metrics[f"rms_theta{joint}_after"] < 0.15, joint
+    result = record.outcome.result
+    limits = np.array([87.0] * 4 + [12.0] * 3)
+    torque = np.column_stack([result[f"controller.u[{i}]"] for i in range(1, 8)])
+    assert np.all(np.abs(torque) <= limits)
