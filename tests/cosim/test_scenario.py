@@ -157,3 +157,47 @@ def test_sweep_and_validate_are_wired(capsys):
 def test_format_overrides_parses_back_to_the_same_value(value):
     (item,) = format_overrides({"plant.D": value})
     assert parse_override(item) == (["plant", "D"], value)
+
+
+def _preset_dependent(n: int) -> set[str]:
+    """Controller parameter groups whose default differs between ``--preset paper`` and
+    ``--preset velocity`` (any compensator) for a build of size n."""
+    import math
+
+    from fmu_controller.controller_config import Compensator
+    from fmu_controller.variables import variable_table
+
+    def starts(preset: str, compensator: str | None = None) -> dict[str, object]:
+        table = variable_table(n, None, preset, compensator)
+        return {v.name: v.start for v in table.variables if v.causality == "parameter"}
+
+    paper, groups = starts("paper"), set()
+    for compensator in Compensator:
+        velocity = starts("velocity", compensator.name.lower())
+        for name, value in paper.items():
+            other = velocity[name]
+            same = value == other or (
+                isinstance(value, float) and math.isnan(value) and math.isnan(other)
+            )
+            if not same:
+                groups.add(name.split("[")[0])
+    return groups
+
+
+PLANT_SIZES = {"TwoLinkRobot.fmu": 2, "ur5.fmu": 6, "panda.fmu": 7}
+
+
+def test_every_scenario_sets_every_controller_parameter_the_presets_disagree_on():
+    """So a scenario gives the same run whichever preset built the controller FMUs."""
+    missing = {}
+    for path in list_scenarios():
+        scenario = load_scenario(path.stem)
+        components = {c.name: c for c in scenario.system.components}
+        controller = components.get("controller")
+        if controller is None or not controller.fmu.name.startswith("NeuroController"):
+            continue
+        n = PLANT_SIZES[components["plant"].fmu.name]
+        unset = _preset_dependent(n) - set(controller.parameters)
+        if unset:
+            missing[path.stem] = sorted(unset)
+    assert missing == {}

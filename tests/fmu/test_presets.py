@@ -137,3 +137,23 @@ def test_build_script_lists_the_library_presets_and_compensators():
 
     assert build_fmu.PRESETS == PRESETS
     assert tuple(c.name.lower() for c in Compensator) == build_fmu.COMPENSATORS
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("name", ["neuro_d", "velocity_c", "velocity_d", "identification"])
+def test_a_scenario_runs_the_same_whichever_preset_built_the_fmus(
+    name, fmu_dist, velocity_dist, plant_fmu
+):
+    """Every scenario sets what the presets disagree on (test_scenario.py checks that for all):
+    here four of them, run with a paper-preset and a velocity-preset NeuroController.fmu."""
+    from cosim.runner import run_scenario
+    from cosim.scenario import load_scenario
+
+    shutil.copy(plant_fmu, velocity_dist / "TwoLinkRobot.fmu")
+    results = []
+    for dist in (fmu_dist, velocity_dist):
+        record = run_scenario(load_scenario(name, dist=dist, stop_time=2.0), keep_result=True)
+        results.append(record.outcome.result)
+    assert results[0].dtype.names == results[1].dtype.names
+    for column in results[0].dtype.names:
+        np.testing.assert_array_equal(results[0][column], results[1][column], err_msg=column)
