@@ -30,6 +30,7 @@ from fmu_controller import errors as _errors
 from fmu_controller import identifier_config as _identifier_config
 
 __all__ = [
+    "DESIGN_STEP",
     "PRESETS",
     "PRINTED_CONFIGURATION_WARNING",
     "UNITS",
@@ -46,6 +47,11 @@ __all__ = [
 
 #: Build presets of the parameter defaults (``build_fmu.py --preset``).
 PRESETS = ("paper", "velocity")
+
+#: The communication step each preset's defaults were designed for (s): the model
+#: descriptions' ``DefaultExperiment`` step. The paper's position-level loop needs at most 5 ms
+#: (docs/cosim.md); the velocity-level defaults were tuned at 1 ms (docs/controller.md).
+DESIGN_STEP = {"paper": 0.005, "velocity": 0.001}
 
 #: Logged once at initialization by both controller FMUs when the paper preset runs its printed
 #: position-level configuration (level 0, mode 1, a compensator, the preset's A, W1⁰, W2⁰).

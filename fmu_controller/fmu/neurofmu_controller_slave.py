@@ -118,8 +118,6 @@ class NeuroController(Fmi2Slave):
         "(Rodriguez & Yu 2012): dynamic neural identifier (2)/(84), learning law (15)-(17), "
         "control law (39)-(40), compensators (43), (47), (61), (77)-(78), PD (87)"
     )
-    # The paper's position-level loop needs a sampling period of at most 5 ms (docs/cosim.md).
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=0.005)
     log_categories: ClassVar[dict[str, str]] = {
         LOG_ERROR: "Errors: invalid inputs, parameters, designs or FMU states.",
         LOG_WARNING: "Warnings: questionable but accepted configurations.",
@@ -129,6 +127,9 @@ class NeuroController(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        # the step the build's preset was designed for (variables.DESIGN_STEP); an instance
+        # attribute, since pythonfmu reads a class attribute before the instance's
+        self.default_experiment = DefaultExperiment(0.0, 10.0, _variables.DESIGN_STEP["paper"])
         self._values: list[Any] = []  # values of the parameters and constants (None: in _io)
         self._io_array: Any = None  # the C doubles the inputs and outputs live in
         self._io: Any = memoryview(b"").cast("d")  # ... as a memoryview of doubles
@@ -182,6 +183,7 @@ class NeuroController(Fmi2Slave):
         """Register every variable of the shared table (:mod:`fmu_controller.variables`)."""
         table = _variables.variable_table(self._n, n_constraints, preset, compensator)
         self._preset = preset
+        self.default_experiment = DefaultExperiment(0.0, 10.0, _variables.DESIGN_STEP[preset])
         self._base = table.config
         self._m = table.n_constraints
         self._groups = list(table.groups)

@@ -23,6 +23,7 @@ from xml.sax.saxutils import quoteattr
 from fmu_controller import native_core
 from fmu_controller.native_fmu import SOURCE_DIR
 from fmu_controller.variables import (
+    DESIGN_STEP,
     PRINTED_CONFIGURATION_WARNING,
     UNITS,
     VariableTable,
@@ -177,7 +178,8 @@ def model_description(table: VariableTable, guid: str, sources: list[str]) -> st
     ]
     lines += [
         "  </LogCategories>",
-        '  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.005"/>',
+        f'  <DefaultExperiment startTime="0.0" stopTime="10.0" '
+        f'stepSize="{DESIGN_STEP[table.preset]!r}"/>',
         "  <ModelVariables>",
     ]
     element = {"real": "Real", "integer": "Integer", "boolean": "Boolean"}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import shutil
 from pathlib import Path
 
@@ -157,3 +158,58 @@ def test_a_scenario_runs_the_same_whichever_preset_built_the_fmus(
     assert results[0].dtype.names == results[1].dtype.names
     for column in results[0].dtype.names:
         np.testing.assert_array_equal(results[0][column], results[1][column], err_msg=column)
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("name", ["NeuroController.fmu", "NeuroControllerNative.fmu"])
+def test_each_preset_declares_the_step_it_was_designed_for(velocity_dist, controller_fmu, name):
+    velocity = read_model_description(str(velocity_dist / name)).defaultExperiment
+    assert float(velocity.stepSize) == 0.001
+    paper = read_model_description(str(controller_fmu)).defaultExperiment
+    assert float(paper.stepSize) == 0.005
+
+
+@pytest.mark.timeout(600)
+def test_the_velocity_preset_tracks_at_its_default_experiment_in_plain_fmpy(
+    velocity_dist, plant_fmu
+):
+    """As shipped: NeuroControllerNative.fmu and TwoLinkRobot.fmu wired at velocity level,
+    stepped at the controller's DefaultExperiment step, no parameter set; RMS after 5 s."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    def slave(fmu: Path) -> tuple[FMU2Slave, dict[str, int]]:
+        md = read_model_description(str(fmu))
+        identifier = md.coSimulation.modelIdentifier
+        instance = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                             modelIdentifier=identifier, instanceName=fmu.stem)  # fmt: skip
+        instance.instantiate(loggingOn=False)
+        instance.setupExperiment(startTime=0.0)
+        return instance, {v.name: v.valueReference for v in md.modelVariables}
+
+    fmu = velocity_dist / "NeuroControllerNative.fmu"
+    h = float(read_model_description(str(fmu)).defaultExperiment.stepSize)
+    ctrl, cv = slave(fmu)
+    plant, pv = slave(plant_fmu)
+    for s in (ctrl, plant):
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+    q_ref = np.array([1.0, -0.5])
+    names = {"x": "dtheta", "dx": "ddtheta", "q": "theta"}
+    squares, count = 0.0, 0
+    for k in range(round(10.0 / h)):
+        y = {b: plant.getReal([pv[f"{b}[1]"], pv[f"{b}[2]"]]) for b in names.values()}
+        ins = {f"{c}[{i + 1}]": y[p][i] for c, p in names.items() for i in range(2)}
+        ins |= {f"q_ref[{i + 1}]": q_ref[i] for i in range(2)}
+        ctrl.setReal([cv[n] for n in ins], list(ins.values()))
+        ctrl.doStep(k * h, h)
+        u = ctrl.getReal([cv["u[1]"], cv["u[2]"]])
+        plant.setReal([pv["tau[1]"], pv["tau[2]"]], u)
+        plant.doStep(k * h, h)
+        if k * h >= 5.0:
+            e = np.array(plant.getReal([pv["theta[1]"], pv["theta[2]"]])) - q_ref
+            squares, count = squares + float(e @ e), count + 1
+    assert math.sqrt(squares / count) < 0.05
+    for s in (ctrl, plant):
+        s.terminate()
+        s.freeInstance()
