@@ -24,6 +24,7 @@ ssp_compatible=True)`` reproduce:
 from __future__ import annotations
 
 import json
+import math
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -44,7 +45,9 @@ PARAMETERS_FILE = "resources/parameters.ssv"
 
 def _value_element(kind: str, value: object) -> str:
     if kind == "Real":
-        return f'<ssv:Real value="{float(value)!r}"/>'  # type: ignore[arg-type]
+        number = float(value)  # type: ignore[arg-type]
+        text = "NaN" if math.isnan(number) else repr(number).replace("inf", "INF")
+        return f'<ssv:Real value="{text}"/>'  # an exact xs:double: INF, -INF, NaN spelled so
     if kind in ("Integer", "Enumeration"):
         return f'<ssv:Integer value="{int(value)}"/>'  # type: ignore[call-overload]
     if kind == "Boolean":
