@@ -412,9 +412,8 @@ def default_configuration(n: int, preset: str = "paper", compensator: str | None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if preset == "velocity":
-            if compensator is None:
-                return _controller.ControllerConfig.velocity_level(n=n)
-            return _controller.ControllerConfig.velocity_level(compensator, n=n)
+            chosen = "local_optimal" if compensator is None else compensator
+            return _controller.ControllerConfig.velocity_level(chosen, n=n)
         if compensator is not None:
             raise ValueError("compensator: only the velocity preset takes one")
         if n == 2:

@@ -68,7 +68,7 @@ class PlantSpec:
     description : str
         The model description's ``description``.
     variables : tuple of Variable
-        The variable table (Reals numbered 0, 1, …; at most one Integer, the noise seed).
+        The variable table (Reals numbered 0, 1, …; Integers are fixed parameters).
     model_sources : tuple of str
         The model's C files and headers in ``csrc/`` (compiled: the ``.c`` ones).
     prefix : str
@@ -288,9 +288,7 @@ def platform_folder() -> tuple[str, str]:
     raise PlantBuildError(f"no C build recipe for platform {sys.platform!r} (Linux and macOS only)")
 
 
-def compile_library(
-    workdir: Path, output: Path, sources: tuple[str, ...] = ("twolinkrobot.c",)
-) -> None:
+def compile_library(workdir: Path, output: Path, sources: tuple[str, ...]) -> None:
     """Compile ``sources`` of ``workdir`` (with their headers beside them) into ``output``."""
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not compiler:

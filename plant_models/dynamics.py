@@ -150,7 +150,7 @@ def _rk4(x: State4, tau1: float, tau2: float, t: float, h: float, ph: Phase) -> 
     )
 
 
-#: Largest number of sub-steps in one communication step (as TLR_MAX_SUBSTEPS in the C FMU).
+#: Largest number of sub-steps in one communication step (as PLANT_MAX_SUBSTEPS in the C FMUs).
 MAX_SUBSTEPS = 1e8
 
 

@@ -54,7 +54,7 @@ static size_t scratch_count(size_t n, size_t m) {
 /* Doubles of everything but the scratch. */
 static size_t data_count(const neurofmu_sizes *s) {
     size_t n = s->n, nn = n * n, m = s->n_constraints;
-    size_t design = 12 * nn + 6 * n + m * n + m;
+    size_t design = 12 * nn + 5 * n + m * n + m;
     size_t state = 2 * n + 2 * nn + s->history_capacity * (n + 1);
     size_t step = (n + 2 * nn) + (5 * n + nn) + n + n; /* new state, control, zeros, x copy */
     size_t outputs = output_layout(n).count;
@@ -118,7 +118,6 @@ neurofmu_core *neurofmu_core_create(const neurofmu_sizes *sizes, neurofmu_alloca
     CARVE(a0, m * n);
     CARVE(b0, m);
     CARVE(input_bound, n);
-    CARVE(torque_limit, n);
     CARVE(u_bound, n);
     CARVE(x_hat, n);
     CARVE(w1, nn);
@@ -170,8 +169,12 @@ const char *neurofmu_core_message(const neurofmu_core *c) {
 
 /* ---- design ------------------------------------------------------------------------------ */
 
+/* what copy_array admits in every entry */
+enum { FINITE = 0, POSITIVE = 1, POSITIVE_OR_INF = 2 /* a bound: INFINITY = none */ };
+
 static int copy_array(neurofmu_core *c, const char *name, const double *from, size_t count,
-                      int positive, double *to) {
+                      int rule, double *to) {
+    static const char *const reasons[] = {"finite", "finite and > 0", "> 0 (inf allowed)"};
     size_t i;
     if (count == 0) {
         return NEUROFMU_OK;
@@ -181,9 +184,11 @@ static int copy_array(neurofmu_core *c, const char *name, const double *from, si
         return NEUROFMU_E_DESIGN;
     }
     for (i = 0; i < count; ++i) {
-        if (!isfinite(from[i]) || (positive && !(from[i] > 0.0))) {
-            neurofmu_set_message(c, "design field %s[%zu] = %g: must be finite%s", name, i,
-                                 from[i], positive ? " and > 0" : "");
+        int ok = rule == POSITIVE_OR_INF ? from[i] > 0.0 /* NaN fails */
+                                         : isfinite(from[i]) && (rule == FINITE || from[i] > 0.0);
+        if (!ok) {
+            neurofmu_set_message(c, "design field %s[%zu] = %g: must be %s", name, i, from[i],
+                                 reasons[rule]);
             return NEUROFMU_E_DESIGN;
         }
     }
@@ -191,32 +196,10 @@ static int copy_array(neurofmu_core *c, const char *name, const double *from, si
     return NEUROFMU_OK;
 }
 
-/* n bounds > 0, INFINITY allowed (= none) */
-static int copy_bounds(neurofmu_core *c, const char *name, const double *from, size_t count,
-                       double *to) {
-    size_t i;
-    if (from == NULL) {
-        neurofmu_set_message(c, "design field %s: missing (NULL)", name);
-        return NEUROFMU_E_DESIGN;
-    }
-    for (i = 0; i < count; ++i) {
-        if (isnan(from[i]) || !(from[i] > 0.0)) {
-            neurofmu_set_message(c, "design field %s[%zu] = %g: must be > 0 (inf allowed)", name,
-                                 i, from[i]);
-            return NEUROFMU_E_DESIGN;
-        }
-    }
-    memcpy(to, from, count * sizeof(double));
-    return NEUROFMU_OK;
-}
-
-static int check_scalar(neurofmu_core *c, const char *name, double value, int strictly,
-                        int allow_inf) {
-    int ok = !isnan(value) && (allow_inf || isfinite(value)) &&
-             (strictly ? value > 0.0 : value >= 0.0);
-    if (!ok) {
-        neurofmu_set_message(c, "design field %s = %g: must be %s%s", name, value,
-                             strictly ? "> 0" : ">= 0", allow_inf ? " (inf allowed)" : " and finite");
+static int check_scalar(neurofmu_core *c, const char *name, double value, int strictly) {
+    if (!(isfinite(value) && (strictly ? value > 0.0 : value >= 0.0))) {
+        neurofmu_set_message(c, "design field %s = %g: must be %s and finite", name, value,
+                             strictly ? "> 0" : ">= 0");
         return NEUROFMU_E_DESIGN;
     }
     return NEUROFMU_OK;
@@ -259,32 +242,33 @@ int neurofmu_core_configure(neurofmu_core *c, const neurofmu_design *d) {
         c->configured = 0;
         return NEUROFMU_E_DESIGN;
     }
-    CHECK(copy_bounds(c, "input_bound", d->input_bound, n, c->input_bound));
-    CHECK(copy_bounds(c, "torque_limit", d->torque_limit, n, c->torque_limit));
-    CHECK(check_scalar(c, "r", d->r, 1, 0));
-    CHECK(check_scalar(c, "dead_zone_threshold", d->dead_zone_threshold, 0, 0));
-    CHECK(check_scalar(c, "boundary_layer", d->boundary_layer, 0, 0));
-    CHECK(check_scalar(c, "difference_interval", d->difference_interval, 0, 0));
-    CHECK(check_scalar(c, "inverse_threshold", d->inverse_threshold, 1, 0));
-    CHECK(copy_array(c, "a_matrix", d->a_matrix, nn, 0, c->a_matrix));
-    CHECK(copy_array(c, "act_a", d->act_a, n, 1, c->act_a));
-    CHECK(copy_array(c, "act_b", d->act_b, n, 1, c->act_b));
-    CHECK(copy_array(c, "act_c", d->act_c, n, 1, c->act_c));
-    CHECK(copy_array(c, "k1p", d->k1p, nn, 0, c->k1p));
-    CHECK(copy_array(c, "k2p", d->k2p, nn, 0, c->k2p));
-    CHECK(copy_array(c, "w1_0", d->w1_0, nn, 0, c->w1_0));
-    CHECK(copy_array(c, "w2_0", d->w2_0, nn, 0, c->w2_0));
-    CHECK(copy_array(c, "kp", d->kp, nn, 0, c->kp));
-    CHECK(copy_array(c, "kd", d->kd, nn, 0, c->kd));
-    CHECK(copy_array(c, "lambda_outer", d->lambda_outer, nn, 0, c->lambda_outer));
-    CHECK(copy_array(c, "sliding_gain", d->sliding_gain, nn, 0, c->sliding_gain));
-    CHECK(copy_array(c, "local_optimal_gain", d->local_optimal_gain, nn, 0, c->lo_gain));
+    CHECK(copy_array(c, "input_bound", d->input_bound, n, POSITIVE_OR_INF, c->input_bound));
+    /* u_i is clipped to min(b_i, torque_limit_i): saturation (3), then the actuator */
+    CHECK(copy_array(c, "torque_limit", d->torque_limit, n, POSITIVE_OR_INF, c->u_bound));
+    CHECK(check_scalar(c, "r", d->r, 1));
+    CHECK(check_scalar(c, "dead_zone_threshold", d->dead_zone_threshold, 0));
+    CHECK(check_scalar(c, "boundary_layer", d->boundary_layer, 0));
+    CHECK(check_scalar(c, "difference_interval", d->difference_interval, 0));
+    CHECK(check_scalar(c, "inverse_threshold", d->inverse_threshold, 1));
+    CHECK(copy_array(c, "a_matrix", d->a_matrix, nn, FINITE, c->a_matrix));
+    CHECK(copy_array(c, "act_a", d->act_a, n, POSITIVE, c->act_a));
+    CHECK(copy_array(c, "act_b", d->act_b, n, POSITIVE, c->act_b));
+    CHECK(copy_array(c, "act_c", d->act_c, n, POSITIVE, c->act_c));
+    CHECK(copy_array(c, "k1p", d->k1p, nn, FINITE, c->k1p));
+    CHECK(copy_array(c, "k2p", d->k2p, nn, FINITE, c->k2p));
+    CHECK(copy_array(c, "w1_0", d->w1_0, nn, FINITE, c->w1_0));
+    CHECK(copy_array(c, "w2_0", d->w2_0, nn, FINITE, c->w2_0));
+    CHECK(copy_array(c, "kp", d->kp, nn, FINITE, c->kp));
+    CHECK(copy_array(c, "kd", d->kd, nn, FINITE, c->kd));
+    CHECK(copy_array(c, "lambda_outer", d->lambda_outer, nn, FINITE, c->lambda_outer));
+    CHECK(copy_array(c, "sliding_gain", d->sliding_gain, nn, FINITE, c->sliding_gain));
+    CHECK(copy_array(c, "local_optimal_gain", d->local_optimal_gain, nn, FINITE, c->lo_gain));
     if (m > 0) {
-        CHECK(copy_array(c, "local_optimal_weight", d->local_optimal_weight, nn, 0,
+        CHECK(copy_array(c, "local_optimal_weight", d->local_optimal_weight, nn, FINITE,
                          c->lo_weight));
-        CHECK(copy_array(c, "r4", d->r4, nn, 0, c->r4));
-        CHECK(copy_array(c, "a0", d->a0, m * n, 0, c->a0));
-        CHECK(copy_array(c, "b0", d->b0, m, 0, c->b0));
+        CHECK(copy_array(c, "r4", d->r4, nn, FINITE, c->r4));
+        CHECK(copy_array(c, "a0", d->a0, m * n, FINITE, c->a0));
+        CHECK(copy_array(c, "b0", d->b0, m, FINITE, c->b0));
     }
 #undef CHECK
     c->mode = d->mode;
@@ -296,9 +280,8 @@ int neurofmu_core_configure(neurofmu_core *c, const neurofmu_design *d) {
     c->uses_dx = d->identifier_uses_dx != 0;
     c->qp_on_input = d->qp_on_input != 0;
     c->substeps = d->substeps;
-    for (i = 0; i < n; ++i) { /* apply_input_limits: saturation (3), then the actuator */
-        c->u_bound[i] = c->input_bound[i] < c->torque_limit[i] ? c->input_bound[i]
-                                                               : c->torque_limit[i];
+    for (i = 0; i < n; ++i) { /* apply_input_limits */
+        c->u_bound[i] = c->input_bound[i] < c->u_bound[i] ? c->input_bound[i] : c->u_bound[i];
     }
     c->r = d->r;
     c->dead_zone_threshold = d->dead_zone_threshold;

@@ -69,9 +69,8 @@ struct neurofmu_core {
         difference_interval, inverse_threshold;
     double *a_matrix, *act_a, *act_b, *act_c, *k1p, *k2p, *w1_0, *w2_0, *kp, *kd,
         *lambda_outer, *sliding_gain, *lo_gain, *lo_weight, *r4, *a0, *b0;
-    double *input_bound;  /* b_i of γ (3), n */
-    double *torque_limit; /* the actuator limit per joint, n */
-    double *u_bound;      /* min(input_bound_i, torque_limit_i): the bound u_i is clipped to */
+    double *input_bound; /* b_i of γ (3), n */
+    double *u_bound;     /* min(input_bound_i, torque_limit_i): the bound u_i is clipped to */
 
     /* state */
     double *x_hat, *w1, *w2, *u_prev;

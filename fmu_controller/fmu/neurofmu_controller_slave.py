@@ -127,9 +127,6 @@ class NeuroController(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        # the step the build's preset was designed for (variables.DESIGN_STEP); an instance
-        # attribute, since pythonfmu reads a class attribute before the instance's
-        self.default_experiment = DefaultExperiment(0.0, 10.0, _variables.DESIGN_STEP["paper"])
         self._values: list[Any] = []  # values of the parameters and constants (None: in _io)
         self._io_array: Any = None  # the C doubles the inputs and outputs live in
         self._io: Any = memoryview(b"").cast("d")  # ... as a memoryview of doubles
@@ -183,6 +180,8 @@ class NeuroController(Fmi2Slave):
         """Register every variable of the shared table (:mod:`fmu_controller.variables`)."""
         table = _variables.variable_table(self._n, n_constraints, preset, compensator)
         self._preset = preset
+        # the step the preset was designed for; an instance attribute (set with the variables),
+        # since pythonfmu's to_xml reads a class attribute first
         self.default_experiment = DefaultExperiment(0.0, 10.0, _variables.DESIGN_STEP[preset])
         self._base = table.config
         self._m = table.n_constraints

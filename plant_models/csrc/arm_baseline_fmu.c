@@ -27,6 +27,20 @@ static int nominal_model(const ModelData *d, serial_arm_model *model, char *mess
     return serial_arm_configure(model, &p, message, size);
 }
 
+/* The nominal rigid-body model, derived once (PlantModel.derive), after the data in memory. */
+typedef struct {
+    int valid; /* 0 while the parameters break a rule (before initialization) */
+    serial_arm_model nominal;
+} Cache;
+
+static Cache *cache_of(void *data) { return (Cache *)((char *)data + sizeof(ModelData)); }
+
+static void ab_derive(void *data) {
+    Cache *cache = cache_of(data);
+    cache->valid = nominal_model((const ModelData *)data, &cache->nominal, NULL, 0) ==
+                   SERIAL_ARM_OK;
+}
+
 static int ab_check(const void *data, char *message, size_t size) {
     const ModelData *d = (const ModelData *)data;
     serial_arm_model model;
@@ -46,10 +60,11 @@ static int ab_check(const void *data, char *message, size_t size) {
 
 static void ab_update_outputs(void *data) {
     ModelData *d = (ModelData *)data;
-    serial_arm_model model;
+    const Cache *cache = cache_of(data);
+    const serial_arm_model *model = &cache->nominal;
     double e[SA_N], de[SA_N], zero[SA_N], a[SA_N], friction[SA_N];
     size_t i;
-    if (nominal_model(d, &model, NULL, 0) != SERIAL_ARM_OK) { /* parameters not yet valid */
+    if (!cache->valid) { /* parameters not yet valid */
         memset(d->y_tau, 0, sizeof d->y_tau);
         return;
     }
@@ -60,11 +75,11 @@ static void ab_update_outputs(void *data) {
     }
     if (d->law == 1) { /* computed torque: τ = M a + C q̇ + G + F */
         for (i = 0; i < SA_N; i++) a[i] = d->ddtheta_ref[i] + d->kd[i] * de[i] + d->kp[i] * e[i];
-        serial_arm_inverse_dynamics(&model, d->theta, d->dtheta, a, 1.0, d->y_tau);
-        serial_arm_friction(&model, d->dtheta, friction);
+        serial_arm_inverse_dynamics(model, d->theta, d->dtheta, a, 1.0, d->y_tau);
+        serial_arm_friction(model, d->dtheta, friction);
         for (i = 0; i < SA_N; i++) d->y_tau[i] += friction[i];
     } else { /* PD with gravity compensation: τ = G + Kp e + Kd ė */
-        serial_arm_inverse_dynamics(&model, d->theta, zero, zero, 1.0, d->y_tau);
+        serial_arm_inverse_dynamics(model, d->theta, zero, zero, 1.0, d->y_tau);
         for (i = 0; i < SA_N; i++) d->y_tau[i] += d->kp[i] * e[i] + d->kd[i] * de[i];
     }
     for (i = 0; i < SA_N; i++) {
@@ -91,8 +106,8 @@ static const char *ab_invalid_state(const void *data) {
 }
 
 const PlantModel PLANT_MODEL = {
-    SA_MODEL_NAME,     SA_GUID,           sizeof(ModelData), AB_STATE_MAGIC,
-    AB_STATE_VERSION,  SA_REALS,          SA_N_REALS,        SA_INTEGERS,
-    SA_N_INTEGERS,     ab_check,          ab_preinitial,     ab_seed,
-    ab_update_outputs, ab_update_outputs, ab_do_step,        ab_invalid_state,
+    SA_MODEL_NAME,     SA_GUID,           sizeof(ModelData), AB_STATE_MAGIC,    AB_STATE_VERSION,
+    SA_REALS,          SA_N_REALS,        SA_INTEGERS,       SA_N_INTEGERS,     sizeof(Cache),
+    ab_derive,         ab_check,          ab_preinitial,     ab_seed,           ab_update_outputs,
+    ab_update_outputs, ab_do_step,        ab_invalid_state,
 };

@@ -25,6 +25,23 @@ typedef struct {
 
 static PlantHeader *header_of(void *data) { return (PlantHeader *)data; }
 
+static void derive(void *data) {
+    if (M->derive != NULL) M->derive(data);
+}
+
+int plant_too_many_substeps(double h, double h_internal, char *message, size_t size) {
+    if (!(h / h_internal > PLANT_MAX_SUBSTEPS)) return 0;
+    snprintf(message, size, "h_internal = %.17g needs more than %.0f sub-steps for a step of "
+                            "%.17g s", h_internal, PLANT_MAX_SUBSTEPS, h);
+    return 1;
+}
+
+int plant_state_failed(double bad_time, double t0, char *message, size_t size) {
+    snprintf(message, size, "the state became non-finite at t = %.17g (step from %.17g); the "
+                            "state is left at the start of the step", bad_time, t0);
+    return 1;
+}
+
 /* ------------------------------------------------------------------------- logging */
 
 static void log_message(const Instance *inst, fmi2Status status, const char *category,
@@ -153,7 +170,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst = (Instance *)calloc(1, sizeof *inst);
     if (inst == NULL) return NULL;
     inst->instance_name = (char *)malloc(strlen(name) + 1);
-    inst->data = calloc(1, M->data_size);
+    inst->data = calloc(1, M->data_size + M->cache_size); /* the data, then its cache */
     if (inst->instance_name == NULL || inst->data == NULL) {
         free(inst->instance_name);
         free(inst->data);
@@ -227,6 +244,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         return fmi2Error;
     }
     M->preinitial(inst->data);
+    derive(inst->data);
     M->seed(inst->data);
     M->sample(inst->data);
     head(inst)->mode = PLANT_STEP;
@@ -254,6 +272,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     if (nvr > 0 && (vr == NULL || value == NULL)) return fmi2Error;
     if (head(inst)->mode == PLANT_INSTANTIATED || head(inst)->mode == PLANT_INITIALIZATION) {
         M->preinitial(inst->data);
+        derive(inst->data);
         M->update_outputs(inst->data);
     }
     for (i = 0; i < nvr; i++) {
@@ -438,6 +457,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
         return fmi2Error;
     }
     memcpy(inst->data, FMUstate, M->data_size);
+    derive(inst->data); /* the restored state may carry other parameters */
     return fmi2OK;
 }
 

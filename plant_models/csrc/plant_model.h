@@ -67,6 +67,13 @@ typedef struct {
     size_t n_reals;
     const PlantInteger *integers;
     size_t n_integers;
+    /* bytes of what the parameters determine (e.g. the arm's rigid-body models), kept right
+     * after the data in memory; not part of the FMU state */
+    size_t cache_size;
+    /* recompute that cache from the data (NULL: nothing derived); the plumbing calls it
+     * whenever the parameters may have changed: before outputs are read ahead of
+     * initialization, at fmi2ExitInitializationMode and after fmi2SetFMUstate */
+    void (*derive)(void *data);
     /* rules that bind several parameters (after each one's own rule held): 0, or 1 with a
      * message naming the parameter; checked at fmi2ExitInitializationMode and on a
      * deserialized state */
@@ -87,5 +94,13 @@ typedef struct {
 } PlantModel;
 
 extern const PlantModel PLANT_MODEL;
+
+/* For the models' do_step (defined in fmi2_plant.c): 1 with the message when a step of h
+ * needs more than PLANT_MAX_SUBSTEPS internal steps of h_internal (a positive but absurdly
+ * small h_internal would hang the host), else 0; and the message of a state that became
+ * non-finite at bad_time in the step from t0 (returns 1). */
+#define PLANT_MAX_SUBSTEPS 100000000.0
+int plant_too_many_substeps(double h, double h_internal, char *message, size_t size);
+int plant_state_failed(double bad_time, double t0, char *message, size_t size);
 
 #endif /* PLANT_MODEL_H */

@@ -12,6 +12,15 @@
 
 #define SA_PI 3.14159265358979323846
 
+/* What the parameters determine, derived once (PlantModel.derive), after the data in memory:
+ * the rigid-body models before and from t_change on (they differ in the payload). */
+typedef struct {
+    int valid; /* 0 while the parameters break a rule (before initialization) */
+    serial_arm_model phase[2];
+} Cache;
+
+static Cache *cache_of(void *data) { return (Cache *)((char *)data + sizeof(ModelData)); }
+
 /* the rigid-body model of one side of t_change (the payload differs) */
 static int phase_model(const ModelData *d, int after, serial_arm_model *model, char *message,
                        size_t size) {
@@ -115,53 +124,51 @@ static void sa_preinitial(void *data) {
 
 static void sa_seed(void *data) { (void)data; /* nothing random */ }
 
+static void sa_derive(void *data) {
+    const ModelData *d = (const ModelData *)data;
+    Cache *cache = cache_of(data);
+    cache->valid = phase_model(d, 0, &cache->phase[0], NULL, 0) == SERIAL_ARM_OK &&
+                   phase_model(d, 1, &cache->phase[1], NULL, 0) == SERIAL_ARM_OK;
+}
+
 static void sa_update_outputs(void *data) {
     ModelData *d = (ModelData *)data;
-    serial_arm_model model;
+    const Cache *cache = cache_of(data);
     double tau[SA_N];
     int after = d->head.time >= d->t_change;
     memcpy(d->y_theta, d->x, sizeof d->y_theta);
     memcpy(d->y_dtheta, d->x + SA_N, sizeof d->y_dtheta);
-    if (phase_model(d, after, &model, NULL, 0) != SERIAL_ARM_OK) { /* parameters not yet valid */
+    if (!cache->valid) { /* parameters not yet valid */
         memset(d->y_ddtheta, 0, sizeof d->y_ddtheta);
         d->y_energy = 0.0;
         return;
     }
     applied_torque(d, tau);
-    if (accel(&model, d, after, d->head.time, d->x, tau, d->y_ddtheta))
+    if (accel(&cache->phase[after], d, after, d->head.time, d->x, tau, d->y_ddtheta))
         memset(d->y_ddtheta, 0, sizeof d->y_ddtheta);
-    d->y_energy = serial_arm_energy(&model, d->x, d->x + SA_N);
+    d->y_energy = serial_arm_energy(&cache->phase[after], d->x, d->x + SA_N);
 }
 
 static void sa_sample(void *data) { sa_update_outputs(data); }
 
 static int sa_do_step(void *data, double t0, double h, char *message, size_t size) {
     ModelData *d = (ModelData *)data;
-    serial_arm_model before, after;
+    const Cache *cache = cache_of(data);
+    const serial_arm_model *before = &cache->phase[0], *after = &cache->phase[1];
     double x[2 * SA_N], tau[SA_N], t1 = t0 + h, bad_time = 0.0;
     int failed;
-    if (h / d->h_internal > SA_MAX_SUBSTEPS) {
-        snprintf(message, size, "h_internal = %.17g needs more than %.0f sub-steps for a step "
-                                "of %.17g s", d->h_internal, SA_MAX_SUBSTEPS, h);
-        return 1;
-    }
-    if (phase_model(d, 0, &before, message, size) || phase_model(d, 1, &after, message, size))
-        return 1;
-    applied_torque(d, tau);
+    if (plant_too_many_substeps(h, d->h_internal, message, size)) return 1;
+    applied_torque(d, tau); /* valid parameters: the cache is derived (initialized, restored) */
     memcpy(x, d->x, sizeof x);
     if (t0 < d->t_change && d->t_change < t1) { /* the payload changes inside this step */
-        failed = segment(&before, d, 0, x, tau, t0, d->t_change, &bad_time) ||
-                 segment(&after, d, 1, x, tau, d->t_change, t1, &bad_time);
+        failed = segment(before, d, 0, x, tau, t0, d->t_change, &bad_time) ||
+                 segment(after, d, 1, x, tau, d->t_change, t1, &bad_time);
     } else if (t0 >= d->t_change) {
-        failed = segment(&after, d, 1, x, tau, t0, t1, &bad_time);
+        failed = segment(after, d, 1, x, tau, t0, t1, &bad_time);
     } else {
-        failed = segment(&before, d, 0, x, tau, t0, t1, &bad_time);
+        failed = segment(before, d, 0, x, tau, t0, t1, &bad_time);
     }
-    if (failed) {
-        snprintf(message, size, "the state became non-finite at t = %.17g (step from %.17g); "
-                                "the state is left at the start of the step", bad_time, t0);
-        return 1;
-    }
+    if (failed) return plant_state_failed(bad_time, t0, message, size);
     memcpy(d->x, x, sizeof x);
     return 0;
 }
@@ -175,8 +182,8 @@ static const char *sa_invalid_state(const void *data) {
 }
 
 const PlantModel PLANT_MODEL = {
-    SA_MODEL_NAME,     SA_GUID,        sizeof(ModelData), SA_STATE_MAGIC,
-    SA_STATE_VERSION,  SA_REALS,       SA_N_REALS,        SA_INTEGERS,
-    SA_N_INTEGERS,     sa_check,       sa_preinitial,     sa_seed,
-    sa_sample,         sa_update_outputs, sa_do_step,     sa_invalid_state,
+    SA_MODEL_NAME,     SA_GUID,      sizeof(ModelData), SA_STATE_MAGIC,    SA_STATE_VERSION,
+    SA_REALS,          SA_N_REALS,   SA_INTEGERS,       SA_N_INTEGERS,     sizeof(Cache),
+    sa_derive,         sa_check,     sa_preinitial,     sa_seed,           sa_sample,
+    sa_update_outputs, sa_do_step,   sa_invalid_state,
 };

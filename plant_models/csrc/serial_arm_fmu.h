@@ -20,7 +20,6 @@
 
 #define SA_STATE_MAGIC 0x53414D53u /* "SMAS" little-endian */
 #define SA_STATE_VERSION 1u
-#define SA_MAX_SUBSTEPS 100000000.0
 
 /* Everything that makes up the FMU state (flat arrays: joint i's k-th entry at 3 i + k, 6 i + k) */
 typedef struct {

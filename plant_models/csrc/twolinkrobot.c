@@ -229,11 +229,7 @@ static int tlr_do_step(void *data, double t0, double h, char *message, size_t si
     Phase ph;
     double x[4], tau1, tau2, t1, bad_time = 0.0;
     int failed;
-    if (h / d->h_internal > TLR_MAX_SUBSTEPS) {
-        snprintf(message, size, "h_internal = %.17g needs more than %.0f sub-steps for a step "
-                                "of %.17g s", d->h_internal, TLR_MAX_SUBSTEPS, h);
-        return 1;
-    }
+    if (plant_too_many_substeps(h, d->h_internal, message, size)) return 1;
     t1 = t0 + h;
     limit_torque(d, &tau1, &tau2);
     memcpy(x, d->x, sizeof x);
@@ -248,11 +244,7 @@ static int tlr_do_step(void *data, double t0, double h, char *message, size_t si
         phase_at(d, t0, &ph);
         failed = segment(x, tau1, tau2, t0, t1, d->h_internal, &ph, &bad_time);
     }
-    if (failed) {
-        snprintf(message, size, "the state became non-finite at t = %.17g (step from %.17g); "
-                                "the state is left at the start of the step", bad_time, t0);
-        return 1;
-    }
+    if (failed) return plant_state_failed(bad_time, t0, message, size);
     memcpy(d->x, x, sizeof x);
     return 0;
 }
@@ -268,8 +260,8 @@ static const char *tlr_invalid_state(const void *data) {
 }
 
 const PlantModel PLANT_MODEL = {
-    "TwoLinkRobot",     TLR_GUID,       sizeof(ModelData), TLR_STATE_MAGIC,
-    TLR_STATE_VERSION,  TLR_REALS,      TLR_N_REALS,       TLR_INTEGERS,
-    TLR_N_INTEGERS,     tlr_check,      tlr_preinitial,    tlr_seed,
-    tlr_sample,         tlr_update_outputs, tlr_do_step,   tlr_invalid_state,
+    TLR_MODEL_NAME, TLR_GUID,     sizeof(ModelData), TLR_STATE_MAGIC,    TLR_STATE_VERSION,
+    TLR_REALS,      TLR_N_REALS,  TLR_INTEGERS,      TLR_N_INTEGERS,     0,
+    NULL,           tlr_check,    tlr_preinitial,    tlr_seed,           tlr_sample,
+    tlr_update_outputs,           tlr_do_step,       tlr_invalid_state,
 };

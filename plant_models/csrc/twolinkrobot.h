@@ -24,10 +24,6 @@
 #define TLR_STATE_MAGIC 0x53524C54u /* "TLRS" little-endian */
 #define TLR_STATE_VERSION 2u /* 2: the plant-common header first */
 
-/* Largest number of RK4 sub-steps accepted in one fmi2DoStep (guards against h_internal that
- * is positive but absurdly small, which would otherwise hang the host). */
-#define TLR_MAX_SUBSTEPS 100000000.0
-
 /* Everything that makes up the FMU state: copied whole by fmi2GetFMUstate and serialized. */
 typedef struct {
     PlantHeader head; /* mode, start time, time (plant_model.h) */
