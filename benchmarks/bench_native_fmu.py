@@ -39,7 +39,7 @@ _NULL_MODEL = Path(__file__).resolve().parent / "native_null_model.c"
 def _null_twin(native: Path, folder: Path) -> Path:
     """The native FMU with its model code replaced by the do-nothing model (same interface)."""
     from fmu_controller.native_fmu.build import compile_sources
-    from plant_models.build import write_fmu_zip
+    from fmukit.archive import write_fmu_zip
 
     work = folder / f"null-{native.stem}"
     with zipfile.ZipFile(native) as archive:

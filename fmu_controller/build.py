@@ -37,6 +37,8 @@ import warnings
 import zipfile
 from pathlib import Path
 
+from fmukit.archive import write_fmu_zip
+
 __all__ = [
     "BUILD_INFO_FILE",
     "FMU_NAME",
@@ -75,7 +77,6 @@ from {package}.{module} import NeuroController, retain_entry_module  # noqa: F40
 retain_entry_module(globals())
 """
 _GUID_NAMESPACE = uuid.UUID("6b1f7d0e-3c55-4d8a-9a55-1f0e5d2c7a10")
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 def _core_sources() -> list[Path]:
@@ -119,9 +120,10 @@ def _compile_status_shim(staging: Path, with_core: bool = True) -> bytes | None:
     """
     if not sys.platform.startswith("linux"):
         return None
-    from fmu_controller import native_core
+    from fmukit import INCLUDE_DIR
+    from fmukit.compiler import CFLAGS, find_compiler, run_compiler
 
-    compiler = native_core.find_compiler()
+    compiler = find_compiler()
     if compiler is None:
         warnings.warn(
             "no C compiler: NeuroController.fmu is built without its status shim, so errors "
@@ -136,12 +138,12 @@ def _compile_status_shim(staging: Path, with_core: bool = True) -> bytes | None:
         shutil.copy2(source, staging / source.name)
     core_sources, core_flags = _stage_native_core(staging) if with_core else ([], [])
     arguments = [
-        *native_core.CFLAGS, "-shared", "-s",
+        *CFLAGS, "-shared", "-s", f"-I{INCLUDE_DIR}",
         f'-DNEUROFMU_INNER_LIBRARY="{_INNER_LIBRARY}"', *core_flags,
         "-o", "status_shim.so", *(p.name for p in sources if p.suffix == ".c"), *core_sources,
         "-ldl", "-lpthread", "-lm",
     ]  # fmt: skip
-    native_core.run_compiler(arguments, _SHIM_SOURCE.name, cwd=staging, compiler=compiler)
+    run_compiler(arguments, _SHIM_SOURCE.name, cwd=staging, compiler=compiler)
     data = (staging / "status_shim.so").read_bytes()
     for leftover in ("status_shim.so", *(p.name for p in sources)):
         (staging / leftover).unlink()
@@ -289,7 +291,7 @@ def add_status_shim(fmu: Path) -> bool:
     if shim is None:
         return False
     _put_shim_in_front(entries, match.group(1), shim)
-    _write_archive(fmu, entries)
+    write_fmu_zip(fmu, entries)
     return True
 
 
@@ -306,19 +308,7 @@ def _make_reproducible(fmu: Path, guid: str, shim: bytes | None) -> None:
     xml = re.sub(r'guid="[^"]*"', f'guid="{guid}"', xml, count=1)
     xml = re.sub(r'\s+generationDateAndTime="[^"]*"', "", xml, count=1)
     entries["modelDescription.xml"] = xml.encode("utf-8")
-    _write_archive(fmu, entries)
-
-
-def _write_archive(fmu: Path, entries: dict[str, bytes]) -> None:
-    """Write ``entries`` to ``fmu`` in name order with fixed zip times (via a temporary file)."""
-    tmp = fmu.with_suffix(".fmu.tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        for name in sorted(entries):
-            info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
-            archive.writestr(info, entries[name])
-    tmp.replace(fmu)
+    write_fmu_zip(fmu, entries)
 
 
 def build_controller_fmu(

@@ -21,7 +21,6 @@ import ctypes
 import hashlib
 import math
 import os
-import shutil
 import subprocess
 import sys
 import tarfile
@@ -47,24 +46,13 @@ __all__ = [
     "daqp_sources",
     "default_library",
     "design_arrays",
-    "find_compiler",
     "load_library",
     "robust_inverse",
-    "run_compiler",
 ]
 
 CSRC = Path(__file__).resolve().parent / "csrc"
 #: The core's C sources (the header is ``neurofmu_core.h``).
 CORE_SOURCES = ("neurofmu_core.c", "neurofmu_identifier.c", "neurofmu_control.c", "neurofmu_qp.c")
-#: Flags of every build of the core (this module's library, both controller FMUs): no
-#: contraction into fused multiply-adds (results do not depend on the target's instruction set),
-#: and only the API of neurofmu_core.h visible, so the core's own calls bind and inline locally.
-CFLAGS = (
-    "-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden",
-    "-Wall", "-Wextra", "-Werror",
-)  # fmt: skip
-SANITIZE_FLAGS = ("-g", "-O0", "-fsanitize=address,undefined", "-fno-omit-frame-pointer")
-
 STATUS_NAMES = {
     0: "ok",
     1: "bad argument",
@@ -99,33 +87,6 @@ def _cache_root() -> Path:
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "neurofmu"
     )
     return Path(base)
-
-
-def find_compiler() -> str | None:
-    """The C compiler every build uses: ``$CC`` (default ``cc``) on the PATH, else ``gcc``;
-    None without one."""
-    return shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-
-
-def run_compiler(
-    arguments: Sequence[str], what: str, *, cwd: Path | None = None, compiler: str | None = None
-) -> None:
-    """Run the C compiler (``compiler``, default :func:`find_compiler`) with ``arguments`` in
-    ``cwd``, for at most 300 s.
-
-    Raises
-    ------
-    NativeCoreError
-        Without a compiler, or when compiling ``what`` fails (the compiler's message included).
-    """
-    compiler = compiler or find_compiler()
-    if compiler is None:
-        raise NativeCoreError(7, "no C compiler found (set $CC or install cc/gcc)")
-    done = subprocess.run(
-        [compiler, *arguments], cwd=cwd, capture_output=True, text=True, timeout=300, check=False
-    )
-    if done.returncode != 0:
-        raise NativeCoreError(7, f"compiling {what} failed:\n{done.stderr}")
 
 
 def daqp_sources(cache: Path | None = None) -> Path | None:
@@ -180,6 +141,8 @@ def compile_core(
     NativeCoreError
         Without a compiler, or when compilation fails (the compiler's message included).
     """
+    from fmukit.compiler import CFLAGS, SANITIZE_FLAGS, CompilerError, run_compiler
+
     flags = [*CFLAGS, *(SANITIZE_FLAGS if sanitize else ())]
     sources = [str(CSRC / name) for name in CORE_SOURCES]
     if daqp is not None:
@@ -189,12 +152,17 @@ def compile_core(
     output.parent.mkdir(parents=True, exist_ok=True)
     tmp = output.with_name(f".{output.name}.{os.getpid()}.tmp")
     link = ["-shared"] if shared else []
-    run_compiler([*flags, *link, "-o", str(tmp), *sources, *extra, "-lm"], "the native core")
+    try:
+        run_compiler([*flags, *link, "-o", str(tmp), *sources, *extra, "-lm"], "the native core")
+    except CompilerError as exc:
+        raise NativeCoreError(7, str(exc)) from exc
     tmp.replace(output)
     return output
 
 
 def _source_digest(daqp: Path | None, sanitize: bool) -> str:
+    from fmukit.compiler import CFLAGS
+
     digest = hashlib.sha256(repr((CFLAGS, sanitize, str(daqp))).encode())
     for name in (*CORE_SOURCES, "neurofmu_core.h", "neurofmu_core_internal.h"):
         digest.update((CSRC / name).read_bytes())

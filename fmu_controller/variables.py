@@ -42,7 +42,6 @@ __all__ = [
     "default_configuration",
     "interface",
     "variable_table",
-    "xml_double",
 ]
 
 #: Build presets of the parameter defaults (``build_fmu.py --preset``).
@@ -71,16 +70,6 @@ UNITS: dict[str, dict[str, str]] = {
     "s": {"s": "1"},
     "1/s": {"s": "-1"},
 }
-
-
-def xml_double(value: float) -> str:
-    """``value`` as an exact, schema-valid xs:double (``repr`` round-trips; INF, -INF, NaN)."""
-    value = float(value)
-    if math.isnan(value):
-        return "NaN"
-    if math.isinf(value):
-        return "INF" if value > 0 else "-INF"
-    return repr(value)
 
 
 @dataclass(frozen=True)

@@ -13,35 +13,25 @@ byte-identical FMUs on one machine).
 from __future__ import annotations
 
 import hashlib
-import math
-import os
-import shutil
-import subprocess
-import sys
 import tempfile
 import uuid
-import zipfile
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from fmukit import FMI_HEADERS, INCLUDE_DIR
+from fmukit.archive import platform_folder, write_fmu_zip
+from fmukit.compiler import CFLAGS, CompilerError, run_compiler
+from fmukit.text import c_double, xml_double
 from plant_models.arm_variables import arm_variables, baseline_variables
 from plant_models.urdf import SerialChain, read_urdf
 from plant_models.variables import UNITS, VARIABLES, Variable, base_name
 
 #: The plumbing and the FMI headers every plant FMU ships.
-COMMON_SOURCES = (
-    "fmi2_plant.c",
-    "plant_model.h",
-    "fmi2Functions.h",
-    "fmi2FunctionTypes.h",
-    "fmi2TypesPlatform.h",
-)
+COMMON_SOURCES = ("fmi2_plant.c", "plant_model.h", *FMI_HEADERS)
+_CSRC = Path(__file__).resolve().parent / "csrc"
 #: Units beyond the two-link robot's (SI base-unit exponents).
 _EXTRA_UNITS = {"kg.m2": {"kg": 1, "m": 2}, "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1}}
-CFLAGS = ("-O2", "-ffp-contract=off", "-shared", "-fPIC", "-Wall", "-Wextra")
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _RULE_ENUM = {
     "any": "PLANT_RULE_ANY",
     "positive": "PLANT_RULE_POSITIVE",
@@ -105,14 +95,8 @@ TWO_LINK = PlantSpec(
 
 
 def _source_text(name: str) -> str:
-    return resources.files("plant_models.csrc").joinpath(name).read_text(encoding="utf-8")
-
-
-def _c_double(value: float) -> str:
-    if math.isinf(value):
-        return "INFINITY" if value > 0 else "(-INFINITY)"
-    text = repr(float(value))
-    return text if any(ch in text for ch in ".e") else text + ".0"
+    folder = INCLUDE_DIR if name in FMI_HEADERS else _CSRC
+    return (folder / name).read_text(encoding="utf-8")
 
 
 def _c_offset(field: str) -> str:
@@ -139,7 +123,7 @@ def variables_header(spec: PlantSpec, guid: str) -> str:
     assert [v.value_reference for v in reals] == list(range(len(reals)))
     rows = []
     for v in reals:
-        start = _c_double(v.start) if v.start is not None else "0.0"
+        start = c_double(v.start) if v.start is not None else "0.0"
         rows.append(
             f'    {{"{v.name}", {_c_offset(v.field)}, {_CAUSALITY_ENUM[v.causality]}, '
             f"{_RULE_ENUM[v.rule]}, {start}}},"
@@ -184,8 +168,7 @@ def _xml_start(v: Variable) -> str:
         return ""
     if v.type == "Integer":
         return f' start="{int(v.start)}"'
-    value = float(v.start)
-    return f' start="{"INF" if math.isinf(value) else repr(value)}"'
+    return f' start="{xml_double(v.start)}"'
 
 
 def model_description(spec: PlantSpec, guid: str) -> str:
@@ -279,37 +262,19 @@ def model_description(spec: PlantSpec, guid: str) -> str:
     return "\n".join(lines)
 
 
-def platform_folder() -> tuple[str, str]:
-    """The FMI platform folder and shared-library suffix of this machine."""
-    if sys.platform.startswith("linux"):
-        return "linux64", ".so"
-    if sys.platform == "darwin":
-        return "darwin64", ".dylib"
-    raise PlantBuildError(f"no C build recipe for platform {sys.platform!r} (Linux and macOS only)")
-
-
 def compile_library(workdir: Path, output: Path, sources: tuple[str, ...]) -> None:
-    """Compile ``sources`` of ``workdir`` (with their headers beside them) into ``output``."""
-    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not compiler:
-        raise PlantBuildError("no C compiler found (set $CC or install cc/gcc)")
-    command = [compiler, *CFLAGS, "-o", str(output), *sources, "-lm"]
-    result = subprocess.run(command, cwd=workdir, capture_output=True, text=True, check=False)
-    if result.returncode != 0:
-        raise PlantBuildError(f"{' '.join(command)} failed:\n{result.stderr}")
+    """Compile the C ``sources`` of ``workdir`` (headers beside them) into the library ``output``.
 
-
-def write_fmu_zip(target: Path, files: dict[str, bytes]) -> None:
-    """Zip ``files`` (archive name → content) in sorted order with fixed timestamps."""
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    with zipfile.ZipFile(tmp, "w") as zf:
-        for name in sorted(files):
-            info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = (0o755 if name.endswith((".so", ".dylib")) else 0o644) << 16
-            info.create_system = 3
-            zf.writestr(info, files[name])
-    os.replace(tmp, target)
+    Raises
+    ------
+    PlantBuildError
+        Without a C compiler, or when compilation fails.
+    """
+    arguments = [*CFLAGS, "-shared", "-I.", "-o", str(output), *sources, "-lm"]
+    try:
+        run_compiler(arguments, output.name, cwd=workdir)
+    except CompilerError as exc:
+        raise PlantBuildError(str(exc)) from exc
 
 
 def build_plant_fmu(dist: Path) -> Path:

@@ -76,7 +76,7 @@ def _library() -> ctypes.CDLL:
     for name in ("serial_arm.c", "serial_arm.h"):
         shutil.copy(CSRC / name, work / name)
     output = work / "libserial_arm.so"
-    compile_library(work, output, ("-std=c99", "-Werror", "serial_arm.c"))
+    compile_library(work, output, ("-fvisibility=default", "serial_arm.c"))
     lib = ctypes.CDLL(str(output))
     model = ctypes.POINTER(_Model)
     prototypes = {

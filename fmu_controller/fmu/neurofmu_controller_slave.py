@@ -93,7 +93,11 @@ class _RealVariable(Real):
         if self.unit is not None:
             attrib["unit"] = self.unit
         if self.start is not None:
-            attrib["start"] = _variables.xml_double(self.start)
+            # to_xml runs only in the build, where the build toolkit is installed; the FMU's
+            # bundled copy of this module never calls it (so never imports fmukit)
+            from fmukit.text import xml_double
+
+            attrib["start"] = xml_double(self.start)
         SubElement(parent, "Real", attrib)
         return parent
 

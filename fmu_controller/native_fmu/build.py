@@ -14,7 +14,6 @@ so the build is reproducible (building twice gives byte-identical FMUs on one ma
 from __future__ import annotations
 
 import hashlib
-import math
 import tempfile
 import uuid
 from pathlib import Path
@@ -28,9 +27,11 @@ from fmu_controller.variables import (
     UNITS,
     VariableTable,
     variable_table,
-    xml_double,
 )
-from plant_models.build import platform_folder, write_fmu_zip
+from fmukit import FMI_HEADERS, INCLUDE_DIR
+from fmukit.archive import platform_folder, write_fmu_zip
+from fmukit.compiler import CFLAGS, CompilerError, run_compiler
+from fmukit.text import c_double, c_string, xml_double
 
 __all__ = [
     "MODEL_IDENTIFIER",
@@ -44,10 +45,7 @@ MODEL_IDENTIFIER = "NeuroControllerNative"
 #: The FMU's own C sources (plumbing, model, design) in this folder.
 FMU_SOURCES = ("fmi2_plumbing.c", "native_model.c", "native_design.c")
 FMU_HEADERS = ("native_fmu.h", "native_design.h")
-#: The FMI 2.0 standard headers (shared with the plant FMU).
-FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 GENERATED_HEADER = "native_variables.h"
-_FMI_HEADER_DIR = Path(__file__).resolve().parents[2] / "plant_models" / "csrc"
 _GUID_NAMESPACE = uuid.UUID("0c0e2f7e-7d38-4d61-9a2f-5c3b8e0f1a42")
 _CATEGORIES = (
     ("logStatusError", "Errors: invalid inputs, parameters, designs or FMU states."),
@@ -79,19 +77,6 @@ class NativeBuildError(RuntimeError):
     """The native controller FMU could not be generated, compiled or packed."""
 
 
-def _c_double(value: float) -> str:
-    if math.isnan(value):
-        return "NAN"
-    if math.isinf(value):
-        return "INFINITY" if value > 0 else "(-INFINITY)"
-    text = repr(float(value))
-    return text if any(ch in text for ch in ".e") else text + ".0"
-
-
-def _c_string(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
 _C_TYPE = {"real": "NV_REAL", "integer": "NV_INTEGER", "boolean": "NV_BOOLEAN"}
 _C_CAUSALITY = {
     "input": "NV_INPUT",
@@ -109,8 +94,8 @@ def variables_header(table: VariableTable, guid: str) -> str:
     inputs = [v for v in table.variables if v.causality == "input"]
     outputs = [v for v in table.variables if v.causality == "output"]
     rows = [
-        f"    {{{_c_string(v.name)}, {_C_TYPE[v.kind]}, {_C_CAUSALITY[v.causality]}, "
-        f"{_c_double(float(v.start))}}},"
+        f"    {{{c_string(v.name)}, {_C_TYPE[v.kind]}, {_C_CAUSALITY[v.causality]}, "
+        f"{c_double(float(v.start))}}},"
         for v in table.variables
     ]
     return "\n".join(
@@ -121,14 +106,14 @@ def variables_header(table: VariableTable, guid: str) -> str:
             "#define NEUROFMU_NATIVE_VARIABLES_H",
             "#include <math.h>",
             '#include "native_fmu.h"',
-            f"#define NV_GUID {_c_string(guid)}",
+            f"#define NV_GUID {c_string(guid)}",
             f"#define NV_N {table.n}u",
             f"#define NV_M {table.n_constraints}u",
             f"#define NV_COUNT {len(table.variables)}u",
             f"#define NV_INPUT_COUNT {len(inputs)}u",
             f"#define NV_OUTPUT_COUNT {len(outputs)}u",
             f"#define NV_PRESET_PAPER {int(table.preset == 'paper')}",
-            f"#define NV_PRINTED_CONFIGURATION_WARNING {_c_string(PRINTED_CONFIGURATION_WARNING)}",
+            f"#define NV_PRINTED_CONFIGURATION_WARNING {c_string(PRINTED_CONFIGURATION_WARNING)}",
             *[f"#define {name} {vr}u" for name, vr in macros.items()],
             "static const NativeVariable NV_TABLE[NV_COUNT] = {",
             *rows,
@@ -237,7 +222,7 @@ def _collect_sources(daqp: Path | None) -> tuple[dict[str, bytes], list[str], li
     for name in (*FMU_SOURCES, *FMU_HEADERS):
         files[name] = (SOURCE_DIR / name).read_bytes()
     for name in FMI_HEADERS:
-        files[name] = (_FMI_HEADER_DIR / name).read_bytes()
+        files[name] = (INCLUDE_DIR / name).read_bytes()
     for path in sorted(native_core.CSRC.iterdir()):
         if path.suffix in (".c", ".h"):
             files[path.name] = path.read_bytes()
@@ -264,12 +249,12 @@ def _guid(table: VariableTable, files: dict[str, bytes]) -> str:
 
 def compile_sources(workdir: Path, c_files: list[str], defines: list[str], output: Path) -> None:
     """Compile ``c_files`` of ``workdir`` with the ``defines`` into the library ``output``."""
-    arguments = [*native_core.CFLAGS, "-shared", "-s", "-I.", "-Idaqp/include"]
+    arguments = [*CFLAGS, "-shared", "-s", "-I.", "-Idaqp/include"]
     arguments += [f"-D{name}" for name in defines]
     arguments += ["-o", str(output), *c_files, "-lm"]
     try:
-        native_core.run_compiler(arguments, output.name, cwd=workdir)
-    except native_core.NativeCoreError as exc:
+        run_compiler(arguments, output.name, cwd=workdir)
+    except CompilerError as exc:
         raise NativeBuildError(str(exc)) from exc
 
 

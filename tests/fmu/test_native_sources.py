@@ -18,7 +18,7 @@ from xml.etree import ElementTree
 import pytest
 from controller_fmu_harness import Unpacked, controller, open_loop_inputs
 
-from fmu_controller.native_core import find_compiler
+from fmukit.compiler import find_compiler
 
 pytestmark = pytest.mark.timeout(600)
 

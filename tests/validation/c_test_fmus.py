@@ -41,11 +41,11 @@ from pathlib import Path
 
 from fmpy import platform, sharedLibraryExtension
 
-from fmu_controller.native_core import find_compiler
-from plant_models.build import write_fmu_zip
+from fmukit import INCLUDE_DIR
+from fmukit.archive import write_fmu_zip
+from fmukit.compiler import find_compiler
 
 SOURCE = Path(__file__).with_name("c_fmu") / "vt_lag.c"
-FMI_HEADERS = Path(__file__).resolve().parents[2] / "plant_models" / "csrc"
 GUID = "{8c4e810f-3df3-4a00-8276-176fa3c9f000}"
 
 MACROS: dict[str, list[str]] = {
@@ -152,7 +152,7 @@ def build(variant: str, folder: Path) -> Path:
         "-Wall",
         "-Wextra",
         "-Werror",
-        f"-I{FMI_HEADERS}",
+        f"-I{INCLUDE_DIR}",
         f'-DVT_GUID="{guid}"',
         *(f"-D{macro}" for macro in MACROS[variant]),
         str(SOURCE),
