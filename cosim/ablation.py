@@ -20,6 +20,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from .results import is_partial
+
 COMPENSATORS = {
     "A": "A: exact (43)",
     "B": "B: finite difference (47)",
@@ -97,9 +99,14 @@ def ablation_rows(runs: Mapping[str, Mapping[str, Any]]) -> list[AblationRow]:
 
 
 def on_frozen_ratio(rows: list[AblationRow], compensator: str) -> float:
-    """RMS after the change, learning on / frozen, for one compensator (NaN if missing)."""
+    """RMS after the change, learning on / frozen, for one compensator.
+
+    NaN if either run is missing or partial (a ratio over different spans compares nothing).
+    """
     by = {r.variant: r for r in rows if r.compensator == compensator}
     on, frozen = by.get("learning on"), by.get("frozen")
     if on is None or frozen is None or not frozen.after > 0.0:
+        return math.nan
+    if is_partial(on.meta or {}) or is_partial(frozen.meta or {}):
         return math.nan
     return on.after / frozen.after

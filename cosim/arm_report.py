@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from .report_format import fmt
-from .results import read_metadata, read_result
+from .report_format import fmt, partial_note
+from .results import load_runs, read_result
 
 __all__ = ["ARM_SCENARIOS", "arm_rows", "arm_section", "run_arm_scenarios"]
 
@@ -78,11 +78,12 @@ def arm_rows(results: Path) -> list[dict[str, Any]]:
     entries = [(label, "learning on", on) for label, on, _ in NEURO]
     entries += [(label, "frozen at W⁰", frozen) for label, _, frozen in NEURO]
     entries += [(label, "baseline", run) for label, run in BASELINES]
+    runs = load_runs(results)
     for label, variant, run in entries:
-        meta_path, csv = results / f"{run}.json", results / f"{run}.csv"
-        if not (meta_path.is_file() and csv.is_file()):
+        meta = runs.get(run)
+        if meta is None:
             continue
-        meta = read_metadata(meta_path)
+        csv = Path(meta["_csv"])
         metrics = meta["metrics"]
         n = sum(1 for key in metrics if key.startswith("rms_theta") and key.endswith("_before"))
         limits = np.array(meta["components"]["controller"]["parameters"]["torque_limit"], float)
@@ -94,6 +95,9 @@ def arm_rows(results: Path) -> list[dict[str, Any]]:
                 "label": label,
                 "variant": variant,
                 "run": run,
+                "csv": csv,
+                "partial": partial_note(meta),
+                "t_change": float(meta["components"]["plant"]["parameters"]["t_change"]),
                 "n": n,
                 "diverged": bool(metrics.get("diverged")),
                 "before": _vector_rms(metrics, "before", n),
@@ -108,14 +112,14 @@ def arm_rows(results: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def _figure(row: Mapping[str, Any], results: Path, stem: Path, t_change: float) -> Path:
+def _figure(row: Mapping[str, Any], stem: Path, t_change: float) -> Path:
     """Per-joint |e| (log axis) and |τ_i| / limit_i of one run; returns the PNG path."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    result = read_result(results / f"{row['run']}.csv")
+    result = read_result(row["csv"])
     time = result["time"]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, constrained_layout=True)
     colours = plt.cm.viridis(np.linspace(0.0, 0.9, row["n"]))
@@ -135,7 +139,9 @@ def _figure(row: Mapping[str, Any], results: Path, stem: Path, t_change: float) 
     bottom.set_xlabel("t (s)")
     top.legend(ncol=6, fontsize=7, loc="upper right")
     bottom.legend(fontsize=7, loc="upper right")
-    top.set_title(f"UR5, {row['label']}, {row['variant']} (payload 0 → 3 kg at t = {t_change:g} s)")
+    note = f"; {row['partial']}" if row["partial"] else ""
+    change = f"payload 0 → 3 kg at t = {t_change:g} s{note}"
+    top.set_title(f"UR5, {row['label']}, {row['variant']} ({change})")
     png = stem.with_suffix(".png")
     fig.savefig(png, dpi=110)
     fig.savefig(stem.with_suffix(".svg"))
@@ -148,8 +154,7 @@ def arm_section(results: Path, figures: Path) -> list[str]:
     rows = arm_rows(results)
     if not rows:
         return []
-    t_change = float(read_metadata(results / f"{rows[0]['run']}.json")["components"]["plant"][
-        "parameters"]["t_change"])  # fmt: skip
+    t_change = rows[0]["t_change"]
     lines = [
         "## A 6-joint arm",
         "",
@@ -164,7 +169,8 @@ def arm_section(results: Path, figures: Path) -> list[str]:
         "|---|---|---|---|---|",
     ]
     for row in rows:
-        status = " (diverged)" if row["diverged"] else ""
+        ended = row["partial"] or ("diverged" if row["diverged"] else "")
+        status = f" ({ended})" if ended else ""
         lines.append(
             f"| {row['label']}{status} | {row['variant']} | {fmt(row['before'])} | "
             f"{fmt(row['after'])} | {row['torque_ratio']:.2f} |"
@@ -175,7 +181,7 @@ def arm_section(results: Path, figures: Path) -> list[str]:
         best = min(neuro, key=lambda r: r["after"])
         worst = max(neuro, key=lambda r: r["after"])
         for row, tag in ((best, "best"), (worst, "worst")):
-            png = _figure(row, results, figures / f"arm_{tag}", t_change)
+            png = _figure(row, figures / f"arm_{tag}", t_change)
             lines += [f"![{tag}: {row['label']}](figures/{png.name})", ""]
         lines += _verdict(rows, best, worst)
     return lines

@@ -169,11 +169,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"{record.outcome.reason}"
         )
     print("wrote " + ", ".join(str(p) for p in record.files))
-    if record.outcome.interrupted:
-        return _fail(
-            f"interrupted at t = {record.outcome.diverged_at} s; partial results kept", 130
-        )
+    if record.partial:
+        return _fail(_interrupted_message(record), 130)
     return 0
+
+
+def _interrupted_message(record: Any) -> str:
+    """Where an interrupted run's partial results went, and whether a complete one is kept."""
+    complete = record.csv.parent / f"{record.scenario.name}.csv"
+    kept = f"; the complete {complete} of an earlier run is kept" if complete.is_file() else ""
+    at = record.outcome.diverged_at
+    when = f" at t = {at} s" if at is not None else ""
+    return f"interrupted{when}; partial results in {record.csv} and {record.json.name}{kept}"
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:

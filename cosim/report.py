@@ -36,22 +36,8 @@ from .report_findings import (
     learning_section,
     summary_figure,
 )
-from .report_format import fmt, manifest_entry, matrix, status, t_change
-from .results import read_metadata, read_result
-
-
-def load_runs(results: Path) -> dict[str, dict[str, Any]]:
-    """Metadata of every run in ``results`` (by scenario name)."""
-    runs = {}
-    for path in sorted(Path(results).glob("*.json")):
-        try:
-            meta = read_metadata(path)
-        except (ValueError, OSError):
-            continue
-        if "scenario" in meta and path.with_suffix(".csv").is_file():
-            meta["_csv"] = str(path.with_suffix(".csv"))
-            runs[meta["scenario"]] = meta
-    return runs
+from .report_format import fmt, manifest_entry, marked, matrix, partial_note, status, t_change
+from .results import is_partial, load_runs, read_result
 
 
 def _number(meta: Mapping[str, Any], key: str) -> float:
@@ -66,6 +52,9 @@ def _verdict(neuro: Mapping[str, Any], pd: Mapping[str, Any]) -> str:
     """Does the neurocontrol track better than PD after the change (paper's claim)?"""
     if neuro.get("failed"):
         return f"**not reproduced**: the run failed at initialization ({neuro.get('reason', '')})"
+    for role, meta in (("neurocontrol", neuro), ("PD", pd)):
+        if is_partial(meta):
+            return f"**not decided**: the {role} run is {partial_note(meta)}"
     if neuro.get("diverged"):
         return (
             f"**not reproduced**: the neurocontrol run diverged at t = "
@@ -104,7 +93,9 @@ METRIC_NOTES = [
     "(0 with learning frozen; PD runs carry an identifier too, learning alongside).",
     "dead zone: fraction of the samples in which the dead zone (17) stopped learning "
     "(‖Δ‖² ≤ η/λmin(Q0)).",
-    "ended: `T` when the run reached its stop time, else the time it diverged.",
+    "ended: `T` when the run reached its stop time, the time it diverged, or "
+    "`partial: interrupted at t` for a run stopped before its end (Ctrl-C): its values cover "
+    "only [0, t].",
 ]
 
 
@@ -144,30 +135,34 @@ def write_report(
     manifest: dict[str, Any] = {}
     rows = ablation_rows(runs)
     cells = learning_cells(Path(results))
-    lines = [f"# {title}", ""]
-    lines += headline(runs, rows, cells)
-    lines += [
-        "",
-        f"Results from `{Path(results).name}`: {len(runs)} run{'s' if len(runs) != 1 else ''}, "
-        "produced by `neurofmu report`. "
-        "Sections: the ablation, where learning matters, the identification verdict, the "
-        "summary figure, the metrics of every run, one figure per run.",
-        "",
-    ]
-    lines += ablation_section(rows)
-    lines += learning_section(cells, figures, manifest)
-    lines += identification_section(runs, figures, manifest)
-    lines += summary_figure(runs, figures, manifest)
-    lines += _metrics_section(runs)
     arm_runs = Path(results) / "arm"  # neurofmu demo's; a folder of ur5_* runs is read as is
-    lines += arm_section(arm_runs if arm_runs.is_dir() else Path(results), figures)
-    lines += _paper_comparison(runs)
-    lines += _run_figures(runs, figures, manifest)
-    lines += _runs_list(runs)
+    sections = [
+        *ablation_section(rows),
+        *learning_section(cells, figures, manifest),
+        *identification_section(runs, figures, manifest),
+        *summary_figure(runs, figures, manifest),
+        *_metrics_section(runs),
+        *arm_section(arm_runs if arm_runs.is_dir() else Path(results), figures),
+        *_paper_comparison(runs),
+        *_run_figures(runs, figures, manifest),
+        *_runs_list(runs),
+    ]
+    intro = _introduction(results, runs, sections)
+    lines = [f"# {title}", "", *headline(runs, rows, cells), "", intro]
     (figures / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))
     index = out / "index.md"
-    index.write_text("\n".join(lines))
+    index.write_text("\n".join([*lines, "", *sections]))
     return index
+
+
+def _introduction(results: Path, runs: Mapping[str, Any], sections: list[str]) -> str:
+    """Where the results come from, and the headings of the sections that follow."""
+    count = f"{len(runs)} run{'s' if len(runs) != 1 else ''}"
+    headings = [line[3:] for line in sections if line.startswith("## ")]
+    return (
+        f"Results from `{Path(results).name}`: {count}, produced by `neurofmu report`. "
+        f"Sections: {'; '.join(headings)}."
+    )
 
 
 # -------------------------------------------------------------------------- metrics
@@ -195,23 +190,28 @@ def _metrics_section(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
     ]
     for name, meta in runs.items():
         m = meta.get("metrics", {})
-        ended = (
-            "failed at start-up"
-            if meta.get("failed")
-            else (f"{fmt(meta.get('diverged_at'))} s" if meta.get("diverged") else "T")
-        )
         error = "θ − θ̂" if meta.get("report", {}).get("group") == "identification" else "θ − θ*"
         cells = [fmt(m.get(key)) for key, _ in _COLUMNS]
         out.append(
-            f"| {name} | {error} | " + " | ".join(cells) + f" | {ended} | "
+            f"| {name} | {error} | " + " | ".join(cells) + f" | {_ended(meta)} | "
             f"{fmt(m.get('us_per_step'))} |"
         )
     out += ["", "Columns:", ""] + [f"- {note}" for note in METRIC_NOTES] + [""]
     return out
 
 
+def _ended(meta: Mapping[str, Any]) -> str:
+    """The "ended" cell: ``T``, the time it diverged, or the partial note (never ``T`` then)."""
+    if meta.get("failed"):
+        return "failed at start-up"
+    if is_partial(meta):
+        return partial_note(meta)
+    return f"{fmt(meta.get('diverged_at'))} s" if meta.get("diverged") else "T"
+
+
 def _paper_comparison(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
-    out = ["## The paper's claim, run by run", ""]
+    """A verdict per run that has a baseline among ``runs`` (no section when none has)."""
+    out = []
     for name, meta in runs.items():
         rep = meta.get("report", {})
         base = rep.get("baseline")
@@ -226,8 +226,7 @@ def _paper_comparison(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
             )
         else:
             out.append(f"- `{name}` ({rep.get('title', name)}): {_verdict(meta, runs[base])}")
-    out.append("")
-    return out
+    return ["## The paper's claim, run by run", "", *out, ""] if out else []
 
 
 # --------------------------------------------------------------------------- figures
@@ -240,7 +239,7 @@ def _run_figures(
     for name, meta in runs.items():
         rep = meta.get("report", {})
         result = read_result(Path(meta["_csv"]))
-        label = rep.get("title", name)
+        label = marked(rep.get("title", name), meta)
         if not len(result):
             out += [f"### {label}", "", f"No figure: {status(meta)}.", ""]
             continue
@@ -253,7 +252,8 @@ def _run_figures(
                 baseline = read_result(Path(runs[base]["_csv"]))
                 shown = np.count_nonzero(baseline["time"] <= result["time"][-1])
                 if shown >= MIN_BASELINE_POINTS:
-                    pair.append((runs[base].get("report", {}).get("title", base), baseline))
+                    base_label = runs[base].get("report", {}).get("title", base)
+                    pair.append((marked(base_label, runs[base]), baseline))
                 else:  # a 0.1-s record over a sub-second lifetime would be a few segments
                     coarse = (
                         f" `{base}` is not overlaid: it has only {shown} recorded samples in "
@@ -300,7 +300,8 @@ def _runs_list(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
         if sim.get("algorithm"):
             settings.append(str(sim["algorithm"]))
         out.append(
-            f"- `{name}`: {', '.join(settings)}, wall {fmt(meta.get('wall_time_s'))} s; {comps}"
+            f"- {marked(f'`{name}`', meta)}: {', '.join(settings)}, "
+            f"wall {fmt(meta.get('wall_time_s'))} s; {comps}"
             + (f"; overrides {meta['overrides']}" if meta.get("overrides") else "")
         )
     out.append("")

@@ -19,8 +19,8 @@ from .learning_map import COMPENSATORS as LM_COMPENSATORS
 from .learning_map import CONDITIONS, TABLE, ratio_cells, read_learning_map
 from .metrics import columns
 from .plots import plot_ratio_heatmap, plot_relative_error, plot_rms_summary
-from .report_format import fmt, manifest_entry, matrix, status, t_change
-from .results import read_result
+from .report_format import fmt, manifest_entry, marked, matrix, partial_note, status, t_change
+from .results import is_partial, read_result
 
 # ------------------------------------------------------------------------------- headline
 
@@ -47,7 +47,7 @@ def headline(
 ) -> list[str]:
     """Five or six sentences with numbers: as printed, at velocity level, and learning."""
     out = ["## Headline", ""]
-    sentences = []
+    sentences = _partial_sentence(runs)
     printed = _position_runs(runs)
     if printed:
         diverged = [(n, m) for n, m in printed if m.get("diverged")]
@@ -72,7 +72,7 @@ def headline(
                 f"{fmt(rms_norm(pd, 'after'))} rad)."
             )
         else:
-            names = ", ".join(f"`{n}`" for n, m in printed if not m.get("diverged"))
+            names = ", ".join(marked(f"`{n}`", m) for n, m in printed if not m.get("diverged"))
             sentences.append(
                 f"As printed, {len(diverged)} of {len(printed)} position-level neurocontrol runs "
                 f"diverge; bounded: {names}."
@@ -136,6 +136,17 @@ def headline(
     return out
 
 
+def _partial_sentence(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """A first sentence naming the partial runs, whose numbers cover only the time they ran."""
+    partial = [f"`{n}` ({partial_note(m)})" for n, m in runs.items() if is_partial(m)]
+    if not partial:
+        return []
+    return [
+        f"**{len(partial)} of these runs are partial**, stopped before their end: "
+        f"{', '.join(partial)}; their numbers below cover only the time they ran."
+    ]
+
+
 def _letter(scenario: str) -> str:
     return {"velocity": "A", "velocity_b": "B", "velocity_c": "C", "velocity_d": "D"}.get(
         scenario, "A"
@@ -146,7 +157,10 @@ def _letter(scenario: str) -> str:
 
 
 def ablation_section(rows: list[AblationRow]) -> list[str]:
-    if not any(r.meta for r in rows):
+    """The ablation table: a block per compensator with a run of its own (none: no section)."""
+    ran = {r.compensator for r in rows if r.meta and r.variant != "PD 10/5"}
+    rows = [r for r in rows if r.compensator in ran]
+    if not rows:
         return []
     out = [
         "## Ablation at velocity level: what the neural network adds",
@@ -164,7 +178,7 @@ def ablation_section(rows: list[AblationRow]) -> list[str]:
         ratio = on_frozen_ratio(rows, row.compensator) if row.variant == "learning on" else None
         out.append(
             f"| {COMPENSATORS[row.compensator]} | {row.variant} | "
-            + (f"`{row.run}`" if row.run else "–")
+            + (marked(f"`{row.run}`", row.meta or {}) if row.run else "–")
             + f" | {fmt(row.before)} | {fmt(row.after)} | {fmt(row.max_torque)} | "
             f"{fmt(ratio)} | {_outcome(row)} |"
         )
@@ -356,8 +370,9 @@ def identification_section(
     )
     if ident:
         m = ident.get("metrics", {})
+        run = marked(f"`{ident['scenario']}`", ident)
         out += [
-            f"The identification run `{ident['scenario']}` (the paper's W⁰, "
+            f"The identification run {run} (the paper's W⁰, "
             f"{fmt(ident.get('simulation', {}).get('stop_time'))} s): RMS θ1 − θ̂1 = "
             f"{fmt(m.get('rms_theta1_before'))} rad, θ2 − θ̂2 = "
             f"{fmt(m.get('rms_theta2_before'))} rad, dead zone active in "
@@ -374,7 +389,7 @@ def identification_section(
         if not columns(result, "controller.w2"):
             continue
         comps = meta.get("components", {})
-        curves[meta.get("report", {}).get("title", name)] = input_gain_error(
+        curves[marked(meta.get("report", {}).get("title", name), meta)] = input_gain_error(
             result,
             comps.get("plant", {}).get("parameters", {}),
             comps.get("controller", {}).get("parameters", {}),
@@ -475,11 +490,13 @@ def summary_figure(
         value = rms_norm(meta, "after")
         if meta.get("failed"):
             note = "failed at start-up"
+        elif is_partial(meta) and not math.isfinite(value):
+            note = partial_note(meta)
         elif meta.get("diverged") and not math.isfinite(value):
             note = f"diverged at {fmt(meta.get('diverged_at'))} s"
         else:
             note = ""
-        entries.append((name, value, note))
+        entries.append((f"{name} (partial)" if is_partial(meta) else name, value, note))
     pd = runs.get("pd_velocity")
     reference = rms_norm(pd, "after") if pd else None
     if not any(math.isfinite(v) for _, v, _ in entries):

@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .plots import Saved
+from .results import is_partial
 
 
 def fmt(value: Any) -> str:
@@ -49,10 +50,26 @@ def matrix(rows: list[list[float]]) -> str:
     )
 
 
+def partial_note(meta: Mapping[str, Any]) -> str:
+    """``"partial: interrupted at t = 29.27 s"`` for a partial run, else ``""``."""
+    if not is_partial(meta):
+        return ""
+    at = meta.get("diverged_at")
+    return "partial: interrupted" + (f" at t = {fmt(at)} s" if at is not None else "")
+
+
+def marked(label: str, meta: Mapping[str, Any]) -> str:
+    """A run's label for a table cell or a figure title, with its partial note if it has one."""
+    note = partial_note(meta)
+    return f"{label} ({note})" if note else label
+
+
 def status(meta: Mapping[str, Any]) -> str:
     """How a run ended, in a few words."""
     if meta.get("failed"):
         return f"failed at initialization ({meta.get('reason', '')})"
+    if is_partial(meta):
+        return partial_note(meta)
     if meta.get("diverged"):
         return f"diverged at t = {fmt(meta.get('diverged_at'))} s"
     return "completed"

@@ -49,14 +49,25 @@ def write_result(path: Path, result: np.ndarray) -> Path:
     return path
 
 
+PARTIAL = ".partial"
+"""Infix of the files of a run that did not reach its end (interrupted): beside the complete."""
+
+
+def partial_path(target: Path) -> Path:
+    """Where the partial result of ``target`` goes: ``velocity.csv`` -> ``velocity.partial.csv``."""
+    target = Path(target)
+    return target.with_name(f"{target.stem}{PARTIAL}{target.suffix}")
+
+
 class ResultFiles:
     """Files of one run, written beside their targets and renamed into place together.
 
     Each :meth:`open` creates ``.<name>.<random>.tmp`` in the target's folder. :meth:`commit`
-    (or leaving the ``with`` block normally) renames every file onto its target; :meth:`discard`
-    (or an exception leaving the block) removes them and leaves the targets as they were. So an
-    earlier result is replaced only by a complete new one, and a run that fails before its first
-    step writes nothing.
+    (or leaving the ``with`` block normally) renames every file onto its target;
+    ``commit(partial=True)`` renames them onto the targets' partial twins instead
+    (:func:`partial_path`). :meth:`discard` (or an exception leaving the block) removes them and
+    leaves the targets as they were. So an earlier complete result is replaced only by a complete
+    new one, and a run that fails before its first step writes nothing.
     """
 
     def __init__(self) -> None:
@@ -75,18 +86,22 @@ class ResultFiles:
         """Write ``text`` as the content of ``target``."""
         self.open(target).write(text)
 
-    @property
-    def targets(self) -> list[Path]:
-        return [target for target, _, _ in self._files]
+    def commit(self, *, partial: bool = False) -> list[Path]:
+        """Rename every file onto its target (``partial``: onto its partial twin); the paths.
 
-    def commit(self) -> list[Path]:
-        """Rename every file onto its target; the targets written."""
+        A complete commit also removes the targets' partial twins, which it supersedes.
+        """
         for _, temp, handle in self._files:
             handle.close()
             os.chmod(temp, 0o644)
+        written = []
         for target, temp, _ in self._files:
-            os.replace(temp, target)
-        written = self.targets
+            twin = partial_path(target)
+            destination = twin if partial else target
+            os.replace(temp, destination)
+            if not partial:
+                twin.unlink(missing_ok=True)
+            written.append(destination)
         self._files.clear()
         return written
 
@@ -187,6 +202,34 @@ def write_metadata(path: Path, metadata: Mapping[str, Any]) -> Path:
 def read_metadata(path: Path) -> dict[str, Any]:
     """Read the JSON metadata written by :func:`write_metadata`."""
     return json.loads(Path(path).read_text())
+
+
+def is_partial(meta: Mapping[str, Any]) -> bool:
+    """True for a run that stopped before its end without diverging (interrupted): its numbers
+    cover only the time it ran."""
+    return bool(meta.get("partial") or meta.get("interrupted"))
+
+
+def load_runs(results: Path) -> dict[str, dict[str, Any]]:
+    """Metadata of every run in ``results`` (by scenario name), its CSV's path as ``"_csv"``.
+
+    A run with a complete result and a partial one (``<name>.partial.json``, an interrupted
+    run) is read from the complete one; a run with only a partial one is read from that (and
+    :func:`is_partial` says so). Files that are not a run's metadata are skipped.
+    """
+    runs: dict[str, dict[str, Any]] = {}
+    for path in sorted(Path(results).glob("*.json")):
+        try:
+            meta = read_metadata(path)
+        except (ValueError, OSError):
+            continue
+        csv_path = path.with_suffix(".csv")
+        if "scenario" not in meta or not csv_path.is_file():
+            continue
+        name = meta["scenario"]
+        if name not in runs or (is_partial(runs[name]) and not is_partial(meta)):
+            runs[name] = {**meta, "_csv": str(csv_path)}
+    return runs
 
 
 def versions() -> dict[str, str]:

@@ -4,10 +4,13 @@
 metrics and (with ``out_dir``) writes ``<out_dir>/<name>.csv`` and ``<out_dir>/<name>.json``.
 A diverged run is written like any other, marked ``"diverged": true`` with the time and reason.
 
-Nothing is lost: a co-simulation streams its rows into temporary files beside the targets (its
-memory does not grow with the horizon) and renames them into place when it ends -- completed,
-diverged or interrupted. A run that fails before its first step (an FMU rejects a parameter)
-writes nothing, so the earlier result of the same name stays as it was.
+Nothing is lost and nothing complete is replaced by something incomplete: a co-simulation
+streams its rows into temporary files beside the targets (its memory does not grow with the
+horizon) and renames them into place when it ends, completed or diverged. An interrupted run
+(Ctrl-C, SIGTERM) renames them beside the complete ones instead, as ``<name>.partial.csv`` and
+``<name>.partial.json`` (marked ``"partial": true``), so the last complete result of the same
+name survives; a later complete run removes the partial files it supersedes. A run that fails
+before its first step (an FMU rejects a parameter) writes nothing.
 """
 
 from __future__ import annotations
@@ -27,7 +30,14 @@ from fmu_controller.weight_search import admissible_w2
 from .errors import ScenarioError, SimulationError
 from .master import Master, RunOutcome, Sink
 from .metrics import MetricsAccumulator, columns, compute_metrics
-from .results import CsvWriter, ResultFiles, fmu_info, format_metadata, versions
+from .results import (
+    CsvWriter,
+    ResultFiles,
+    fmu_info,
+    format_metadata,
+    partial_path,
+    versions,
+)
 from .scenario import Scenario, format_overrides, load_scenario
 from .sources import Constant
 from .system import Component, Connection, System
@@ -49,6 +59,11 @@ class RunRecord:
     def failed(self) -> bool:
         """True when the run failed before its first step (nothing was written)."""
         return bool(self.extra.get("failed"))
+
+    @property
+    def partial(self) -> bool:
+        """True when the run stopped before its end without diverging (interrupted)."""
+        return self.outcome.interrupted or bool(self.extra.get("interrupted"))
 
 
 def _metadata(
@@ -107,13 +122,16 @@ def _files(out_dir: Path, name: str) -> tuple[Path, Path]:
 
 
 def _commit(record: RunRecord, files: ResultFiles, out_dir: Path, names: list[str]) -> RunRecord:
-    """Add the metadata file, rename the run's files into place, note them in ``record``."""
-    csv_path, json_path = _files(out_dir, record.scenario.name)
+    """Add the metadata file, rename the run's files into place, note them in ``record``.
+
+    A partial run's files go beside the complete ones (``<name>.partial.csv``, ``.json``).
+    """
+    paths = _files(out_dir, record.scenario.name)
     meta = _metadata(record.scenario, record.outcome, record.metrics, names)
-    meta.update(record.extra)
-    files.write_text(json_path, format_metadata(meta))
-    record.files = files.commit()
-    record.csv, record.json = csv_path, json_path
+    meta.update(record.extra, interrupted=record.partial, partial=record.partial)
+    files.write_text(paths[1], format_metadata(meta))
+    record.files = files.commit(partial=record.partial)
+    record.csv, record.json = (partial_path(p) if record.partial else p for p in paths)
     return record
 
 
@@ -264,7 +282,8 @@ def _record_every_step(
     to see how it diverges. The co-simulation is deterministic (seeded noise, fixed step), so
     the same run repeated over ``[t0, diverged_at]`` with the output interval equal to the step
     reproduces it exactly, with every step recorded. Runs that diverge after more than
-    :data:`FINE_RECORD_ROWS` steps keep their coarse record (None is returned).
+    :data:`FINE_RECORD_ROWS` steps keep their coarse record (None is returned), and so does a
+    run whose re-run is interrupted.
     """
     sim = scenario.simulation
     if not outcome.diverged or outcome.diverged_at is None:
@@ -276,7 +295,7 @@ def _record_every_step(
         master, sim, sim.step_size, progress=False, description=f"{scenario.name} (every step)"
     )
     fine.wall_time = outcome.wall_time  # the figure's re-run is not the run's cost
-    return fine
+    return None if fine.interrupted else fine
 
 
 def _failed(master: Master, sim: Any, reason: str) -> RunOutcome:
@@ -373,6 +392,10 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
             if projected is not None:
                 entry["projected_from_norm"] = projected
             history.append(entry)
+            if outcome.interrupted:  # Ctrl-C ends the search, not only this window
+                stop = f"interrupted in window {loop + 1}"
+                best, best_outcome = best or entry, best_outcome or outcome
+                break
             if best is not None and not error < best["rms_error"]:
                 stop = f"window {loop + 1}'s RMS ‖Δ‖ did not decrease"
                 break
@@ -393,7 +416,8 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
             "accepted_loop": best["loop"],
             "stop_reason": stop,
             "window": ws["window"],
-        }
+        },
+        "interrupted": bool(outcome and outcome.interrupted),
     }
     files = ResultFiles()
     if out_dir is not None:
@@ -404,7 +428,7 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
             f"[components.{ctrl}.parameters]\n"
             f"W1_0 = {best['W1_0']!r}\nW2_0 = {best['W2_0']!r}\n",
         )
-        extra["weights_file"] = str(snippet)
+        extra["weights_file"] = str(partial_path(snippet) if extra["interrupted"] else snippet)
     return _finish(scenario, best_outcome, out_dir, extra, files)
 
 

@@ -145,3 +145,77 @@ def test_learning_map_runs_every_compensator_on_and_frozen_per_condition(fmu_dis
     cells = ratio_cells(rows)
     assert len(cells) == 8
     assert all(math.isfinite(c.ratio) or c.note.endswith("diverged") for c in cells.values())
+
+
+def _interrupt_after(seconds: float):
+    """A stand-in for the master's Ctrl-C handler that 'presses Ctrl-C' ``seconds`` into a run."""
+    import contextlib
+    import threading
+
+    @contextlib.contextmanager
+    def flag_set_later(flag: list[bool]):
+        flag[0] = False
+        timer = threading.Timer(seconds, flag.__setitem__, (0, True))
+        timer.start()
+        try:
+            yield
+        finally:
+            timer.cancel()
+
+    return flag_set_later
+
+
+@pytest.mark.timeout(300)
+def test_a_report_marks_partial_runs_and_has_no_empty_sections(fmu_dist, tmp_path, monkeypatch):
+    """Two runs: ``velocity`` complete (its later interrupted re-run beside it) and
+    ``velocity_frozen`` interrupted only. The complete one is reported, the partial one is
+    marked in the headline, every table and its figure's title, never as ended at T; no
+    section is empty and the introduction names exactly the sections there are."""
+    import cosim.master
+    import cosim.report
+
+    results = tmp_path / "results"
+    short = ["plant.t_change=0.3", "simulation.output_interval=0.01"]
+    run_scenario(load_scenario("velocity", short, dist=fmu_dist, stop_time=0.6), results)
+    complete = (results / "velocity.json").read_bytes()
+    monkeypatch.setattr(cosim.master, "_sigint_flag", _interrupt_after(0.5))
+    for name in ("velocity", "velocity_frozen"):
+        record = run_scenario(load_scenario(name, short, dist=fmu_dist, stop_time=800.0), results)
+        assert record.partial
+        assert record.json == results / f"{name}.partial.json"
+    assert (results / "velocity.json").read_bytes() == complete
+    titles = []
+
+    def spy(runs, stem, **kwargs):
+        titles.append((stem.name, kwargs["title"], [label for label, _ in runs]))
+        return plot_control_run(runs, stem, **kwargs)
+
+    monkeypatch.setattr(cosim.report, "plot_control_run", spy)
+    text = write_report(results, tmp_path / "report", title="t").read_text()
+    interrupted_at = json.loads((results / "velocity_frozen.partial.json").read_text())
+    mark = f"partial: interrupted at t = {interrupted_at['diverged_at']:.4g} s"
+    assert 0.0 < interrupted_at["diverged_at"] < 800.0
+    headline = text.split("## Headline\n\n", 1)[1].split("\n\n", 1)[0]
+    assert headline.startswith(f"**1 of these runs are partial**, stopped before their end: "
+                               f"`velocity_frozen` ({mark})")  # fmt: skip
+    ended = {  # the metrics table's "ended" column, by run
+        cells[0]: cells[-2]
+        for cells in (line.split(" | ") for line in text.splitlines() if "| θ − θ*" in line)
+    }
+    assert ended == {"| velocity": "T", "| velocity_frozen": mark}  # velocity: the complete one
+    ablation = [line for line in text.splitlines() if "| frozen |" in line]
+    assert len(ablation) == 1  # compensators B-D did not run: no block of "not run" rows
+    assert ablation[0].startswith(f"| A: exact (43) | frozen | `velocity_frozen` ({mark}) |")
+    learning_on = next(line for line in text.splitlines() if "| learning on |" in line)
+    assert learning_on.split(" | ")[6] == "–"  # no on / frozen ratio over a partial run
+    by_stem = {stem: (title, labels) for stem, title, labels in titles}
+    assert mark in by_stem["velocity_frozen"][0]
+    assert "partial" not in by_stem["velocity"][0]
+    assert f"- `velocity_frozen` ({mark}):" in text  # the list of runs
+    # no empty section; the introduction lists exactly the sections written
+    sections = text.split("\n## ")[1:]
+    headings = [s.split("\n", 1)[0] for s in sections]
+    assert all(s.split("\n", 1)[1].strip() for s in sections), headings
+    assert "The paper's claim, run by run" not in headings  # no run has its baseline here
+    intro = next(line for line in text.splitlines() if line.startswith("Results from"))
+    assert intro.endswith("Sections: " + "; ".join(headings[1:]) + ".")

@@ -148,8 +148,9 @@ def test_ssp_export_is_run_identically_by_fmpy(tmp_path, lag_loop):
 
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
-def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus, signame):
-    """Ctrl-C or a SIGTERM from outside: the rows so far are renamed into place, nothing else."""
+def test_ctrl_c_writes_partial_results_beside_the_complete_ones(tmp_path, test_fmus, signame):
+    """Ctrl-C or a SIGTERM from outside: the rows so far go to ``loop.partial.*``, the complete
+    ``loop.csv``/``.json`` of the run before stay byte for byte, no temporary file is left."""
     import os
     import select
     import signal
@@ -158,9 +159,11 @@ def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus, signame
     import time
 
     scenario = _write_scenario(tmp_path, test_fmus)
+    out = tmp_path / "results"
+    assert main(["run", str(scenario), "--out", str(out), "--no-progress"]) == 0
+    complete = {name: (out / name).read_bytes() for name in ("loop.csv", "loop.json")}
     text = scenario.read_text().replace("stop_time = 2.0", "stop_time = 100000.0")
     scenario.write_text(text)
-    out = tmp_path / "results"
     proc = subprocess.Popen(
         [sys.executable, "-m", "cosim.cli", "run", str(scenario), "--out", str(out)],
         stdout=subprocess.PIPE,
@@ -177,14 +180,36 @@ def test_ctrl_c_stops_the_run_and_keeps_the_results(tmp_path, test_fmus, signame
     _, err = proc.communicate(timeout=60)
     err = seen + err
     assert proc.returncode == 130, err
-    assert "partial results kept" in err
-    meta = json.loads((out / "loop.json").read_text())
+    assert f"partial results in {out / 'loop.partial.csv'}" in err
+    assert f"the complete {out / 'loop.csv'} of an earlier run is kept" in err
+    assert {name: (out / name).read_bytes() for name in complete} == complete
+    meta = json.loads((out / "loop.partial.json").read_text())
     assert meta["interrupted"] is True
+    assert meta["partial"] is True
     assert meta["diverged"] is False
-    result = read_result(out / "loop.csv")
+    result = read_result(out / "loop.partial.csv")
     assert 1 < len(result) < 1_000_000
     assert result["time"][-1] == meta["diverged_at"]
-    assert sorted(p.name for p in out.iterdir()) == ["loop.csv", "loop.json"]  # no .tmp left
+    names = ["loop.csv", "loop.json", "loop.partial.csv", "loop.partial.json"]
+    assert sorted(p.name for p in out.iterdir()) == names  # no .tmp left
+
+
+def test_a_complete_commit_supersedes_the_partial_twins_and_a_partial_one_keeps_the_targets(
+    tmp_path,
+):
+    from cosim.results import ResultFiles
+
+    target = tmp_path / "run.csv"
+    target.write_text("complete")
+    with ResultFiles() as files:
+        files.write_text(target, "partial")
+        assert files.commit(partial=True) == [tmp_path / "run.partial.csv"]
+    assert target.read_text() == "complete"
+    assert (tmp_path / "run.partial.csv").read_text() == "partial"
+    with ResultFiles() as files:
+        files.write_text(target, "newer")
+    assert target.read_text() == "newer"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv"]
 
 
 def test_plot_and_report_write_figures_and_index(tmp_path, test_fmus, capsys):
