@@ -142,6 +142,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(
         args.scenario, args.set or (), stop_time=args.stop_time, dist=args.dist
     )
+    for note in scenario.notes:
+        print(f"neurofmu: note: {note}", file=sys.stderr)
     if args.ssp is not None:
         from .ssp import export_ssp
 

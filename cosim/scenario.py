@@ -36,6 +36,7 @@ as a string (``simulation.algorithm=jacobi``).
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -134,6 +135,9 @@ class Scenario:
         The merged data after overrides (recorded in the metadata).
     overrides : list of str
         The ``--set`` items applied.
+    notes : list of str
+        What loading changed beyond the overrides (a compensator switch's settings), one line
+        each, for the command line to show.
     """
 
     name: str
@@ -148,6 +152,7 @@ class Scenario:
     matched_pd: dict[str, Any] = field(default_factory=dict)
     data: dict[str, Any] = field(default_factory=dict)
     overrides: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
 
 def list_scenarios(directory: Path = SCENARIO_DIR) -> list[Path]:
@@ -539,14 +544,140 @@ def load_scenario(
         One line naming the file and the bad key or value.
     """
     path = find_scenario(name, directory)
-    data = read_scenario_data(path)
+    original = read_scenario_data(path)
     items = list(overrides)
     if stop_time is not None:
         items.append(f"simulation.stop_time={stop_time!r}")
     try:
-        data = apply_overrides(data, items)
-        return build_scenario(data, name=path.stem, path=path, dist=dist, overrides=items)
+        data = apply_overrides(original, items)
+        notes = bring_compensator_settings(original, data, items, dist)
+        scenario = build_scenario(data, name=path.stem, path=path, dist=dist, overrides=items)
+        scenario.notes = notes
+        return scenario
     except ScenarioError as error:
         if error.field.startswith("--set"):
             raise
         raise ScenarioError(f"{path.name}: {error.field}", error.reason) from None
+
+
+# -- a compensator switched by --set brings its settings -----------------------------------------
+
+
+def _overridden(overrides: Sequence[str]) -> dict[str, set[str]]:
+    """``{component: {parameter group, ...}}`` set by ``NAME.KEY=`` or
+    ``components.NAME.parameters.KEY=`` overrides (``W2_0[1,1]`` counts as ``W2_0``)."""
+    out: dict[str, set[str]] = {}
+    for item in overrides:
+        path, _ = parse_override(item)
+        if len(path) != 2:
+            continue
+        head, rest = path
+        if head == "components":
+            head, _, rest = rest.partition(".parameters.")
+        out.setdefault(head, set()).add(rest.split("[")[0])
+    return out
+
+
+def _controller_interface(fmu: Path) -> tuple[int, int] | None:
+    """(n, the FMU's default ``level``) of a neurocontroller FMU, None for any other FMU."""
+    from fmpy import read_model_description
+
+    if not fmu.is_file():
+        return None  # the run itself says how to build it
+    try:
+        variables = {v.name: v for v in read_model_description(str(fmu)).modelVariables}
+    except Exception:  # not readable: the run reports it, naming the component
+        return None
+    n = sum(1 for name in variables if name.startswith("x_hat["))
+    if not n or "compensator" not in variables or "level" not in variables:
+        return None
+    return n, int(variables["level"].start)
+
+
+@functools.cache
+def velocity_settings(n: int) -> dict[int, dict[str, Any]]:
+    """The velocity preset's settings that depend on the compensator, per compensator number.
+
+    Parameter groups (``A``, ``W2_0``, ``r``, ``k_sliding``, ...) whose default in the velocity
+    preset (``ControllerConfig.velocity_level(compensator, n=n)``, the defaults of
+    ``build_fmu.py --preset velocity --compensator NAME``) is not the same for every compensator,
+    as scenario values (nested lists for matrices).
+    """
+    from fmu_controller.controller_config import Compensator
+    from fmu_controller.variables import default_configuration, interface, parameter_defaults
+
+    values = {}
+    for compensator in Compensator:
+        config = default_configuration(n, "velocity", compensator.name.lower())
+        groups = [g for g in interface(n, config.n_constraints) if g.causality == "parameter"]
+        flat = parameter_defaults(config, groups)
+        values[int(compensator)] = {
+            g.name: flat[g.name][0] if not g.shape else _nested(flat[g.name], g.shape)
+            for g in groups
+        }
+    first = values[0]
+    varying = {
+        k for k in first if k != "compensator" and any(v[k] != first[k] for v in values.values())
+    }
+    return {c: {k: v[k] for k in sorted(varying)} for c, v in values.items()}
+
+
+def _nested(flat: list[Any], shape: tuple[int, ...]) -> list[Any]:
+    """A flat row-major list as the nested list of ``shape`` (1 or 2 dimensions)."""
+    if len(shape) == 1:
+        return list(flat)
+    cols = shape[1]
+    return [list(flat[i : i + cols]) for i in range(0, len(flat), cols)]
+
+
+def bring_compensator_settings(
+    original: Mapping[str, Any], data: dict[str, Any], overrides: Sequence[str], dist: Path
+) -> list[str]:
+    """Give a controller whose compensator ``--set`` switched the settings of the new one.
+
+    At velocity level (``level = 1``) each compensator has settings of its own (the velocity
+    preset's ``A``, ``W2_0``, ``r``, ``k_sliding``, ... of :func:`velocity_settings`):
+    ``--set controller.compensator=3`` on ``velocity`` would otherwise run the sliding mode
+    (61) with the weights tuned for the exact compensator (43). So for each neurocontroller
+    component whose ``compensator`` the overrides change, those parameters of ``data`` are set
+    to the preset's values for the new compensator at the FMU's n, except the ones the
+    overrides set themselves. At position level the paper's settings are the same for every
+    compensator and nothing is changed. Returns one note per switch: what was set, what stays.
+    """
+    notes = []
+    for name, keys in _overridden(overrides).items():
+        note = _bring(name, keys, original, data, dist) if "compensator" in keys else None
+        if note:
+            notes.append(note)
+    return notes
+
+
+def _bring(
+    name: str, keys: set[str], original: Mapping[str, Any], data: dict[str, Any], dist: Path
+) -> str | None:
+    """One component's switch (:func:`bring_compensator_settings`): its note, or None."""
+    component = data.get("components", {}).get(name)
+    if not isinstance(component, dict):
+        return None
+    params = component.setdefault("parameters", {})
+    before = original.get("components", {}).get(name, {}).get("parameters", {})
+    new = params.get("compensator")
+    if new == before.get("compensator") or not isinstance(new, int):
+        return None
+    fmu = Path(str(component.get("fmu", "")))
+    interface = _controller_interface(fmu if fmu.is_absolute() else Path(dist) / fmu)
+    if interface is None:
+        return None
+    n, default_level = interface
+    settings = velocity_settings(n).get(new)
+    if params.get("level", default_level) != 1 or settings is None:
+        return None  # position level: the paper's settings serve every compensator
+    brought = {k: v for k, v in settings.items() if k not in keys}
+    params.update(brought)
+    kept = sorted(set(before) - set(brought) - keys)
+    yours = sorted(keys & set(settings))
+    return (
+        f"{name}.compensator = {new}: {', '.join(brought)} set to the velocity preset's values "
+        f"for it; kept from the scenario: {', '.join(kept) or 'nothing'}"
+        + (f"; yours: {', '.join(yours)}" if yours else "")
+    )

@@ -410,3 +410,31 @@ def test_the_benchmarks_runner_has_a_help_that_lists_them():
     assert done.returncode == 0, done.stdout + done.stderr
     assert "usage: python -m benchmarks" in done.stdout
     assert "controller_fmu" in done.stdout  # the available names
+
+
+@pytest.mark.timeout(300)
+def test_switching_the_compensator_brings_its_velocity_settings_and_says_what_stays(
+    fmu_dist, tmp_path, capsys
+):
+    """``velocity --set controller.compensator=3`` runs (61) as ``velocity_c`` does (its own
+    A, W2⁰, r, k_sliding, boundary layer), not with the exact compensator's weights."""
+    common = ["--stop-time", "30", "--dist", str(fmu_dist), "--no-progress"]
+    switched, own = tmp_path / "switched", tmp_path / "own"
+    argv = ["run", "velocity", "--set", "controller.compensator=3", "--out", str(switched)]
+    assert main([*argv, *common]) == 0
+    err = capsys.readouterr().err
+    assert "neurofmu: note: controller.compensator = 3: A, W2_0, boundary_layer, k_sliding" in err
+    kept = err.split("kept from the scenario: ", 1)[1].splitlines()[0].split(", ")
+    assert {"torque_limit", "lambda_outer", "W1_0"} <= set(kept)
+    assert main(["run", "velocity_c", "--out", str(own), *common]) == 0
+    a = json.loads((switched / "velocity.json").read_text())["metrics"]
+    b = json.loads((own / "velocity_c.json").read_text())["metrics"]
+    for key in ("rms_theta1_before", "rms_theta2_before", "max_abs_torque"):
+        assert a[key] == b[key], key
+    # a setting given in the same command is the user's, and the note says so
+    argv = [*argv[:-1], str(tmp_path / "mine"), "--set", "controller.r=0.25"]
+    assert main([*argv, *common]) == 0
+    note = next(x for x in capsys.readouterr().err.splitlines() if x.startswith("neurofmu: note"))
+    assert note.endswith("; yours: r")
+    meta = json.loads((tmp_path / "mine" / "velocity.json").read_text())
+    assert meta["components"]["controller"]["parameters"]["r"] == 0.25
