@@ -135,6 +135,13 @@ def _print_metrics(name: str, metrics: dict) -> None:
     print(f"{name}: " + ", ".join(f"{k} = {fmt(metrics.get(k))}" for k in keys))
 
 
+def _print_warnings(counted: dict[str, int]) -> None:
+    """Each warning the FMUs logged, once, with how often it was logged when more than once."""
+    for line, count in counted.items():
+        times = f" (logged {count} times)" if count > 1 else ""
+        print(f"neurofmu: {line}{times}", file=sys.stderr)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .runner import run_scenario
     from .scenario import load_scenario
@@ -164,6 +171,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ScenarioError(f"{where}: {error.field}", error.reason) from None
     except SimulationError as error:
         return _fail(f"{where}: {error}; nothing written, earlier results kept", 1)
+    _print_warnings(record.outcome.warnings)
     _print_metrics(scenario.name, record.metrics)
     if record.outcome.diverged:
         print(

@@ -77,6 +77,7 @@ from .system import Component, System, split_signal
 
 Algorithm = Literal["gauss-seidel", "jacobi"]
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+_WARNING_STATUS = {"warning", "error", "fatal"}  # log messages counted in RunOutcome.warnings
 INTERRUPTED = "interrupted by the user"
 MAX_MESSAGES = 1000  # FMU log messages kept per run (the most recent)
 CHUNK_ROWS = 4096  # rows a streaming run keeps in memory before handing them to its sink
@@ -114,6 +115,9 @@ class RunOutcome:
         Algorithm, step size, output interval, start and stop time of the run.
     interrupted : bool
         True when Ctrl-C stopped the run (``diverged_at`` is then the stop time).
+    warnings : dict
+        Every distinct message the FMUs logged with a warning, error or fatal status, with the
+        number of times it was logged (kept whole: ``messages`` keeps only the latest).
     """
 
     result: np.ndarray
@@ -127,6 +131,7 @@ class RunOutcome:
     settings: dict[str, Any] = field(default_factory=dict)
     interrupted: bool = False
     rows: int = 0
+    warnings: dict[str, int] = field(default_factory=dict)
 
     @property
     def us_per_step(self) -> float:
@@ -313,6 +318,7 @@ def _callbacks(messages: MutableSequence[str]) -> fmi2CallbackFunctions:
     one after the other).
     """
     _LOG["messages"] = messages
+    _LOG.setdefault("warnings", {})
     if "callbacks" in _LOG:
         return _LOG["callbacks"]
     from fmpy import calloc, free
@@ -321,7 +327,11 @@ def _callbacks(messages: MutableSequence[str]) -> fmi2CallbackFunctions:
         name = instance.decode("utf-8", "replace") if instance else "?"
         text = message.decode("utf-8", "replace") if message else ""
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        _LOG["messages"].append(f"{name} [{label}] {text}")
+        line = f"{name} [{label}] {text}"
+        _LOG["messages"].append(line)
+        if label in _WARNING_STATUS:
+            counted = _LOG["warnings"]
+            counted[line] = counted.get(line, 0) + 1
 
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = fmi2CallbackLoggerTYPE(log)
@@ -717,6 +727,7 @@ class Master:
         }
         self.messages.clear()
         _LOG["messages"] = self.messages
+        _LOG["warnings"] = counted = {}
         recorder = _Recorder(n_steps // every + 2, 1 + len(self.signal_names), sink)
         records = recorder.buffer
         clock = _time.perf_counter()
@@ -779,6 +790,7 @@ class Master:
             wall_time=wall,
             init_time=init_time,
             messages=list(self.messages),
+            warnings=counted,
             settings={
                 "algorithm": algorithm,
                 "ssp_compatible": ssp_compatible,

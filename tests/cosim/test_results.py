@@ -322,3 +322,33 @@ def test_a_written_run_streams_to_disk_in_memory_independent_of_the_horizon(tmp_
     }
     for key, value in by_definition.items():
         assert float(record["metrics"][key]) == pytest.approx(value, rel=1e-12), key
+
+
+def test_fmu_warnings_are_shown_on_the_console_once_each(tmp_path, test_fmus, capsys):
+    """A warning the gain FMU logs at every one of its 200 steps appears once, with its count;
+    the JSON keeps the messages as before."""
+    scenario = _write_scenario(tmp_path, test_fmus)
+    out = tmp_path / "results"
+    argv = ["run", str(scenario), "--out", str(out), "--no-progress", "--set", "ctrl.k=-0.5"]
+    assert main(argv) == 0
+    err = capsys.readouterr().err.splitlines()
+    shown = [line for line in err if "negative gain k" in line]
+    assert shown == [
+        "neurofmu: ctrl [warning] negative gain k: positive feedback (logged 200 times)"
+    ]
+    assert (
+        "ctrl [warning] negative gain k: positive feedback"
+        in json.loads((out / "loop.json").read_text())["messages"]
+    )
+
+
+@pytest.mark.timeout(300)
+def test_the_paper_presets_divergence_warning_is_shown_when_neuro_d_runs(
+    fmu_dist, tmp_path, capsys
+):
+    argv = ["run", "neuro_d", "--stop-time", "2", "--dist", str(fmu_dist), "--no-progress"]
+    assert main([*argv, "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    known = [line for line in err if "which is known to diverge on a robot" in line]
+    assert len(known) == 1
+    assert known[0].startswith("neurofmu: controller [warning] this is the paper's printed")

@@ -1,7 +1,7 @@
 """Test FMU: sampled-data proportional controller u = k·(r − y), held over each step."""
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-from pythonfmu.enums import Fmi2Initial
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 PARAMETER = Fmi2Causality.parameter
 
@@ -28,5 +28,7 @@ class CosimTestGain(Fmi2Slave):
         return True
 
     def do_step(self, current_time, step_size):
+        if self.k < 0:  # the same warning at every step (the console shows it once)
+            self.log("negative gain k: positive feedback", Fmi2Status.warning)
         self.u = self.k * (self.r - self.y)
         return True
