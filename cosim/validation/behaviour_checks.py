@@ -444,7 +444,11 @@ def smoke_run(ctx: CheckContext) -> Outcome:
     "from one fmi2DoStep to the next)",
 )
 def variable_step(ctx: CheckContext) -> Outcome:
-    """With ``canHandleVariableCommunicationStepSize``: steps of h, h/2, h/4, 2h succeed."""
+    """With ``canHandleVariableCommunicationStepSize``: steps of h, h/2, h/4, 2h succeed.
+
+    A step completed only in part (``fmi2Discard`` without ``fmi2Terminated``) fails: the FMU
+    claims the step sizes this check takes. A slave that ends the run ends the check there.
+    """
     fut = ctx.fmu_under_test()
     if not fut.cosim.canHandleVariableCommunicationStepSize:
         return Outcome.skip("canHandleVariableCommunicationStepSize=false (not claimed)")
@@ -452,16 +456,22 @@ def variable_step(ctx: CheckContext) -> Outcome:
     pattern = (h, h / 2, h / 2, h / 4, 3 * h / 4, 2 * h)
     n = _steps(fut, ctx.options.behaviour_steps)
     instance, trajectory = _started(fut)
+    claim = "canHandleVariableCommunicationStepSize=true but a step of"
     for k in range(n):
         size = pattern[k % len(pattern)]
         try:
             instance.run(1, h=size, record=trajectory)
         except FMICallException as error:
             raise CheckFailure(
-                "canHandleVariableCommunicationStepSize=true but a step of "
-                f"{fmt_time(size)} s at t={fmt_time(instance.time)} failed: "
+                f"{claim} {fmt_time(size)} s at t={fmt_time(instance.time)} failed: "
                 f"{describe_call_error(error, fut.log)}"
             ) from error
+        if fut.partial_steps:
+            raise CheckFailure(
+                f"{claim} {fmt_time(size)} s at t={fmt_time(instance.time)} was completed only "
+                f"in part (expected fmi2OK, or fmi2Discard with fmi2Terminated = true): "
+                f"{fut.partial_steps[0]}"
+            )
     instance.close()
     values = trajectory.array()
     if not np.isfinite(values).all():

@@ -28,7 +28,7 @@ __all__ = [
     "register",
 ]
 
-Verdict = Literal["pass", "fail", "warn", "skip", "not-run", "error"]
+Verdict = Literal["pass", "fail", "warn", "inconclusive", "skip", "not-run", "error"]
 Kind = Literal["compliance", "policy", "probe", "regression"]
 GROUPS = ("model", "behaviour", "probes", "regression")
 KINDS = ("compliance", "policy", "probe", "regression")
@@ -40,12 +40,14 @@ class Outcome:
 
     Attributes
     ----------
-    verdict : {"pass", "fail", "warn", "skip", "not-run", "error"}
+    verdict : {"pass", "fail", "warn", "inconclusive", "skip", "not-run", "error"}
         ``skip`` means not applicable (e.g. a capability the FMU does not claim); ``not-run``
         that a defect reported by another check prevented it (e.g. no instance); ``error``
-        means the check itself could not run (a validator problem, not necessarily the FMU's).
-        A worker returns ``fail``; the runner turns a policy finding into ``warn`` unless the
-        policy is strict.
+        means the check itself could not run (a validator problem, not necessarily the FMU's);
+        ``inconclusive`` that the check could not take the steps it needs (a step the FMU
+        completed only in part) and so has not passed. A worker returns ``fail``; the runner
+        turns a policy finding into ``warn``, and keeps ``inconclusive``, unless the policy is
+        strict (then both fail).
     detail : str
         One line for the terminal table; the full text goes to the JUnit and JSON reports.
     data : dict
@@ -69,6 +71,11 @@ class Outcome:
     def skip(cls, detail: str) -> Outcome:
         """A check that does not apply to this FMU."""
         return cls("skip", detail)
+
+    @classmethod
+    def inconclusive(cls, detail: str, **data: object) -> Outcome:
+        """A check that could not take the steps it needs: it has not passed."""
+        return cls("inconclusive", detail, dict(data))
 
     @classmethod
     def not_run(cls, detail: str) -> Outcome:
@@ -95,21 +102,28 @@ class Options:
         Communication steps of the short runs of the behaviour checks.
     max_steps : int
         Upper bound on the steps of the smoke run over the default experiment.
+    memory_cycles : int
+        Instantiate/initialise/free cycles of the memory check.
     policy : {"warn", "strict"}
-        ``warn``: findings of policy checks and probes are warnings that do not fail the gate;
-        ``strict``: they fail it.
+        ``warn``: findings of policy checks and probes are warnings, and inconclusive checks
+        stay inconclusive, neither failing the gate; ``strict``: they fail it.
     """
 
     reference: str | None = None
     update_reference: bool = False
     behaviour_steps: int = 50
     max_steps: int = 20_000
+    memory_cycles: int = 64
     policy: Literal["warn", "strict"] = "warn"
 
 
 @dataclass
 class CheckContext:
-    """What a check gets: the FMU, its extracted folder and model description, the options."""
+    """What a check gets: the FMU, its extracted folder and model description, the options.
+
+    ``log`` sees every call of the logger during the check; ``partial_steps`` collects why a
+    run ended on a step the FMU completed only in part (see :class:`FmuUnderTest`).
+    """
 
     fmu: Path
     unzip_dir: Path
@@ -117,6 +131,7 @@ class CheckContext:
     tracker: CallTracker
     options: Options
     log: LogCollector = field(default_factory=LogCollector)
+    partial_steps: list[str] = field(default_factory=list)
 
     @property
     def model_name(self) -> str:
@@ -139,7 +154,13 @@ class CheckContext:
 
             drive = reference_drive(self)
         return FmuUnderTest(
-            self.unzip_dir, self.md, self.tracker, drive, self.log, hold_library=hold_library
+            self.unzip_dir,
+            self.md,
+            self.tracker,
+            drive,
+            self.log,
+            hold_library=hold_library,
+            partial_steps=self.partial_steps,
         )
 
 
@@ -164,6 +185,9 @@ class Check:
         Runs in the validator's process: it only reads the archive, never loads the binary.
     clean_exit : bool
         Its worker leaves through a normal interpreter exit (finalisers, static destructors).
+    needs_steps : bool
+        Judges runs of the FMU: when one of them ends on a step the FMU completed only in part,
+        the check is inconclusive instead of passing (see the worker).
     """
 
     name: str
@@ -174,6 +198,7 @@ class Check:
     clause: str = ""
     in_process: bool = False
     clean_exit: bool = False
+    needs_steps: bool = True
 
 
 REGISTRY: dict[str, Check] = {}
@@ -187,6 +212,7 @@ def register(
     clause: str = "",
     in_process: bool = False,
     clean_exit: bool = False,
+    needs_steps: bool = True,
 ) -> Callable[[CheckFunction], CheckFunction]:
     """Decorator adding a check function to :data:`REGISTRY` under ``name``."""
     if group not in GROUPS:
@@ -199,7 +225,9 @@ def register(
     def decorate(function: CheckFunction) -> CheckFunction:
         if name in REGISTRY:
             raise ValueError(f"check {name!r} registered twice")
-        REGISTRY[name] = Check(name, group, summary, function, kind, clause, in_process, clean_exit)
+        REGISTRY[name] = Check(
+            name, group, summary, function, kind, clause, in_process, clean_exit, needs_steps
+        )
         return function
 
     return decorate
@@ -207,9 +235,29 @@ def register(
 
 def load_all() -> dict[str, Check]:
     """Import every check module (registering its checks); the registry ordered by group."""
-    from . import archive, behaviour_checks, model_checks, probes, regression  # noqa: F401
+    from . import (  # noqa: F401
+        archive,
+        behaviour_checks,
+        declaration_checks,
+        feedthrough,
+        logger_check,
+        model_checks,
+        probes,
+        regression,
+        resource_checks,
+    )
 
-    modules = ("archive", "model_checks", "behaviour_checks", "probes", "regression")
+    modules = (
+        "archive",
+        "model_checks",
+        "behaviour_checks",
+        "declaration_checks",
+        "feedthrough",
+        "resource_checks",
+        "logger_check",
+        "probes",
+        "regression",
+    )
 
     def order(check: Check) -> tuple[int, int]:  # independent of the order of imports
         return GROUPS.index(check.group), modules.index(check.function.__module__.split(".")[-1])

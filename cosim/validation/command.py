@@ -18,9 +18,10 @@ DESCRIPTION = """\
 Compliance and regression gate for FMI 2.0 co-simulation FMUs. Every check runs in a fresh
 worker process, so a crashing FMU is reported as a failed check. Compliance checks (the FMI 2.0
 standard) fail the gate; policy checks (house rules such as units) and probes of the calling
-sequence report warnings, which fail the gate only with --policy strict. Exit code 0 only when
-no check fails (checks that do not apply to an FMU are reported as not applicable); 130 or 143
-when interrupted by SIGINT or SIGTERM (workers killed, temporary files removed)."""
+sequence report warnings, and checks that could not take the steps they need report
+inconclusive; both fail the gate only with --policy strict. Exit code 0 only when no check
+fails (checks that do not apply to an FMU are reported as not applicable); 130 or 143 when
+interrupted by SIGINT or SIGTERM (workers killed, temporary files removed)."""
 
 
 def build_parser(prog: str = "neurofmu validate") -> argparse.ArgumentParser:
@@ -73,6 +74,13 @@ def build_parser(prog: str = "neurofmu validate") -> argparse.ArgumentParser:
         type=int,
         default=Options.max_steps,
         help="at most this many steps of the default experiment in the smoke run",
+    )
+    parser.add_argument(
+        "--memory-cycles",
+        type=int,
+        default=Options.memory_cycles,
+        help="instantiate/initialize/free cycles of the memory-freed check (default "
+        "%(default)s; its bound on the growth does not depend on them)",
     )
     parser.add_argument(
         "--policy",
@@ -131,8 +139,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.update_reference and args.reference is None:
         problems.append("--update-reference needs --reference DIR")
     timeout_ok = math.isfinite(args.timeout) and args.timeout > 0
-    if args.jobs < 1 or args.steps < 1 or args.max_steps < 1 or not timeout_ok:
-        problems.append("--jobs, --steps, --max-steps and --timeout must be positive (and finite)")
+    counts = (args.jobs, args.steps, args.max_steps, args.memory_cycles)
+    if min(counts) < 1 or not timeout_ok:
+        problems.append(
+            "--jobs, --steps, --max-steps, --memory-cycles and --timeout must be positive "
+            "(and finite)"
+        )
     try:
         checks = _select(args.check, args.skip)
     except ValueError as error:
@@ -147,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         update_reference=args.update_reference,
         behaviour_steps=args.steps,
         max_steps=args.max_steps,
+        memory_cycles=args.memory_cycles,
         policy=args.policy,
     )
     reports = []

@@ -108,10 +108,17 @@ class CallTracker:
 
 
 class LogCollector:
-    """FMI logger callback that keeps the FMU's messages instead of printing them."""
+    """FMI logger callback that keeps the FMU's messages instead of printing them.
+
+    It also keeps how the FMU used the logger: every call with a NULL ``instanceName``,
+    ``category`` or ``message`` (:attr:`malformed`) and how often each category was used
+    (:attr:`categories`).
+    """
 
     def __init__(self) -> None:
         self.messages: list[tuple[int, str, str]] = []
+        self.malformed: list[str] = []
+        self.categories: dict[str, int] = {}
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = self._logger
@@ -122,6 +129,20 @@ class LogCollector:
         def text(raw: bytes | None) -> str:
             return raw.decode("utf-8", "replace") if raw else ""
 
+        nulls = [
+            name
+            for name, raw in (("instanceName", instance), ("category", category), ("message", msg))
+            if raw is None
+        ]
+        if nulls:
+            self.malformed.append(
+                f"{' and '.join(nulls)} NULL in a {status_name(int(status))} message "
+                f"{text(msg).strip()[:120]!r}"
+            )
+            del self.malformed[:-20]
+        if category is not None:
+            name = text(category)
+            self.categories[name] = self.categories.get(name, 0) + 1
         self.messages.append((int(status), text(category), text(msg)))
         del self.messages[:-200]  # keep the tail only
 
@@ -294,6 +315,10 @@ class FmuUnderTest:
         fmpy's ``dlclose`` after ``fmi2FreeInstance`` does not unload it: global state of the
         library survives from one instance to the next, as in a simulator that keeps the
         library loaded for a whole session.
+    partial_steps : list of str or None
+        Where a run that ended on a step completed only in part (``fmi2Discard`` without
+        ``fmi2Terminated``) records why (a new list by default): such a run could not take the
+        steps its check needs.
 
     Raises
     ------
@@ -309,6 +334,7 @@ class FmuUnderTest:
         drive: Drive | None = None,
         log: LogCollector | None = None,
         hold_library: bool = True,
+        partial_steps: list[str] | None = None,
     ) -> None:
         md = model_description
         if md.coSimulation is None:
@@ -323,6 +349,7 @@ class FmuUnderTest:
             self._held = self._load_library()
         self._instantiated_once = False
         self.log = LogCollector() if log is None else log
+        self.partial_steps = [] if partial_steps is None else partial_steps
         self.real_inputs = [
             v for v in md.modelVariables if v.causality == "input" and v.type == "Real"
         ]
@@ -575,11 +602,13 @@ class Instance:
             return (
                 f"the slave ended the run at t={reached} (fmi2Discard with fmi2Terminated = true)"
             )
-        return (
+        reason = (
             f"fmi2DoStep(t={fmt_time(t)}, h={fmt_time(h)}) returned fmi2Discard without "
             f"fmi2Terminated (last successful time {reached}); the run ends there (a retry "
             "with a smaller step needs a state recorded before the step)"
         )
+        self.fut.partial_steps.append(reason)
+        return reason
 
     def get_state(self) -> object:
         """``fmi2GetFMUstate``."""

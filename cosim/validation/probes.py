@@ -19,6 +19,7 @@ from fmpy.fmi1 import FMICallException
 from .behaviour_checks import _short_run, _started, _steps
 from .checks import CheckContext, Outcome, register
 from .harness import CheckFailure, FmuUnderTest, Instance, first_difference, status_name
+from .values import other_value
 
 _REFUSED = {2, 3}  # fmi2Discard, fmi2Error
 _PROBE_STEPS = 5
@@ -155,17 +156,6 @@ def _fixed_real_parameter(fut: FmuUnderTest):
     return None
 
 
-def _other_value(v) -> float:
-    """A value of ``v`` different from its start value, inside its min/max when given."""
-    start = float(v.start) if v.start is not None else 0.0
-    low = float(v.min) if v.min is not None else -math.inf
-    high = float(v.max) if v.max is not None else math.inf
-    for candidate in (start * 2.0 if start else 1.0, start + 1.0, start * 0.5, start - 1.0):
-        if low <= candidate <= high and candidate != start:
-            return candidate
-    return (low + high) / 2.0 if math.isfinite(low + high) else start + 1.0
-
-
 @register(
     "probe-set-fixed-parameter",
     "probes",
@@ -180,7 +170,7 @@ def set_fixed_parameter(ctx: CheckContext) -> Outcome:
     parameter = _fixed_real_parameter(fut)
     if parameter is None:
         return Outcome.skip("the FMU has no fixed Real parameter")
-    value = _other_value(parameter)
+    value = other_value(parameter)
     what = f"fmi2SetReal({parameter.name} = {value:.6g}) after initialization"
 
     def probe(fut: FmuUnderTest) -> tuple[bool, str]:

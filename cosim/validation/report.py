@@ -19,13 +19,20 @@ _MARK = {
     "pass": "PASS",
     "fail": "FAIL",
     "warn": "WARN",
+    "inconclusive": "INCONCLUSIVE",
     "skip": "skip",
     "not-run": "not run",
     "error": "ERROR",
 }
 
 
-_JUNIT_TAG = {"fail": "failure", "error": "error", "skip": "skipped", "not-run": "skipped"}
+_JUNIT_TAG = {
+    "fail": "failure",
+    "error": "error",
+    "inconclusive": "skipped",
+    "skip": "skipped",
+    "not-run": "skipped",
+}
 _NOT_XML = re.compile("[^\t\n\r\x20-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
 
 
@@ -56,13 +63,14 @@ def format_table(reports: Sequence[FmuReport], width: int | None = None) -> str:
     for report in reports:
         results = report.results
         name_w = max([len("check"), *(len(r.name) for r in results)])
-        detail_w = max(20, width - name_w - 11)
+        mark_w = max([len("verdict"), *(len(_MARK[r.verdict]) for r in results)])
+        detail_w = max(20, width - name_w - mark_w - 6)
         lines.append(f"{report.model}  ({report.fmu})")
-        lines.append(f"  {'check':<{name_w}}  verdict  detail")
-        lines.append(f"  {'-' * name_w}  -------  {'-' * min(detail_w, 40)}")
+        lines.append(f"  {'check':<{name_w}}  {'verdict':<{mark_w}}  detail")
+        lines.append(f"  {'-' * name_w}  {'-' * mark_w}  {'-' * min(detail_w, 40)}")
         for r in results:
             lines.append(
-                f"  {r.name:<{name_w}}  {_MARK[r.verdict]:<7}  {_clip(r.detail, detail_w)}"
+                f"  {r.name:<{name_w}}  {_MARK[r.verdict]:<{mark_w}}  {_clip(r.detail, detail_w)}"
             )
         for r in results:
             signals = r.data.get("signals") if r.name == "regression" else None
@@ -72,7 +80,8 @@ def format_table(reports: Sequence[FmuReport], width: int | None = None) -> str:
         clipped = [
             r
             for r in results
-            if r.verdict in ("fail", "warn", "error") and _clip(r.detail, detail_w) != r.detail
+            if r.verdict in ("fail", "warn", "inconclusive", "error")
+            and _clip(r.detail, detail_w) != r.detail
         ]
         for r in clipped:  # the whole text of every failure the table had to cut
             lines.append("")
@@ -85,7 +94,8 @@ def format_table(reports: Sequence[FmuReport], width: int | None = None) -> str:
         verdict = "PASSED" if report.passed else "FAILED"
         lines.append(
             f"  {verdict}: {counts['pass']} passed, {counts['fail']} failed, "
-            f"{counts['warn']} warnings, {counts['not-run']} not run, {counts['error']} errors, "
+            f"{counts['warn']} warnings, {counts['inconclusive']} inconclusive, "
+            f"{counts['not-run']} not run, {counts['error']} errors, "
             f"{counts['skip']} not applicable"
         )
         lines.append("")
@@ -133,7 +143,8 @@ def write_junit(reports: Sequence[FmuReport], path: Path) -> None:
 
     A failed check becomes ``<failure>``, a check that could not run ``<error>``, a check not
     applicable to the FMU ``<skipped>``, a check prevented by another check's failure
-    ``<skipped>`` with its "not run: ..." message; a warning passes, its detail in
+    ``<skipped>`` with its "not run: ..." message, an inconclusive check ``<skipped>`` with its
+    "inconclusive: ..." message; a warning passes, its detail in
     ``<system-out>``. The detail is both the message and the text.
     """
     suites = ET.Element("testsuites", name="neurofmu validate")
@@ -144,7 +155,7 @@ def write_junit(reports: Sequence[FmuReport], path: Path) -> None:
             "tests": len(results),
             "failures": sum(r.verdict == "fail" for r in results),
             "errors": sum(r.verdict == "error" for r in results),
-            "skipped": sum(r.verdict in ("skip", "not-run") for r in results),
+            "skipped": sum(r.verdict in ("skip", "not-run", "inconclusive") for r in results),
             "time": sum(r.duration for r in results),
         }
         for key, value in counts.items():

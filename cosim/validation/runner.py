@@ -48,8 +48,9 @@ class CheckResult:
 
     @property
     def passed(self) -> bool:
-        """True for pass, warn (a policy finding under the default policy) and skip."""
-        return self.verdict in ("pass", "warn", "skip")
+        """True for pass, skip, and under the default policy warn (a policy finding) and
+        inconclusive (a check that could not take its steps: not a pass, not a defect shown)."""
+        return self.verdict in ("pass", "warn", "inconclusive", "skip")
 
 
 @dataclass
@@ -171,13 +172,16 @@ def _stop_on_sigterm() -> Iterator[None]:
 
 
 def _result(check: Check, outcome: dict, options: Options, duration: float) -> CheckResult:
-    """A check's reported result from its outcome: a policy finding warns unless strict."""
+    """A check's reported result from its outcome: a policy finding warns, and an inconclusive
+    check stays inconclusive, unless the policy is strict (then both fail)."""
     verdict = outcome["verdict"]
     policy = outcome.get("policy")
     if verdict == "fail":
         is_policy = policy if policy is not None else check.kind in ("policy", "probe")
         if is_policy and options.policy != "strict":
             verdict = "warn"
+    elif verdict == "inconclusive" and options.policy == "strict":
+        verdict = "fail"
     return CheckResult(
         check.name,
         check.group,
@@ -299,6 +303,27 @@ def _not_run(check: Check, detail: str) -> CheckResult:
     )
 
 
+def _logger_over_all(
+    registry: dict[str, Check], results: dict[str, CheckResult], options: Options, ctx: CheckContext
+) -> CheckResult:
+    """``logger-calls`` judged over the logger use seen in every check that ran in a worker.
+
+    Its own result stands when it failed for a reason of its own (a crash, a hang).
+    """
+    from .logger_check import LOGGER_CHECK, judge
+
+    own = results[LOGGER_CHECK]
+    if own.verdict not in ("pass", "warn") and not {"malformed", "undeclared"} & set(own.data):
+        return own
+    uses = {
+        name: result.data.get("logger", {})
+        for name, result in results.items()
+        if not registry[name].in_process and result.verdict != "not-run"
+    }
+    outcome = judge(uses, len(ctx.md.logCategories))
+    return _result(registry[LOGGER_CHECK], asdict(outcome), options, own.duration)
+
+
 def validate_fmu(
     fmu: Path,
     checks: Sequence[str] | None = None,
@@ -333,6 +358,7 @@ def validate_fmu(
         folder is removed first.
     """
     from .archive import ARCHIVE_CHECK
+    from .logger_check import LOGGER_CHECK
 
     registry = load_all()
     names = list(registry) if checks is None else list(checks)
@@ -373,6 +399,8 @@ def validate_fmu(
             pool.shutdown(wait=True, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
+        if LOGGER_CHECK in results and ctx.md is not None:
+            results[LOGGER_CHECK] = _logger_over_all(registry, results, options, ctx)
     ordered = [results[name] for name in names if name in results]
     if problem and ARCHIVE_CHECK not in names:  # the one failure the others depend on
         ordered.insert(0, results[ARCHIVE_CHECK])

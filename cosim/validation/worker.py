@@ -20,6 +20,8 @@ import traceback
 from dataclasses import asdict
 from pathlib import Path
 
+from .checks import Outcome
+
 try:
     import resource
 except ImportError:  # pragma: no cover - not on Windows
@@ -30,8 +32,9 @@ def _outcome_dict(job: dict) -> dict:
     from fmpy import read_model_description
     from fmpy.fmi1 import FMICallException
 
-    from .checks import CheckContext, Options, Outcome, load_all
+    from .checks import CheckContext, Options, load_all
     from .harness import CallTracker, CheckFailure, NotRun, describe_call_error
+    from .logger_check import logger_use
 
     tracker = CallTracker(Path(job["progress"]))
     check = load_all()[job["check"]]
@@ -57,7 +60,21 @@ def _outcome_dict(job: dict) -> dict:
             f"{type(error).__name__}: {error}",
             {"traceback": traceback.format_exc(limit=8)},
         )
-    return asdict(outcome)
+    result = asdict(_concluded(outcome, ctx.partial_steps) if check.needs_steps else outcome)
+    use = logger_use(ctx.log, md)
+    if use:
+        result["data"]["logger"] = use
+    return result
+
+
+def _concluded(outcome: Outcome, partial_steps: list[str]) -> Outcome:
+    """A check that passed (or found itself not applicable) although one of its runs ended on
+    a step the FMU completed only in part could not take its steps: it is inconclusive."""
+    if outcome.verdict not in ("pass", "skip") or not partial_steps:
+        return outcome
+    reason = partial_steps[0]
+    detail = outcome.detail if reason in outcome.detail else f"{outcome.detail}; {reason}"
+    return Outcome.inconclusive(f"inconclusive: {detail}", **outcome.data)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,7 +12,8 @@ with one ``VT_*`` macro (a behaviour or a defect) or changes the model descripti
     the Reference-FMUs' Stair ends its run).
 ``discards``
     sound: a step past t = 0.305 s is completed only up to 0.305 s (``fmi2Discard`` without
-    ``fmi2Terminated``).
+    ``fmi2Terminated``); it claims no variable step size, so a master cannot retry the step
+    with a smaller one: every check whose runs go past 0.305 s is inconclusive.
 ``feedthrough``
     sound but without units: ``y = u``, non-finite inputs passed on with ``fmi2OK`` (the way the
     Reference-FMUs' Feedthrough behaves).
@@ -32,6 +33,26 @@ with one ``VT_*`` macro (a behaviour or a defect) or changes the model descripti
     ``fmi2DoStep`` before initialization dereferences NULL (SIGSEGV).
 ``structure_unknown``, ``structure_missing_output``
     the ``<ModelStructure>`` names variable 7 (there are 3), or omits the output.
+``start_mismatch``
+    starts from ``tau`` = 0.2 while its start value is 0.1.
+``exact_output_changes``
+    ``y`` is declared ``initial="exact"`` with start 0, but initialization sets it to u/2.
+``parameter_ignored``
+    accepts ``fmi2SetReal`` of ``tau`` before initialization with ``fmi2OK`` and ignores it.
+``fixed_drifts``
+    the fixed parameter ``tau`` grows by 0.1 % in every step.
+``undeclared_feedthrough``
+    ``y = u`` (with units, refusing NaN) but its ``Outputs`` entry says ``dependencies=""``.
+``null_category``, ``undeclared_category``
+    logs an information message at instantiation with a NULL category, or with ``logVerbose``,
+    which ``<LogCategories>`` does not declare.
+``leaks``
+    ``fmi2FreeInstance`` forgets a 1 MB buffer that ``fmi2Instantiate`` allocated and filled.
+``serialize_overrun``
+    ``fmi2SerializeFMUstate`` writes a zero one byte past the size it announced.
+``discard_new_size``
+    claims ``canHandleVariableCommunicationStepSize`` but answers every step of a new size with
+    ``fmi2Discard`` (not terminated).
 """
 
 from __future__ import annotations
@@ -52,7 +73,7 @@ MACROS: dict[str, list[str]] = {
     "sound": [],
     "terminates": ["VT_TERMINATES"],
     "discards": ["VT_DISCARDS"],
-    "feedthrough": ["VT_FEEDTHROUGH"],
+    "feedthrough": ["VT_FEEDTHROUGH", "VT_PASS_NAN"],
     "globals": ["VT_GLOBALS"],
     "guid": [],
     "no_serialize": ["VT_NO_SERIALIZE"],
@@ -64,6 +85,31 @@ MACROS: dict[str, list[str]] = {
     "crash_before_init": ["VT_CRASH_BEFORE_INIT"],
     "structure_unknown": [],
     "structure_missing_output": [],
+    "start_mismatch": ["VT_START_MISMATCH"],
+    "exact_output_changes": ["VT_EXACT_OUTPUT_CHANGES"],
+    "parameter_ignored": ["VT_PARAMETER_IGNORED"],
+    "fixed_drifts": ["VT_FIXED_DRIFTS"],
+    "undeclared_feedthrough": ["VT_FEEDTHROUGH"],
+    "null_category": ["VT_INFO_CATEGORY=NULL"],
+    "undeclared_category": ['VT_INFO_CATEGORY="logVerbose"'],
+    "leaks": ["VT_LEAKS"],
+    "serialize_overrun": ["VT_SERIALIZE_OVERRUN"],
+    "discard_new_size": ["VT_DISCARD_NEW_SIZE"],
+}
+FEEDTHROUGH = ("feedthrough", "undeclared_feedthrough")  # y = u: calculated from u at once
+#: The variants whose one defect is a mismatch of behaviour and declaration, by the check that
+#: must find it (and no other).
+FAILED_BY = {
+    "start_mismatch": "start-values-read-back",
+    "exact_output_changes": "initial-exact-outputs",
+    "parameter_ignored": "parameters-take-effect",
+    "fixed_drifts": "fixed-values-unchanged",
+    "undeclared_feedthrough": "dependencies",
+    "null_category": "logger-calls",
+    "undeclared_category": "logger-calls",
+    "leaks": "memory-freed",
+    "serialize_overrun": "state-serialize-bounds",
+    "discard_new_size": "variable-step",
 }
 VARIANTS = tuple(MACROS)
 
@@ -89,13 +135,13 @@ def model_description(variant: str) -> str:
         if units
         else ""
     )
-    if variant == "feedthrough":
-        output = "<Real/></ScalarVariable>"
+    if variant in FEEDTHROUGH:
+        output = f"<Real{unit('V')}/></ScalarVariable>"
         y_attributes = 'initial="calculated"'
         initial_unknowns = (
             '    <InitialUnknowns><Unknown index="3" dependencies="1"/></InitialUnknowns>\n'
         )
-        dependencies = ' dependencies="1"'
+        dependencies = ' dependencies="1"' if variant == "feedthrough" else ' dependencies=""'
     else:
         output = f'<Real start="0"{unit("V")}/></ScalarVariable>'
         y_attributes = 'initial="exact"'
@@ -113,9 +159,13 @@ def model_description(variant: str) -> str:
         f'<fmiModelDescription fmiVersion="2.0" modelName="{identifier}" guid="{GUID}"\n'
         '  generationTool="neurofmu validator tests" numberOfEventIndicators="0">\n'
         f'  <CoSimulation modelIdentifier="{identifier}" '
-        'canHandleVariableCommunicationStepSize="true"\n'
+        f'canHandleVariableCommunicationStepSize="{str(variant != "discards").lower()}"\n'
         '    canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>\n'
         f"{definitions}"
+        "  <LogCategories>\n"
+        '    <Category name="logAll" description="information"/>\n'
+        '    <Category name="logStatusError" description="calls refused with fmi2Error"/>\n'
+        "  </LogCategories>\n"
         '  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.01"/>\n'
         "  <ModelVariables>\n"
         '    <ScalarVariable name="u" valueReference="0" causality="input" '

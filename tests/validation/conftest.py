@@ -78,3 +78,12 @@ def sound_c_reports(c_fmus: dict[str, Path]) -> dict[str, FmuReport]:
         variant: validate_fmu(c_fmus[variant], jobs=JOBS, timeout=60)
         for variant in ("sound", "terminates", "feedthrough")
     }
+
+
+@pytest.fixture(scope="session")
+def defect_c_reports(c_fmus: dict[str, Path]) -> dict[str, FmuReport]:
+    """The whole gate (default policy) on each C variant of ``c_test_fmus.FAILED_BY``."""
+    return {
+        variant: validate_fmu(c_fmus[variant], jobs=JOBS, timeout=60)
+        for variant in c_test_fmus.FAILED_BY
+    }

@@ -39,6 +39,9 @@ STEPPING_PAST_CRASH = {
     "state-serialize",
     "smoke-run",
     "variable-step",
+    "fixed-values-unchanged",
+    "state-serialize-bounds",
+    "logger-calls",
 }
 
 

@@ -52,17 +52,25 @@ def test_a_slave_that_terminates_with_discard_passes_and_says_where(sound_c_repo
     assert report.result("state-get-set").verdict == "pass"  # its snapshot at t=0.25 is earlier
 
 
-def test_a_discard_without_termination_ends_the_run_there_and_says_so(c_fmus):
+def test_a_discard_without_termination_makes_the_checks_inconclusive(c_fmus):
+    # a step past 0.305 s is completed only in part: no run takes the steps its check needs
     checks = ["lifecycle-twice", "reset", "state-get-set", "smoke-run", "variable-step"]
-    report = validate_fmu(c_fmus["discards"], checks, Options(policy="strict"), jobs=2)
-    assert report.passed, not_passing(report)
+    report = validate_fmu(c_fmus["discards"], checks, jobs=2)
+    assert report.passed, not_passing(report)  # nothing shown to be wrong
     ended = (
         "fmi2DoStep(t=0.3, h=0.01) returned fmi2Discard without fmi2Terminated (last successful "
         "time 0.305); the run ends there (a retry with a smaller step needs a state recorded "
         "before the step)"
     )
     for name in ("lifecycle-twice", "reset", "state-get-set", "smoke-run"):
-        assert report.result(name).detail.endswith(ended), name
+        result = report.result(name)
+        assert result.verdict == "inconclusive", name
+        assert result.detail.startswith("inconclusive: "), name
+        assert result.detail.endswith(ended), name
+    # it claims no variable step size: that check does not apply
+    assert report.result("variable-step").verdict == "skip"
+    strict = validate_fmu(c_fmus["discards"], checks[:2], Options(policy="strict"), jobs=2)
+    assert strict.verdicts() == {"lifecycle-twice": "fail", "reset": "fail"}
 
 
 def test_a_feedthrough_without_units_accepting_nan_warns_by_default(sound_c_reports, c_fmus):
@@ -116,14 +124,19 @@ def test_a_guid_mismatch_fails_instantiate_once_with_the_fmus_message(c_fmus):
 
 def test_a_missing_optional_export_fails_only_the_checks_that_need_it(c_fmus):
     report = validate_fmu(c_fmus["no_serialize"], jobs=2)
-    assert not_passing(report) == {"co-simulation-binary": "fail", "state-serialize": "fail"}
+    assert not_passing(report) == {
+        "co-simulation-binary": "fail",
+        "state-serialize": "fail",
+        "state-serialize-bounds": "fail",
+    }
     assert report.result("co-simulation-binary").detail == (
         "library does not export fmi2SerializedFMUstateSize, fmi2SerializeFMUstate, "
         "fmi2DeSerializeFMUstate"
     )
-    assert report.result("state-serialize").detail == (
-        "the FMU's library does not export fmi2SerializedFMUstateSize"
-    )
+    for name in ("state-serialize", "state-serialize-bounds"):
+        assert report.result(name).detail == (
+            "the FMU's library does not export fmi2SerializedFMUstateSize"
+        )
     assert report.result("state-get-set").verdict == "pass"
 
 

@@ -8,7 +8,7 @@ because all pythonfmu FMUs loaded in one process share one module cache.
 Defects:
 
 ``None``
-    sound: units, start values, default experiment, exact state save/restore and
+    sound: units, start values, dependencies, default experiment, exact state save/restore and
     serialisation, non-finite inputs rejected with ``fmi2Error`` (``do_step`` returns False).
 ``"state_liar"``
     claims ``canGetAndSetFMUstate`` and ``canSerializeFMUstate`` but saves and restores nothing.
@@ -151,8 +151,10 @@ def class_name(defect: str | None) -> str:
     return f"VtSpring{suffix}"
 
 
-def _add_units(fmu: Path, skip: set[str]) -> None:
-    """Give every Real of ``UNITS`` (except ``skip``) its unit and add ``<UnitDefinitions>``."""
+def _complete_description(fmu: Path, skip: set[str]) -> None:
+    """Give every Real of ``UNITS`` (except ``skip``) its unit, add ``<UnitDefinitions>``, and
+    declare that no output depends directly on the force (pythonfmu writes no
+    ``dependencies``, which means each output depends on every input)."""
     with zipfile.ZipFile(fmu) as archive:
         entries = {name: archive.read(name) for name in archive.namelist()}
     root = ET.fromstring(entries["modelDescription.xml"])
@@ -168,6 +170,8 @@ def _add_units(fmu: Path, skip: set[str]) -> None:
         ET.SubElement(ET.SubElement(definitions, "Unit", name=unit), "BaseUnit", _BASE[unit])
     index = list(root).index(root.find("CoSimulation")) + 1
     root.insert(index, definitions)
+    for unknown in root.iterfind("ModelStructure/Outputs/Unknown"):
+        unknown.set("dependencies", "")
     entries["modelDescription.xml"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
         for name, data in entries.items():
@@ -186,5 +190,5 @@ def build(defect: str | None, folder: Path) -> Path:
     fmu = FmuBuilder.build_FMU(
         script, dest=folder, canGetAndSetFMUstate=True, canSerializeFMUstate=True
     )
-    _add_units(fmu, skip={"damping"} if defect == "missing_unit" else set())
+    _complete_description(fmu, skip={"damping"} if defect == "missing_unit" else set())
     return Path(fmu)

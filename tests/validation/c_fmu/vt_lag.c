@@ -26,6 +26,7 @@ typedef enum { INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED } Phase;
 
 typedef struct {
     double time, u, tau, y;
+    double last_h; /* the size of the last step taken (0 before the first) */
     int terminated; /* the slave asked to end the run (fmi2Discard + fmi2Terminated) */
     Phase phase;
 } Values;
@@ -35,7 +36,24 @@ typedef struct {
     char *name;
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment env;
+#ifdef VT_LEAKS /* defect: a scratch buffer that fmi2FreeInstance forgets */
+    unsigned char *scratch;
+#endif
 } Instance;
+
+#ifdef VT_START_MISMATCH /* defect: the instance starts from tau = 0.2, the XML says 0.1 */
+#define TAU_START 0.2
+#else
+#define TAU_START 0.1
+#endif
+
+/* the values of a new instance (fmi2Instantiate) and of a reset one (fmi2Reset) */
+static void start_values(Values *v) {
+    memset(v, 0, sizeof *v);
+    v->u = 1.0;
+    v->tau = TAU_START;
+    v->phase = INSTANTIATED;
+}
 
 #ifdef VT_GLOBALS /* defect: the end state survives in the library, the next instance starts there */
 static double carried_y = 0.0;
@@ -86,8 +104,10 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
                               fmi2String resources, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean logging) {
-    Instance probe = {{0}, (char *)name, NULL, NULL};
+    Instance probe;
     Instance *inst;
+    memset(&probe, 0, sizeof probe);
+    probe.name = (char *)name;
     (void)resources;
     (void)visible;
     (void)logging;
@@ -113,11 +133,16 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     strcpy(inst->name, name);
     inst->logger = functions->logger;
     inst->env = functions->componentEnvironment;
-    inst->v.u = 1.0;
-    inst->v.tau = 0.1;
-    inst->v.phase = INSTANTIATED;
+    start_values(&inst->v);
 #ifdef VT_EXIT_CRASH
     instantiated_once = 1;
+#endif
+#ifdef VT_LEAKS
+    inst->scratch = malloc(1u << 20);
+    if (inst->scratch != NULL) memset(inst->scratch, 1, 1u << 20); /* resident: touched */
+#endif
+#ifdef VT_INFO_CATEGORY /* defect: an information message with this (NULL or undeclared) category */
+    if (inst->logger != NULL) inst->logger(inst->env, inst->name, fmi2OK, VT_INFO_CATEGORY, "instantiated");
 #endif
     return inst;
 }
@@ -126,7 +151,7 @@ void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (inst == NULL) return;
     free(inst->name);
-    free(inst);
+    free(inst); /* with VT_LEAKS, inst->scratch is lost */
 }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) {
@@ -155,8 +180,10 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     CHECK(c, "fmi2ExitInitializationMode", ALLOWED(INITIALIZATION));
-#ifdef VT_GLOBALS
+#if defined(VT_GLOBALS)
     inst->v.y = carried_y;
+#elif defined(VT_EXACT_OUTPUT_CHANGES) /* defect: y is declared initial="exact" start="0" */
+    inst->v.y = 0.5 * inst->v.u;
 #else
     inst->v.y = 0.0;
 #endif
@@ -175,12 +202,7 @@ fmi2Status fmi2Terminate(fmi2Component c) {
 
 fmi2Status fmi2Reset(fmi2Component c) {
     CHECK(c, "fmi2Reset", ANY);
-    inst->v.time = 0.0;
-    inst->v.u = 1.0;
-    inst->v.tau = 0.1;
-    inst->v.y = 0.0;
-    inst->v.terminated = 0;
-    inst->v.phase = INSTANTIATED;
+    start_values(&inst->v);
     return fmi2OK;
 }
 
@@ -209,7 +231,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     CHECK(c, "fmi2SetReal", ALLOWED(INSTANTIATED) | ALLOWED(INITIALIZATION) | ALLOWED(STEPPING));
     if (n > 0 && (vr == NULL || value == NULL)) return fmi2Error;
     for (i = 0; i < n; i++) {
-#ifndef VT_FEEDTHROUGH
+#ifndef VT_PASS_NAN
         if (!isfinite(value[i])) {
             log_message(inst, fmi2Error, "value reference %u: %g is not finite", vr[i], value[i]);
             return fmi2Error;
@@ -228,7 +250,9 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                 log_message(inst, fmi2Error, "tau = %g: must be positive", value[i]);
                 return fmi2Error;
             }
+#ifndef VT_PARAMETER_IGNORED /* defect: accepted with fmi2OK, never applied */
             inst->v.tau = value[i];
+#endif
             break;
         default: log_message(inst, fmi2Error, "no settable Real with value reference %u", vr[i]); return fmi2Error;
         }
@@ -266,6 +290,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         log_message(inst, fmi2Error, "the slave has terminated the run at t=%g", inst->v.time);
         return fmi2Error;
     }
+#ifdef VT_DISCARD_NEW_SIZE /* defect: claims variable step sizes, takes none but the first */
+    if (inst->v.last_h > 0.0 && h != inst->v.last_h) return fmi2Discard;
+#endif
+    inst->v.last_h = h;
     end = t + h;
 #if defined(VT_TERMINATES) || defined(VT_DISCARDS)
     /* sound: the step is computed only up to t = 0.305 s (FMI 2.0 section 4.2.2); with
@@ -281,6 +309,9 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 #endif
     inst->v.y += (inst->v.u - inst->v.y) * (1.0 - exp(-h / inst->v.tau));
     inst->v.time = end;
+#ifdef VT_FIXED_DRIFTS /* defect: the fixed parameter tau changes in every step */
+    inst->v.tau *= 1.001;
+#endif
     return discarded ? fmi2Discard : fmi2OK;
 }
 
@@ -364,6 +395,9 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
     CHECK(c, "fmi2SerializeFMUstate", ANY);
     if (state == NULL || bytes == NULL || size != sizeof(Values)) return fmi2Error;
     memcpy(bytes, state, sizeof(Values));
+#ifdef VT_SERIALIZE_OVERRUN /* defect: a terminating zero one byte past the announced size */
+    bytes[size] = 0;
+#endif
     return fmi2OK;
 }
 
