@@ -143,6 +143,7 @@ def _print_warnings(counted: dict[str, int]) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .master import check_loadable
     from .runner import run_scenario
     from .scenario import load_scenario
 
@@ -165,7 +166,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
         print(f"wrote {args.ssp} (fmpy: simulate_ssp, see docs/cosim.md)")
     where = scenario.path.name if scenario.path else scenario.name
+    sim = scenario.simulation
     try:
+        check_loadable(scenario.system, sim.start_time, sim.step_size)
         record = run_scenario(scenario, args.out, progress=not args.no_progress)
     except ScenarioError as error:
         raise ScenarioError(f"{where}: {error.field}", error.reason) from None

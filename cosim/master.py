@@ -1174,3 +1174,85 @@ def simulate_system(
             stacklevel=2,
         )
     return outcome.result
+
+
+PROBE_TIMEOUT = 120.0
+"""Seconds :func:`check_loadable` waits for its child before leaving the FMUs to the run."""
+
+
+def check_loadable(system: System, start_time: float, step_size: float) -> None:
+    """Load, initialise and step every FMU of ``system`` once in a child process first.
+
+    An FMU whose binary is damaged (a valid zip whose library is truncated) kills the process
+    that maps it, with SIGBUS or SIGSEGV and no message. Probed in a forked child, such a crash
+    becomes a :class:`SimulationError` naming the component and its FMU, and this process goes
+    on. Failures that are not crashes (a rejected parameter, an unconnected input) are left to
+    the run, which reports them in full; so is a child still busy after
+    :data:`PROBE_TIMEOUT`. Without ``os.fork`` nothing is probed.
+    """
+    import os
+    import signal
+    import tempfile
+
+    if not hasattr(os, "fork"):  # pragma: no cover - not on Linux or macOS
+        return
+    with tempfile.TemporaryDirectory(prefix="neurofmu-probe-") as scratch:
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: never returns, whatever happens (Ctrl-C included)
+            try:
+                os.close(read)
+                tempfile.tempdir = scratch  # a crashed child's unpacked FMUs go with it
+                _probe_components(system, start_time, step_size, write)
+            finally:
+                os._exit(0)
+        os.close(write)
+        status = _wait(pid, PROBE_TIMEOUT)
+        with os.fdopen(read) as reached:
+            names = reached.read().split()
+    if status is None or not os.WIFSIGNALED(status):
+        return
+    name = names[-1] if names else system.components[0].name
+    fmu = system.component(name).fmu
+    crash = signal.Signals(os.WTERMSIG(status)).name
+    raise SimulationError(
+        f"components.{name}.fmu: {fmu}: its code crashed the process that loaded it ({crash}); "
+        "the FMU's binary is damaged or not built for this machine: rebuild it"
+    )
+
+
+def _probe_components(system: System, start_time: float, step_size: float, fd: int) -> None:
+    """The child of :func:`check_loadable`: write each component's name to ``fd``, then load,
+    initialise and step it alone (results and errors ignored, nothing freed)."""
+    import os
+
+    messages: list[str] = []
+    for component in system.components:
+        os.write(fd, f"{component.name}\n".encode())
+        with contextlib.suppress(Exception):
+            slave = _Slave(component, messages)
+            slave.start(start_time, slave.parameter_values(component.parameters))
+            slave.fmu.exitInitializationMode()
+            slave.do_step(slave.fmu.component, start_time, step_size, 1)
+
+
+def _wait(pid: int, timeout: float) -> int | None:
+    """The wait status of child ``pid``; None when ``timeout`` passes (the child is killed, as
+    when Ctrl-C interrupts the wait)."""
+    import os
+    import signal
+
+    deadline = _time.monotonic() + timeout
+    status = None
+    try:
+        while status is None and _time.monotonic() < deadline:
+            done, code = os.waitpid(pid, os.WNOHANG)
+            if done:
+                status = code
+            else:
+                _time.sleep(0.02)
+    finally:
+        if status is None:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+    return status

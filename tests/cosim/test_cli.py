@@ -438,3 +438,41 @@ def test_switching_the_compensator_brings_its_velocity_settings_and_says_what_st
     assert note.endswith("; yours: r")
     meta = json.loads((tmp_path / "mine" / "velocity.json").read_text())
     assert meta["components"]["controller"]["parameters"]["r"] == 0.25
+
+
+def _truncated_library_copy(fmu: Path, out: Path) -> Path:
+    """``fmu`` with its shared library cut to half its size: still a valid zip."""
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(out, "w") as target:
+        for item in source.infolist():
+            data = source.read(item)
+            if item.filename.endswith(".so"):
+                data = data[: len(data) // 2]
+            target.writestr(item, data)
+    return out
+
+
+@pytest.mark.timeout(300)
+def test_an_fmu_with_a_truncated_library_is_a_one_line_error_not_a_crash(fmu_dist, tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    bad = _truncated_library_copy(fmu_dist / "TwoLinkRobot.fmu", tmp_path / "my_arm.fmu")
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    argv = ["run", "velocity", "--set", f"components.plant.fmu={bad}", "--stop-time", "1"]
+    argv += ["--dist", str(fmu_dist), "--out", str(tmp_path / "r"), "--no-progress"]
+    done = subprocess.run(
+        [sys.executable, "-m", "cosim.cli", *argv],
+        capture_output=True, text=True, timeout=240, check=False,
+        env={**os.environ, "TMPDIR": str(scratch)},
+    )  # fmt: skip
+    assert done.returncode == 1, (done.returncode, done.stderr)
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1, lines
+    prefix = f"neurofmu: error: velocity.toml: components.plant.fmu: {bad}: its code crashed "
+    assert lines[0].startswith(prefix + "the process that loaded it (SIG")  # BUS or SEGV
+    assert lines[0].endswith("); the FMU's binary is damaged or not built for this machine: "
+                             "rebuild it; nothing written, earlier results kept")  # fmt: skip
+    assert not (tmp_path / "r").exists()
+    assert list(scratch.iterdir()) == []  # no unpacked FMU left behind
