@@ -3,15 +3,18 @@
 Variables are listed by causality (inputs, outputs, parameters, calculated parameters,
 independent, locals), each with its type, unit, start value and description. Elements of an
 array (``A[1,1]`` … ``A[2,2]``) form one group: one line ``A[2×2]`` with the start values as a
-matrix. Enumerations are decoded: the items of an FMI ``Enumeration`` type, and for an
-``Integer`` whose description lists its values as ``0 = PD, 1 = exact, …`` those values.
+matrix. Its description is the elements' when they share it, with the element's number as
+``i`` when that is all that differs ("angle of joint i"); otherwise each element's description is
+listed under the table. Enumerations are decoded: the items of an FMI ``Enumeration`` type, and
+for an ``Integer`` whose description lists its values as ``0 = PD, 1 = exact, …`` (after a
+``:``, a ``(``, a ``,`` or a ``;``) those values.
 """
 
 from __future__ import annotations
 
 import re
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +29,7 @@ _TITLES = {
     "local": "Local variables and constants",
 }
 _ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<index>\d+(?:,\d+)*)\]$")
-_ITEM = re.compile(r"(?:^|[,;(]\s*)(-?\d+)\s*=\s*([^,;]+?)(?=\s*(?:[,;]\s*-?\d+\s*=|\)?$))")
+_ITEM = re.compile(r"(?:^|[,;:(]\s*)(-?\d+)\s*=\s*([^,;]+?)(?=\s*(?:[,;]\s*-?\d+\s*=|$))")
 
 
 @dataclass
@@ -42,6 +45,8 @@ class Group:
     starts: list[Any]
     description: str
     items: dict[int, str]
+    elements: dict[str, str] = field(default_factory=dict)
+    """Each element's own description, when they differ by more than the element's number."""
 
     @property
     def label(self) -> str:
@@ -64,14 +69,54 @@ def enumeration_items(variable: Any) -> dict[int, str]:
         return {int(i.value): str(i.name) for i in items}
     if variable.type != "Integer" or not variable.description:
         return {}
-    found = {int(k): v.strip() for k, v in _ITEM.findall(variable.description)}
+    found = {int(k): _closed(v.strip()) for k, v in _ITEM.findall(variable.description)}
     return found if len(found) >= 2 else {}
+
+
+def _closed(label: str) -> str:
+    """``label`` without the ``)`` that closes the list it ends (``none (U2 = 0)`` keeps its)."""
+    if label.endswith(")") and label.count(")") > label.count("("):
+        return label[:-1].rstrip()
+    return label
+
+
+def _element_descriptions(
+    group: Group, names: list[str], indices: list[tuple[int, ...]], texts: list[str]
+) -> None:
+    """Set ``group.description`` (and ``group.elements``) from its elements' descriptions."""
+    if len(set(texts)) <= 1:
+        group.description = texts[0] if texts else ""
+        return
+    shared = _numbered(texts, [ix[0] for ix in indices]) if len(group.shape) == 1 else None
+    if shared is not None:
+        group.description = shared
+        return
+    group.description = "per element, below"
+    group.elements = dict(zip(names, texts, strict=True))
+
+
+def _numbered(texts: list[str], numbers: list[int]) -> str | None:
+    """The one description of which each text is an instance with its element's number as
+    ``i`` ("angle of joint 1", "angle of joint 2" -> "angle of joint i"), or None."""
+    parts = [re.split(r"(\d+)", text) for text in texts]
+    if len({len(p) for p in parts}) != 1:
+        return None
+    out = []
+    for column in zip(*parts, strict=True):
+        if len(set(column)) == 1:
+            out.append(column[0])
+        elif list(column) == [str(k) for k in numbers]:
+            out.append("i")
+        else:
+            return None
+    return "".join(out)
 
 
 def groups(variables: Iterable[Any]) -> list[Group]:
     """Scalars and arrays (``x[1]``, ``x[2]`` → ``x[2]``), in model-description order."""
     out: dict[str, Group] = {}
     indices: dict[str, list[tuple[int, ...]]] = {}
+    texts: dict[str, list[tuple[str, str]]] = {}
     for v in variables:
         match = _ELEMENT.match(v.name)
         base = match["base"] if match else v.name
@@ -89,7 +134,9 @@ def groups(variables: Iterable[Any]) -> list[Group]:
                 enumeration_items(v),
             )
             indices[key] = []
+            texts[key] = []
         out[key].starts.append(v.start)
+        texts[key].append((v.name, v.description or ""))
         if match:
             indices[key].append(tuple(int(i) for i in match["index"].split(",")))
     for key, group in out.items():
@@ -97,6 +144,8 @@ def groups(variables: Iterable[Any]) -> list[Group]:
             group.shape = tuple(
                 max(ix[d] for ix in indices[key]) for d in range(len(indices[key][0]))
             )
+        names, descriptions = zip(*texts[key], strict=True)
+        _element_descriptions(group, list(names), indices[key], list(descriptions))
     return list(out.values())
 
 
@@ -184,4 +233,5 @@ def describe(path: Path) -> str:
             if g.items:
                 values = ", ".join(f"{k} = {v}" for k, v in sorted(g.items.items()))
                 lines.append(f"    {g.name}: {values}")
+            lines += [f"    {name}: {text}" for name, text in g.elements.items()]
     return "\n".join(lines)

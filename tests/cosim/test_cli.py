@@ -476,3 +476,50 @@ def test_an_fmu_with_a_truncated_library_is_a_one_line_error_not_a_crash(fmu_dis
                              "rebuild it; nothing written, earlier results kept")  # fmt: skip
     assert not (tmp_path / "r").exists()
     assert list(scratch.iterdir()) == []  # no unpacked FMU left behind
+
+
+ARRAY_MODEL = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Arm" guid="{2}" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="Arm"/>
+  <ModelVariables>
+    <ScalarVariable name="q[1]" valueReference="0" causality="output" variability="continuous"
+      description="angle of joint 1 (q1 from the floor)"><Real/></ScalarVariable>
+    <ScalarVariable name="q[2]" valueReference="1" causality="output" variability="continuous"
+      description="angle of joint 2 (q1 from the floor)"><Real/></ScalarVariable>
+    <ScalarVariable name="gain[1]" valueReference="2" causality="parameter" variability="fixed"
+      description="shoulder gain"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="gain[2]" valueReference="3" causality="parameter" variability="fixed"
+      description="elbow gain"><Real start="2"/></ScalarVariable>
+    <ScalarVariable name="method" valueReference="4" causality="parameter" variability="fixed"
+      description="inverse of M: 0 = cutoff, 1 = damped, 2 = pseudo (88)">
+      <Integer start="0"/></ScalarVariable>
+    <ScalarVariable name="law" valueReference="5" causality="parameter" variability="fixed"
+      description="control law (0 = PD (87), 1 = none (U2 = 0))"><Integer start="1"/>
+      </ScalarVariable>
+  </ModelVariables>
+  <ModelStructure><Outputs><Unknown index="1"/><Unknown index="2"/></Outputs></ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def test_info_decodes_every_enumeration_item_and_describes_each_array_element(
+    plant_fmu, tmp_path, capsys
+):
+    fmu = tmp_path / "arm.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.writestr("modelDescription.xml", ARRAY_MODEL)
+    assert main(["info", str(fmu)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "    method: 0 = cutoff, 1 = damped, 2 = pseudo (88)" in lines  # after a ':'; '(88)'
+    assert "    law: 0 = PD (87), 1 = none (U2 = 0)" in lines  # the list's ')' is not the item's
+    method = next(x for x in lines if x.startswith("  method "))
+    assert " 0 (cutoff) " in method
+    q = next(x for x in lines if x.startswith("  q[2] "))
+    assert q.endswith("angle of joint i (q1 from the floor)")  # not joint 1's for both
+    gain = next(x for x in lines if x.startswith("  gain[2] "))
+    assert gain.endswith("per element, below")
+    assert "    gain[1]: shoulder gain" in lines
+    assert "    gain[2]: elbow gain" in lines
+    assert main(["info", str(plant_fmu)]) == 0
+    theta = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("  theta[2] "))
+    assert theta.endswith("angle of joint i")
