@@ -42,6 +42,7 @@ __all__ = [
     "NativeCore",
     "NativeCoreError",
     "Sizes",
+    "check_contract",
     "compile_core",
     "daqp_sources",
     "default_library",
@@ -52,7 +53,13 @@ __all__ = [
 
 CSRC = Path(__file__).resolve().parent / "csrc"
 #: The core's C sources (the header is ``neurofmu_core.h``).
-CORE_SOURCES = ("neurofmu_core.c", "neurofmu_identifier.c", "neurofmu_control.c", "neurofmu_qp.c")
+CORE_SOURCES = (
+    "neurofmu_core.c",
+    "neurofmu_identifier.c",
+    "neurofmu_control.c",
+    "neurofmu_qp.c",
+    "neurofmu_contract.c",
+)
 STATUS_NAMES = {
     0: "ok",
     1: "bad argument",
@@ -65,7 +72,10 @@ STATUS_NAMES = {
     8: "unsupported",
     9: "not ready",
 }
-_HISTORY_STATUS = 5
+#: The core's status codes (NEUROFMU_OK, NEUROFMU_E_*), checked against the library at load.
+_STATUS_CODES = {"OK": 0, "E_ARGUMENT": 1, "E_DESIGN": 2, "E_INPUT": 3, "E_DIVERGED": 4}
+_STATUS_CODES |= {"E_HISTORY": 5, "E_STATE": 6, "E_MEMORY": 7, "E_UNSUPPORTED": 8, "E_NOT_READY": 9}
+_HISTORY_STATUS = _STATUS_CODES["E_HISTORY"]
 _INVERSE_METHODS = {InverseMethod.CUTOFF: 0, InverseMethod.DAMPED: 1, InverseMethod.PSEUDO: 2}
 
 
@@ -262,6 +272,63 @@ class _Layout(ctypes.Structure):
     )
 
 
+class _ContractEntry(ctypes.Structure):
+    _fields_ = (("name", ctypes.c_char_p), ("value", ctypes.c_size_t))
+
+
+#: The ctypes mirrors of the core's structs, by C type name (checked at load).
+MIRRORED_STRUCTS: dict[str, type[ctypes.Structure]] = {
+    "neurofmu_sizes": Sizes,
+    "neurofmu_design": _Design,
+    "neurofmu_output_layout": _Layout,
+}
+
+
+def _mirrored_constants() -> dict[str, int]:
+    """Every enumeration value this module and the configuration assume of the core."""
+    constants = {f"NEUROFMU_COMP_{c.name}": int(c) for c in Compensator}
+    constants |= {f"NEUROFMU_INVERSE_{m.name}": v for m, v in _INVERSE_METHODS.items()}
+    constants |= {f"NEUROFMU_{name}": code for name, code in _STATUS_CODES.items()}
+    return constants
+
+
+def check_contract(
+    lib: ctypes.CDLL,
+    structs: dict[str, type[ctypes.Structure]] | None = None,
+    constants: dict[str, int] | None = None,
+) -> None:
+    """Compare the ctypes mirrors (``structs``, default :data:`MIRRORED_STRUCTS`) and the
+    enumeration values (``constants``) with the library's own contract table.
+
+    Raises
+    ------
+    NativeCoreError
+        On the first difference: a size, a field offset, a field only one side has, or a
+        constant, named with both values.
+    """
+    entries = ctypes.POINTER(_ContractEntry)()
+    lib.neurofmu_core_contract.restype = ctypes.c_size_t
+    lib.neurofmu_core_contract.argtypes = [ctypes.POINTER(ctypes.POINTER(_ContractEntry))]
+    count = lib.neurofmu_core_contract(ctypes.byref(entries))
+    table = {entries[i].name.decode(): entries[i].value for i in range(count)}
+    expected: dict[str, int] = {}
+    for c_name, mirror in (structs if structs is not None else MIRRORED_STRUCTS).items():
+        expected[f"sizeof {c_name}"] = ctypes.sizeof(mirror)
+        for field, _ in mirror._fields_:
+            expected[f"{c_name}.{field}"] = getattr(mirror, field).offset
+        extra = [name for name in table if name.startswith(f"{c_name}.") and name not in expected]
+        if extra:
+            raise NativeCoreError(2, f"contract mismatch: the core has {extra[0]}, the binding not")
+    expected |= constants if constants is not None else _mirrored_constants()
+    for name, value in expected.items():
+        if name not in table:
+            raise NativeCoreError(2, f"contract mismatch: the binding has {name}, the core not")
+        if table[name] != value:
+            raise NativeCoreError(
+                2, f"contract mismatch: {name} is {table[name]} in the core, {value} in the binding"
+            )
+
+
 _LIBRARIES: dict[str, ctypes.CDLL] = {}
 #: neurofmu_core_step_bound called by address with the handle as a plain int: the cheapest
 #: foreign call ctypes makes (one argument; the arrays and the step size are bound).
@@ -299,6 +366,7 @@ def load_library(path: Path | str | None = None) -> ctypes.CDLL:
         function = getattr(lib, name)
         function.restype = restype
         function.argtypes = argtypes
+    check_contract(lib)
     _LIBRARIES[key] = lib
     return lib
 

@@ -130,6 +130,16 @@ def _dry_run(campaign: Campaign, store: ResultStore) -> int:
     return 0
 
 
+def _interrupted(campaign: Campaign, store: ResultStore) -> str:
+    """The one line a Ctrl-C ends with: how many runs have a row, where, how to resume."""
+    keys = {spec.key for spec in expand_runs(campaign)}
+    done = sum(1 for key in store.rows if key in keys)
+    return (
+        f"neurofmu sweep: interrupted; {done}/{len(keys)} runs finished, in {store.path} "
+        "(run the same command again to resume)"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``neurofmu sweep`` and ``python -m cosim.sweep``; returns the exit code.
 
@@ -175,7 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"neurofmu sweep: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"\ninterrupted; finished runs are in {store.path} (re-run to resume)")
+        print(_interrupted(campaign, store), file=sys.stderr)
         return 1
     counts = result.counts()
     print(

@@ -235,6 +235,27 @@ class DaskExecutor:
 
 
 @contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored while active, so that the worker processes started then inherit that.
+
+    A Ctrl-C at the terminal reaches every process of its group: each worker would print its
+    KeyboardInterrupt traceback. Ignoring it, they run on until the client, which handles the
+    interrupt, closes the cluster. Outside the main thread nothing changes.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
 def dask_client(
     scheduler: str | None = None, workers: int | None = None, quiet: bool = True
 ) -> Iterator[Any]:
@@ -278,7 +299,7 @@ def dask_client(
         "distributed.scheduler.worker-saturation": 1.0,
         "distributed.worker.profile.enabled": False,
     }
-    with dask.config.set(settings):
+    with dask.config.set(settings), _sigint_ignored():  # Ctrl-C is the client's to handle
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -288,7 +309,19 @@ def dask_client(
         )
     client = Client(cluster)
     try:
+        if quiet:
+            client.run(_quiet_cancellations)
         yield client
     finally:
         client.close()
         cluster.close()
+
+
+def _cancelled(record: logging.LogRecord) -> bool:
+    """False for a worker's warning that a task it ran was cancelled (a Ctrl-C cancels all)."""
+    return "ended with CancelledError" not in record.getMessage()
+
+
+def _quiet_cancellations() -> None:
+    """In a worker process: drop :func:`_cancelled`'s warnings, keep every other one."""
+    logging.getLogger("distributed.worker.state_machine").addFilter(_cancelled)

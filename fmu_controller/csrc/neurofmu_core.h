@@ -149,6 +149,16 @@ typedef struct {
 
 NEUROFMU_CORE_API neurofmu_output_layout neurofmu_core_output_layout(size_t n);
 
+/* ---- the binary contract (neurofmu_contract.c) --------------------------------------------- */
+/* One entry per struct size ("sizeof neurofmu_design"), field offset ("neurofmu_design.r") and
+ * enumeration constant ("NEUROFMU_COMP_EXACT"): a binding checks its mirror against these. */
+typedef struct {
+    const char *name;
+    size_t value;
+} neurofmu_contract_entry;
+
+NEUROFMU_CORE_API size_t neurofmu_core_contract(const neurofmu_contract_entry **entries);
+
 /* ---- the instance ------------------------------------------------------------------------- */
 typedef struct neurofmu_core neurofmu_core;
 

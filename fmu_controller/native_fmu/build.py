@@ -28,7 +28,7 @@ from fmu_controller.variables import (
     VariableTable,
     variable_table,
 )
-from fmukit import FMI_HEADERS, INCLUDE_DIR
+from fmukit import PLUMBING_SOURCES, common_sources
 from fmukit.archive import platform_folder, write_fmu_zip
 from fmukit.compiler import CFLAGS, CompilerError, run_compiler
 from fmukit.text import c_double, c_string, xml_double
@@ -38,12 +38,11 @@ __all__ = [
     "NativeBuildError",
     "build_native_controller_fmu",
     "compile_sources",
-    "state_checksum",
 ]
 
 MODEL_IDENTIFIER = "NeuroControllerNative"
 #: The FMU's own C sources (plumbing, model, design) in this folder.
-FMU_SOURCES = ("fmi2_plumbing.c", "native_model.c", "native_design.c")
+FMU_SOURCES = ("native_model.c", "native_design.c")
 FMU_HEADERS = ("native_fmu.h", "native_design.h")
 GENERATED_HEADER = "native_variables.h"
 _GUID_NAMESPACE = uuid.UUID("0c0e2f7e-7d38-4d61-9a2f-5c3b8e0f1a42")
@@ -60,29 +59,16 @@ _DESCRIPTION = (
 )
 
 
-def state_checksum(data: bytes) -> int:
-    """FNV-1a (64 bit) of ``data``: the checksum that ends a serialised FMU state.
-
-    The serialised state of the native FMU (``fmi2_plumbing.c`` documents the layout) is
-    ``"NFMUSTAT"``, the format version, the sizes, a hash of the GUID, the phase, the time, every
-    variable value and the core's state, followed by this checksum of all bytes before it.
-    """
-    value = 0xCBF29CE484222325
-    for byte in data:
-        value = ((value ^ byte) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
-    return value
-
-
 class NativeBuildError(RuntimeError):
     """The native controller FMU could not be generated, compiled or packed."""
 
 
-_C_TYPE = {"real": "NV_REAL", "integer": "NV_INTEGER", "boolean": "NV_BOOLEAN"}
+_C_TYPE = {"real": "FMU_REAL", "integer": "FMU_INTEGER", "boolean": "FMU_BOOLEAN"}
 _C_CAUSALITY = {
-    "input": "NV_INPUT",
-    "output": "NV_OUTPUT",
-    "parameter": "NV_PARAMETER",
-    "constant": "NV_CONSTANT",
+    "input": "FMU_INPUT",
+    "output": "FMU_OUTPUT",
+    "parameter": "FMU_PARAMETER",
+    "constant": "FMU_CONSTANT",
 }
 
 
@@ -94,9 +80,10 @@ def variables_header(table: VariableTable, guid: str) -> str:
     inputs = [v for v in table.variables if v.causality == "input"]
     outputs = [v for v in table.variables if v.causality == "output"]
     rows = [
-        f"    {{{c_string(v.name)}, {_C_TYPE[v.kind]}, {_C_CAUSALITY[v.causality]}, "
+        f"    {{{c_string(v.name)}, {vr}u, {_C_TYPE[v.kind]}, {_C_CAUSALITY[v.causality]}, "
+        f"FMU_RULE_ANY, offsetof(ControllerData, values) + {vr}u * sizeof(double), "
         f"{c_double(float(v.start))}}},"
-        for v in table.variables
+        for vr, v in enumerate(table.variables)
     ]
     return "\n".join(
         [
@@ -105,6 +92,7 @@ def variables_header(table: VariableTable, guid: str) -> str:
             "#ifndef NEUROFMU_NATIVE_VARIABLES_H",
             "#define NEUROFMU_NATIVE_VARIABLES_H",
             "#include <math.h>",
+            "#include <stddef.h>",
             '#include "native_fmu.h"',
             f"#define NV_GUID {c_string(guid)}",
             f"#define NV_N {table.n}u",
@@ -115,7 +103,12 @@ def variables_header(table: VariableTable, guid: str) -> str:
             f"#define NV_PRESET_PAPER {int(table.preset == 'paper')}",
             f"#define NV_PRINTED_CONFIGURATION_WARNING {c_string(PRINTED_CONFIGURATION_WARNING)}",
             *[f"#define {name} {vr}u" for name, vr in macros.items()],
-            "static const NativeVariable NV_TABLE[NV_COUNT] = {",
+            "/* the model data: every value by value reference, then the model */",
+            "typedef struct {",
+            "    double values[NV_COUNT];",
+            "    NativeModel *model;",
+            "} ControllerData;",
+            "static const FmuVariable NV_TABLE[NV_COUNT] = {",
             *rows,
             "};",
             "#endif",
@@ -221,12 +214,11 @@ def _collect_sources(daqp: Path | None) -> tuple[dict[str, bytes], list[str], li
     files: dict[str, bytes] = {}
     for name in (*FMU_SOURCES, *FMU_HEADERS):
         files[name] = (SOURCE_DIR / name).read_bytes()
-    for name in FMI_HEADERS:
-        files[name] = (INCLUDE_DIR / name).read_bytes()
+    files |= common_sources()
     for path in sorted(native_core.CSRC.iterdir()):
         if path.suffix in (".c", ".h"):
             files[path.name] = path.read_bytes()
-    c_files = [*FMU_SOURCES, *native_core.CORE_SOURCES]
+    c_files = [PLUMBING_SOURCES[0], *FMU_SOURCES, *native_core.CORE_SOURCES]
     defines: list[str] = []
     if daqp is not None:
         defines.append("NEUROFMU_WITH_DAQP")

@@ -1,5 +1,6 @@
 /*
- * native_model.c — the model code of NeuroControllerNative.fmu (see native_fmu.h).
+ * native_model.c — the model file of NeuroControllerNative.fmu (see native_fmu.h): defines
+ * FMU_MODEL for fmukit's plumbing, and no fmi2* function.
  *
  * Maps the variable values onto the native core: checks the parameters (with the messages of
  * the pythonfmu twin, naming the FMU parameter), derives the design-time quantities in C
@@ -54,7 +55,7 @@ static const char *python_repr(double x, char *text, size_t size) {
     return text;
 }
 
-NativeModel *native_model_create(const fmi2CallbackFunctions *functions) {
+static NativeModel *native_model_create(const fmi2CallbackFunctions *functions) {
     if (neurofmu_core_output_layout(NV_N).count > OUTPUT_CAPACITY) return NULL;
     NativeModel *model = functions->allocateMemory(1, sizeof(NativeModel));
     if (model == NULL) return NULL;
@@ -63,13 +64,13 @@ NativeModel *native_model_create(const fmi2CallbackFunctions *functions) {
     return model;
 }
 
-void native_model_clear(NativeModel *model) {
+static void native_model_clear(NativeModel *model) {
     if (model->core != NULL) neurofmu_core_destroy(model->core);
     model->core = NULL;
     model->history_capacity = 0;
 }
 
-void native_model_destroy(NativeModel *model) {
+static void native_model_destroy(NativeModel *model) {
     if (model == NULL) return;
     native_model_clear(model);
     model->release(model);
@@ -161,7 +162,7 @@ static int check_parameters(const double *v, char *message, size_t size) {
 
 /* Check the parameters, derive the design and configure a new core of `capacity` samples. */
 static int configure(NativeModel *model, const double *v, size_t capacity, neurofmu_core **out,
-                     const NativeLog *log, char *message, size_t size) {
+                     const FmuLog *log, char *message, size_t size) {
     CHECK(check_parameters(v, message, size));
     neurofmu_design_parameters p = {0};
     p.n = NV_N;
@@ -297,7 +298,7 @@ static const char *choice_name(int value, const char *const names[], int count) 
     return value >= 0 && value < count ? names[value] : "?";
 }
 
-int native_model_initialize(NativeModel *model, double *values, const NativeLog *log,
+static int native_model_initialize(NativeModel *model, double *values, const FmuLog *log,
                             char *message, size_t size) {
     static const char *const compensators[] = {"PD", "EXACT", "APPROXIMATE", "SLIDING",
                                                "LOCAL_OPTIMAL", "NONE"};
@@ -358,7 +359,7 @@ static int grow_history(NativeModel *model, char *message, size_t size) {
     return 0;
 }
 
-int native_model_step(NativeModel *model, double *values, double h, char *message, size_t size) {
+static int native_model_step(NativeModel *model, double *values, double h, char *message, size_t size) {
     if (model->core == NULL) return say(message, size, "the FMU is not initialised");
     int status; /* the core checks the inputs and names a non-finite one */
     while ((status = neurofmu_core_step(model->core, &values[NV_VR_X], h, model->outputs)) ==
@@ -369,18 +370,18 @@ int native_model_step(NativeModel *model, double *values, double h, char *messag
     return 0;
 }
 
-size_t native_model_state_count(const NativeModel *model) {
+static size_t native_model_state_count(const NativeModel *model) {
     return model->core == NULL ? 0 : neurofmu_core_state_count(model->core);
 }
 
-int native_model_get_state(const NativeModel *model, double *state, size_t capacity,
+static int native_model_get_state(const NativeModel *model, double *state, size_t capacity,
                            size_t *count) {
     *count = 0;
     if (model->core == NULL) return 0;
     return neurofmu_core_get_state(model->core, state, capacity, count) != NEUROFMU_OK;
 }
 
-int native_model_restore(NativeModel *model, const double *values, const double *state,
+static int native_model_restore(NativeModel *model, const double *values, const double *state,
                          size_t count, char *message, size_t size) {
     /* history length L sits after x̂, W1, W2, u_prev and the time (neurofmu_core.h) */
     size_t at = 2 * NV_N + 2 * NN + 1;
@@ -398,3 +399,49 @@ int native_model_restore(NativeModel *model, const double *values, const double 
     adopt(model, core, capacity, values);
     return 0;
 }
+
+/* ---- the model interface (fmu_model.h) ------------------------------------------------------ */
+
+static NativeModel *model_of(const void *data) { return ((const ControllerData *)data)->model; }
+
+static int nc_create(void *data, const fmi2CallbackFunctions *functions) {
+    ControllerData *d = (ControllerData *)data;
+    d->model = native_model_create(functions);
+    return d->model == NULL;
+}
+
+static void nc_destroy(void *data) { native_model_destroy(model_of(data)); }
+
+static void nc_clear(void *data) { native_model_clear(model_of(data)); }
+
+static int nc_initialize(void *data, double start_time, const FmuLog *log, char *message,
+                         size_t size) {
+    (void)start_time;
+    ControllerData *d = (ControllerData *)data;
+    return native_model_initialize(d->model, d->values, log, message, size);
+}
+
+static int nc_step(void *data, double t0, double h, char *message, size_t size) {
+    (void)t0;
+    ControllerData *d = (ControllerData *)data;
+    return native_model_step(d->model, d->values, h, message, size);
+}
+
+static size_t nc_state_count(const void *data) { return native_model_state_count(model_of(data)); }
+
+static int nc_get_state(const void *data, double *state, size_t capacity, size_t *count) {
+    return native_model_get_state(model_of(data), state, capacity, count);
+}
+
+static int nc_restore(void *data, const void *proposal, double time, const double *state,
+                      size_t count, char *message, size_t size) {
+    (void)time;
+    return native_model_restore(model_of(data), ((const ControllerData *)proposal)->values, state,
+                                count, message, size);
+}
+
+const FmuModel FMU_MODEL = {
+    "NeuroControllerNative", NV_GUID, sizeof(ControllerData), NV_TABLE, NV_COUNT,
+    nc_create, nc_destroy, nc_clear, NULL, nc_initialize, nc_step, NULL,
+    nc_state_count, nc_get_state, nc_restore,
+};

@@ -1,5 +1,5 @@
 /* ArmBaseline FMI 2.0 co-simulation FMU, the model file (arm_baseline_fmu.h); the FMI entry
- * points are fmi2_plant.c's, the dynamics serial_arm.c's. */
+ * points are fmukit's plumbing (fmi2_cosim.c), the dynamics serial_arm.c's. */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -100,14 +100,19 @@ static int ab_do_step(void *data, double t0, double h, char *message, size_t siz
     return 0; /* no state: τ follows the inputs */
 }
 
-static const char *ab_invalid_state(const void *data) {
-    (void)data;
-    return NULL;
-}
-
 const PlantModel PLANT_MODEL = {
-    SA_MODEL_NAME,     SA_GUID,           sizeof(ModelData), AB_STATE_MAGIC,    AB_STATE_VERSION,
-    SA_REALS,          SA_N_REALS,        SA_INTEGERS,       SA_N_INTEGERS,     sizeof(Cache),
-    ab_derive,         ab_check,          ab_preinitial,     ab_seed,           ab_update_outputs,
-    ab_update_outputs, ab_do_step,        ab_invalid_state,
+    .derive = ab_derive,
+    .check = ab_check,
+    .preinitial = ab_preinitial,
+    .seed = ab_seed,
+    .sample = ab_update_outputs,
+    .update_outputs = ab_update_outputs,
+    .do_step = ab_do_step,
+    .state_count = 0, /* no state of its own: τ follows the inputs */
+    .save_state = NULL,
+    .invalid_state = NULL,
+    .load_state = NULL,
 };
+
+const FmuModel FMU_MODEL = PLANT_FMU_MODEL(SA_MODEL_NAME, SA_GUID, sizeof(ModelData) + sizeof(Cache),
+                                           SA_VARIABLES, SA_N_VARIABLES);

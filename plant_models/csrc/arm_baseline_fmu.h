@@ -1,6 +1,6 @@
 /* ArmBaseline: the model-based reference controllers of a serial arm, built from the same URDF as
  * the plant (the nominal model: the URDF's links, no payload, no disturbance), as an FMI 2.0
- * co-simulation FMU on fmi2_plant.c:
+ * co-simulation FMU on fmukit's plumbing (fmi2_cosim.c):
  *
  *   law = 0, PD with gravity compensation:  τ = G(q) + Kp (q* − q) + Kd (q̇* − q̇)
  *   law = 1, computed torque:               τ = M(q) (q̈* + Kd (q̇* − q̇) + Kp (q* − q))
@@ -17,9 +17,6 @@
 #include "plant_model.h"
 #include "serial_arm_size.h"
 
-#define AB_STATE_MAGIC 0x534C4241u /* "ABLS" little-endian */
-#define AB_STATE_VERSION 1u
-
 typedef struct {
     PlantHeader head;
     /* parameters: the nominal chain, the gains, the limits, the law */
@@ -28,7 +25,7 @@ typedef struct {
     double damping[SA_N], friction[SA_N], torque_limit[SA_N];
     double kp[SA_N], kd[SA_N];
     double friction_smoothing, g;
-    int32_t law, reserved;
+    double law; /* an Integer variable, stored as a double */
     /* inputs */
     double theta[SA_N], dtheta[SA_N], theta_ref[SA_N], dtheta_ref[SA_N], ddtheta_ref[SA_N];
     /* outputs */

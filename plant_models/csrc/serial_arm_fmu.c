@@ -1,6 +1,7 @@
 /* SerialArm FMI 2.0 co-simulation FMU, the model file (serial_arm_fmu.h); the FMI entry points
- * are fmi2_plant.c's. Build: cc -O2 -shared -fPIC serial_arm_fmu.c serial_arm.c fmi2_plant.c -lm
- * with the generated serial_arm_size.h and serial_arm_variables.h beside it.
+ * are fmukit's plumbing. Build: cc -std=c99 -O2 -shared -fPIC -I. serial_arm_fmu.c serial_arm.c
+ * plant_model.c fmi2_cosim.c -lm with the generated serial_arm_size.h and
+ * serial_arm_variables.h beside it.
  */
 #include <math.h>
 #include <stdio.h>
@@ -173,17 +174,35 @@ static int sa_do_step(void *data, double t0, double h, char *message, size_t siz
     return 0;
 }
 
-static const char *sa_invalid_state(const void *data) {
-    const ModelData *d = (const ModelData *)data;
+/* saved state: x = (θ, θ̇) */
+static void sa_save_state(const void *data, double *state) {
+    memcpy(state, ((const ModelData *)data)->x, 2 * SA_N * sizeof(double));
+}
+
+static const char *sa_invalid_state(const double *state) {
     size_t i;
     for (i = 0; i < 2 * SA_N; i++)
-        if (!isfinite(d->x[i])) return "state x";
+        if (!isfinite(state[i])) return "state x";
     return NULL;
 }
 
+static void sa_load_state(void *data, const double *state) {
+    memcpy(((ModelData *)data)->x, state, 2 * SA_N * sizeof(double));
+}
+
 const PlantModel PLANT_MODEL = {
-    SA_MODEL_NAME,     SA_GUID,      sizeof(ModelData), SA_STATE_MAGIC,    SA_STATE_VERSION,
-    SA_REALS,          SA_N_REALS,   SA_INTEGERS,       SA_N_INTEGERS,     sizeof(Cache),
-    sa_derive,         sa_check,     sa_preinitial,     sa_seed,           sa_sample,
-    sa_update_outputs, sa_do_step,   sa_invalid_state,
+    .derive = sa_derive,
+    .check = sa_check,
+    .preinitial = sa_preinitial,
+    .seed = sa_seed,
+    .sample = sa_sample,
+    .update_outputs = sa_update_outputs,
+    .do_step = sa_do_step,
+    .state_count = 2 * SA_N,
+    .save_state = sa_save_state,
+    .invalid_state = sa_invalid_state,
+    .load_state = sa_load_state,
 };
+
+const FmuModel FMU_MODEL = PLANT_FMU_MODEL(SA_MODEL_NAME, SA_GUID, sizeof(ModelData) + sizeof(Cache),
+                                           SA_VARIABLES, SA_N_VARIABLES);

@@ -1,5 +1,5 @@
 /* SerialArm: a serial chain of SA_N revolute joints read from a URDF (plant_models/urdf.py), as
- * an FMI 2.0 co-simulation FMU (the plumbing is fmi2_plant.c; the dynamics serial_arm.c).
+ * an FMI 2.0 co-simulation FMU (the plumbing is fmukit's fmi2_cosim.c; the dynamics serial_arm.c).
  *
  *   M(q) q̈ + C(q, q̇) q̇ + G(q) + F(q̇) = τ + d(t),
  *   F_i = damping_i q̇_i + friction_i tanh(q̇_i / friction_smoothing),
@@ -17,9 +17,6 @@
 
 #include "plant_model.h"
 #include "serial_arm_size.h"
-
-#define SA_STATE_MAGIC 0x53414D53u /* "SMAS" little-endian */
-#define SA_STATE_VERSION 1u
 
 /* Everything that makes up the FMU state (flat arrays: joint i's k-th entry at 3 i + k, 6 i + k) */
 typedef struct {

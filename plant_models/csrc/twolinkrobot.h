@@ -20,13 +20,9 @@
 
 #include "plant_model.h"
 
-/* Serialized FMU state: header (magic, version, payload size, FNV-1a checksum) + ModelData. */
-#define TLR_STATE_MAGIC 0x53524C54u /* "TLRS" little-endian */
-#define TLR_STATE_VERSION 2u /* 2: the plant-common header first */
-
-/* Everything that makes up the FMU state: copied whole by fmi2GetFMUstate and serialized. */
+/* The model data: every variable (a double), the continuous state, the noise generator. */
 typedef struct {
-    PlantHeader head; /* mode, start time, time (plant_model.h) */
+    PlantHeader head; /* start time, time (plant_model.h) */
     /* parameters (variability fixed) */
     double m[2], l[2], r[2], v[2], k[2];
     double eps, g;
@@ -34,8 +30,7 @@ typedef struct {
     double t_change;
     double m_after[2], l_after[2];
     double D, h_internal, torque_limit, noise_std;
-    int32_t noise_seed;
-    int32_t reserved;
+    double noise_seed; /* an Integer variable, stored as a double */
     /* inputs */
     double tau[2];
     /* continuous state x = (theta1, theta2, dtheta1, dtheta2) */

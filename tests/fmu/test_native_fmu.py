@@ -20,6 +20,7 @@ from fmpy.validation import validate_fmu
 
 from fmu_controller.activations import ActivationParameters, phi, sigma
 from fmu_controller.native_fmu.build import build_native_controller_fmu
+from fmukit.state import HEADER_SIZE
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -64,7 +65,7 @@ def test_fmu_has_no_python_and_ships_its_sources(native_fmu: Path):
     assert not any(name.startswith("resources/") for name in names)
     assert b"libpython" not in binary
     assert b"Py_Initialize" not in binary
-    for required in ("sources/buildDescription.xml", "sources/fmi2_plumbing.c",
+    for required in ("sources/buildDescription.xml", "sources/fmi2_cosim.c",
                      "sources/native_variables.h", "sources/neurofmu_core.h"):  # fmt: skip
         assert required in names
     if "sources/daqp/src/daqp.c" in names:  # daqp is MIT: its licence travels with it
@@ -281,7 +282,7 @@ def _blob(unpacked_native: Unpacked) -> bytes:
 
 def _with_version(blob: bytes, version: int) -> bytes:
     """The blob with another format version and a valid checksum (only the version is wrong)."""
-    from fmu_controller.native_fmu.build import state_checksum
+    from fmukit.state import state_checksum
 
     body = blob[:8] + version.to_bytes(4, "little") + blob[12:-8]
     return body + state_checksum(body).to_bytes(8, "little")
@@ -293,10 +294,10 @@ def _with_version(blob: bytes, version: int) -> bytes:
         (lambda b: b[:-1] + bytes([b[-1] ^ 1]), "checksum"),
         (lambda b: b[:200] + bytes([b[200] ^ 0x10]) + b[201:], "checksum"),
         (lambda b: b[: len(b) // 2], "checksum"),
-        (lambda b: b"{}", "not a NeuroControllerNative FMU state"),
-        (lambda b: _with_version(b, 2), "unsupported format version"),
+        (lambda b: b"{}", "not a neurofmu FMU state"),
+        (lambda b: _with_version(b, 1), "unsupported format version"),
     ],
-    ids=["last byte", "a value", "truncated", "json", "version 2"],
+    ids=["last byte", "a value", "truncated", "json", "version 1"],
 )
 def test_damaged_or_foreign_state_bytes_get_fmi2error(unpacked_native: Unpacked, damage, reason):
     blob = damage(_blob(unpacked_native))
@@ -311,11 +312,11 @@ def test_damaged_or_foreign_state_bytes_get_fmi2error(unpacked_native: Unpacked,
 
 def test_a_state_with_invalid_parameters_is_refused_atomically(unpacked_native: Unpacked):
     """A well-formed snapshot whose parameters break a design rule changes nothing."""
-    from fmu_controller.native_fmu.build import state_checksum
+    from fmukit.state import state_checksum
 
     blob = bytearray(_blob(unpacked_native))
     vr = unpacked_native.vr["A[1,1]"]
-    start = 8 + 4 * 4 + 8 + 4  # magic, version, n, m, count, GUID hash, phase
+    start = HEADER_SIZE + 4  # magic, version, count, GUID hash, phase
     length = int.from_bytes(blob[start : start + 4], "little")
     offset = start + 4 + length + 8 + 8 * vr  # message, time, then the values
     blob[offset : offset + 8] = np.float64(2.0).tobytes()  # A no longer Hurwitz

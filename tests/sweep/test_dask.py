@@ -129,3 +129,37 @@ def test_cli_runs_on_an_existing_scheduler_and_resumes(tmp_path: Path, client: A
     assert "(0 run now" in capsys.readouterr().out
     assert len(invocations(tmp_path / "log")) == 4
     assert client.status == "running"  # the sweep closed its own client, not the cluster
+
+
+def test_ctrl_c_at_the_terminal_ends_a_sweep_with_one_line_and_no_traceback(tmp_path: Path):
+    """SIGINT to the whole process group (what a terminal's Ctrl-C does): the workers ignore
+    it, the client prints one summary line, exit 1; the finished runs stay in the table."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    table = tmp_path / "slow.csv"
+    argv = [sys.executable, "-m", "cosim.cli", "sweep", "cosim/campaigns/synthetic_grid.toml"]
+    argv += ["--set", "base.sleep=1.0", "--set", f"campaign.output={str(table)!r}", "--no-plots"]
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    deadline = time.monotonic() + 300
+    while len(ResultStore(table).load()) < 2:  # two runs finished: the workers are busy
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    done = int(lines[0].split("interrupted; ", 1)[1].split("/", 1)[0])
+    assert lines[0] == (
+        f"neurofmu sweep: interrupted; {done}/48 runs finished, in {table} "
+        "(run the same command again to resume)"
+    )
+    assert 2 <= done < 48
+    assert len(ResultStore(table).load()) == done
