@@ -410,7 +410,7 @@ examples:
   neurofmu build                                  # three FMUs into dist/: two controllers, robot
   neurofmu list                                   # the scenarios of Section 4
   neurofmu run pd_b --stop-time 100               # results/pd_b.csv + .json
-  neurofmu run neuro_d --set plant.D=2            # override a parameter
+  neurofmu run velocity_d --set plant.D=2         # override a parameter (D acts from 480 s)
   neurofmu info dist/NeuroController.fmu          # every variable, parameters grouped
   neurofmu plot results/pd_b.csv                  # PNG + SVG figures
   neurofmu report                                 # reports/results/index.md from results/
