@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import math
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -586,6 +587,10 @@ class VariableTable:
     variables: tuple[Variable, ...]
     config: Any
 
+    def model_structure(self) -> dict[int, list[int]]:
+        """Output index -> the indices its initial value depends on (:func:`model_structure`)."""
+        return model_structure(self.groups)
+
     def group_range(self, name: str) -> range:
         """The value references of group ``name``."""
         first = 0
@@ -594,6 +599,45 @@ class VariableTable:
                 return range(first, first + group.size)
             first += group.size
         raise KeyError(name)
+
+
+#: The input groups each output group depends on after initialization (FMI 2.0 §2.2.8,
+#: ``InitialUnknowns``). A group not listed depends on every input: u, u1 and u2, whose inputs
+#: the configuration chooses (dx with the exact compensator (43), u_excitation in identify
+#: mode, q and q_ref at the velocity level). Every output's initial value also depends on the
+#: parameters. While stepping no output depends directly on an input: doStep computes them
+#: all (``Outputs``: ``dependencies=""``).
+INITIAL_INPUTS: dict[str, tuple[str, ...]] = {
+    "x_hat": ("x",),  # x̂(0) = x(0)
+    "identification_error": ("x",),
+    "tracking_error": ("x", "x_ref"),
+    "dead_zone_active": ("x",),
+    "w2_distance": (),
+    "w2phi_condition": ("x",),
+    "w1": (),
+    "w2": (),
+}
+
+
+def model_structure(groups: Sequence[Group]) -> dict[int, list[int]]:
+    """Output index -> indices of the knowns its initial value depends on (1-based indices
+    into ``ModelVariables``, which lists the groups' variables in order).
+
+    Both controller FMUs declare these outputs with ``dependencies=""`` under ``Outputs`` and
+    with these dependencies under ``InitialUnknowns`` (see :data:`INITIAL_INPUTS`).
+    """
+    flat = [group for group in groups for _ in range(group.size)]
+
+    def knowns(output: Group) -> list[int]:
+        inputs = INITIAL_INPUTS.get(output.name)
+        return [
+            k
+            for k, group in enumerate(flat, 1)
+            if group.causality == "parameter"
+            or (group.causality == "input" and (inputs is None or group.name in inputs))
+        ]
+
+    return {k: knowns(group) for k, group in enumerate(flat, 1) if group.causality == "output"}
 
 
 def _initial_outputs(config: Any, groups: list[Group], defaults: dict[str, list]) -> dict:

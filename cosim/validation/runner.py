@@ -308,19 +308,25 @@ def _logger_over_all(
 ) -> CheckResult:
     """``logger-calls`` judged over the logger use seen in every check that ran in a worker.
 
-    Its own result stands when it failed for a reason of its own (a crash, a hang).
+    A finding replaces its own result unless that failed for a reason of its own (a crash, a
+    hang); a clean judgement replaces only its own pass (a not-run or failed life cycle of its
+    own stands).
     """
     from .logger_check import LOGGER_CHECK, judge
 
     own = results[LOGGER_CHECK]
-    if own.verdict not in ("pass", "warn") and not {"malformed", "undeclared"} & set(own.data):
-        return own
+    own_finding = bool({"malformed", "undeclared"} & set(own.data))
     uses = {
         name: result.data.get("logger", {})
         for name, result in results.items()
-        if not registry[name].in_process and result.verdict != "not-run"
+        if not registry[name].in_process
     }
     outcome = judge(uses, len(ctx.md.logCategories))
+    keep = own.verdict == "fail" and not own_finding
+    if outcome.verdict == "pass":
+        keep = own.verdict != "pass"
+    if keep:
+        return own
     return _result(registry[LOGGER_CHECK], asdict(outcome), options, own.duration)
 
 

@@ -127,6 +127,7 @@ class NeuroController(Fmi2Slave):
         LOG_WARNING: "Warnings: questionable but accepted configurations.",
         LOG_EVENTS: "Events (one-off, never per step): initialization summary, state restores.",
         "logAll": "All messages.",
+        "logStatusFatal": "Fatal: the FMU cannot start (e.g. no Python interpreter).",
     }
 
     def __init__(self, **kwargs: Any) -> None:
@@ -259,7 +260,9 @@ class NeuroController(Fmi2Slave):
                 Fmi2Variability.discrete if group.kind == "boolean" else Fmi2Variability.continuous
             )
             common.update(
-                causality=Fmi2Causality.output, variability=variability, initial=Fmi2Initial.exact
+                causality=Fmi2Causality.output,
+                variability=variability,
+                initial=Fmi2Initial.calculated,  # listed in InitialUnknowns (to_xml)
             )
         elif group.causality == "parameter":
             common.update(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
@@ -281,8 +284,17 @@ class NeuroController(Fmi2Slave):
     # -- model description ----------------------------------------------------------------
 
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
-        """pythonfmu's model description plus the ``UnitDefinitions`` the variables use."""
+        """pythonfmu's model description plus the ``UnitDefinitions`` the variables use and
+        the dependencies of the outputs (``Outputs`` and ``InitialUnknowns``)."""
         root = super().to_xml(model_options or {})
+        structure = _variables.model_structure(self._groups)
+        for unknown in root.iterfind("ModelStructure/Outputs/Unknown"):
+            unknown.set("dependencies", "")
+        initial = SubElement(root.find("ModelStructure"), "InitialUnknowns")
+        for index, knowns in structure.items():
+            SubElement(
+                initial, "Unknown", index=str(index), dependencies=" ".join(map(str, knowns))
+            )
         units = SubElement(root, "UnitDefinitions")
         for name, exponents in _variables.UNITS.items():
             unit = SubElement(units, "Unit", {"name": name})

@@ -170,22 +170,26 @@ def model_description(table: VariableTable, guid: str, sources: list[str]) -> st
             "parameter": "fixed",
             "constant": "constant",
         }[v.causality]
-        initial = ' initial="exact"' if v.causality in ("output", "constant") else ""
+        initial = {"output": ' initial="calculated"', "constant": ' initial="exact"'}.get(
+            v.causality, ""
+        )
         lines.append(
             f"    <ScalarVariable name={quoteattr(v.name)} valueReference="
             f'"{v.value_reference}" description={quoteattr(group.description)} '
             f'causality="{causality}" variability="{variability}"{initial}>'
         )
         unit = f" unit={quoteattr(group.unit)}" if group.unit and v.kind == "real" else ""
-        start = f' start="{_xml_start(v.kind, v.start)}"'
+        start = "" if v.causality == "output" else f' start="{_xml_start(v.kind, v.start)}"'
         lines += [f"      <{element[v.kind]}{unit}{start}/>", "    </ScalarVariable>"]
+    structure = table.model_structure()
     lines += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
+    lines += [f'      <Unknown index="{k}" dependencies=""/>' for k in structure]
+    lines += ["    </Outputs>", "    <InitialUnknowns>"]
     lines += [
-        f'      <Unknown index="{v.value_reference + 1}"/>'
-        for v in table.variables
-        if v.causality == "output"
+        f'      <Unknown index="{k}" dependencies="{" ".join(map(str, knowns))}"/>'
+        for k, knowns in structure.items()
     ]
-    lines += ["    </Outputs>", "  </ModelStructure>", "</fmiModelDescription>", ""]
+    lines += ["    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>", ""]
     return "\n".join(lines)
 
 

@@ -41,8 +41,9 @@ with one ``VT_*`` macro (a behaviour or a defect) or changes the model descripti
     accepts ``fmi2SetReal`` of ``tau`` before initialization with ``fmi2OK`` and ignores it.
 ``fixed_drifts``
     the fixed parameter ``tau`` grows by 0.1 % in every step.
-``undeclared_feedthrough``
-    ``y = u`` (with units, refusing NaN) but its ``Outputs`` entry says ``dependencies=""``.
+``undeclared_feedthrough``, ``undeclared_initial_dependence``
+    ``y = u`` (with units, refusing NaN) but its ``Outputs`` entry, or its ``InitialUnknowns``
+    entry, says ``dependencies=""``.
 ``null_category``, ``undeclared_category``
     logs an information message at instantiation with a NULL category, or with ``logVerbose``,
     which ``<LogCategories>`` does not declare.
@@ -90,13 +91,15 @@ MACROS: dict[str, list[str]] = {
     "parameter_ignored": ["VT_PARAMETER_IGNORED"],
     "fixed_drifts": ["VT_FIXED_DRIFTS"],
     "undeclared_feedthrough": ["VT_FEEDTHROUGH"],
+    "undeclared_initial_dependence": ["VT_FEEDTHROUGH"],
     "null_category": ["VT_INFO_CATEGORY=NULL"],
     "undeclared_category": ['VT_INFO_CATEGORY="logVerbose"'],
     "leaks": ["VT_LEAKS"],
     "serialize_overrun": ["VT_SERIALIZE_OVERRUN"],
     "discard_new_size": ["VT_DISCARD_NEW_SIZE"],
 }
-FEEDTHROUGH = ("feedthrough", "undeclared_feedthrough")  # y = u: calculated from u at once
+#: The variants with y = u (calculated from u, also during initialization)
+FEEDTHROUGH = ("feedthrough", "undeclared_feedthrough", "undeclared_initial_dependence")
 #: The variants whose one defect is a mismatch of behaviour and declaration, by the check that
 #: must find it (and no other).
 FAILED_BY = {
@@ -105,6 +108,7 @@ FAILED_BY = {
     "parameter_ignored": "parameters-take-effect",
     "fixed_drifts": "fixed-values-unchanged",
     "undeclared_feedthrough": "dependencies",
+    "undeclared_initial_dependence": "initial-dependencies",
     "null_category": "logger-calls",
     "undeclared_category": "logger-calls",
     "leaks": "memory-freed",
@@ -138,10 +142,14 @@ def model_description(variant: str) -> str:
     if variant in FEEDTHROUGH:
         output = f"<Real{unit('V')}/></ScalarVariable>"
         y_attributes = 'initial="calculated"'
+        initial = "" if variant == "undeclared_initial_dependence" else "1"
         initial_unknowns = (
-            '    <InitialUnknowns><Unknown index="3" dependencies="1"/></InitialUnknowns>\n'
+            f'    <InitialUnknowns><Unknown index="3" dependencies="{initial}"/>'
+            "</InitialUnknowns>\n"
         )
-        dependencies = ' dependencies="1"' if variant == "feedthrough" else ' dependencies=""'
+        dependencies = (
+            ' dependencies=""' if variant == "undeclared_feedthrough" else ' dependencies="1"'
+        )
     else:
         output = f'<Real start="0"{unit("V")}/></ScalarVariable>'
         y_attributes = 'initial="exact"'

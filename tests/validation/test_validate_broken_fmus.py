@@ -56,7 +56,10 @@ def test_sound_fmu_passes_every_check(test_fmu_reports):
     verdicts = report.verdicts()
     assert report.passed, [(r.name, r.detail) for r in report.results if not r.passed]
     assert verdicts.pop("regression") == "skip"  # no reference folder given
-    assert {name for name, v in verdicts.items() if v != "pass"} == PROBES
+    assert {name for name, v in verdicts.items() if v != "pass"} == PROBES | {
+        "initial-dependencies"
+    }
+    assert verdicts["initial-dependencies"] == "skip"  # exact outputs: no InitialUnknowns
     assert {verdicts[name] for name in PROBES} == {"warn"}  # pythonfmu accepts them all
     assert "bit-identical" in report.result("state-get-set").detail
 

@@ -111,7 +111,7 @@ def test_a_guid_mismatch_fails_instantiate_once_with_the_fmus_message(c_fmus):
     assert instantiate.detail.startswith("fmi2Instantiate returned NULL: GUID {8c4e810f-")
     assert "does not match the GUID" in instantiate.detail
     need_instance = {r.name for r in report.results if r.group in ("behaviour", "probes")}
-    need_instance -= {"instantiate"}
+    need_instance -= {"instantiate", "initial-dependencies"}  # the latter: no InitialUnknowns
     for name in need_instance:
         result = report.result(name)
         assert (result.verdict, result.detail) == (

@@ -55,7 +55,18 @@ def test_each_defect_is_failed_by_its_check_alone(defect_c_reports):
         # y = u, with u set from its start 1 to 2
         (
             "undeclared_feedthrough",
-            ['y changed without a step (u: 1.0 → 2.0; y: 1.0 → 2.0) but its dependencies="" do'],
+            [
+                "an output read without a step after an input was set",
+                'y changed (u: 1.0 → 2.0; y: 1.0 → 2.0) but its dependencies="" do not list u',
+            ],
+        ),
+        # the same, set during initialization mode
+        (
+            "undeclared_initial_dependence",
+            [
+                "read after fmi2ExitInitializationMode, an input set in initialization mode",
+                'y changed (u: 1.0 → 2.0; y: 1.0 → 2.0) but its dependencies="" do not list u',
+            ],
         ),
         (
             "null_category",

@@ -30,7 +30,9 @@ def test_our_fmu_passes_every_check_with_policy_strict(our_fmu_reports, model):
     assert _problems(report) == []
     assert report.passed
     verdicts = report.verdicts()
-    expected_skips = {"regression"} if model == "NeuroControllerNative" else set()
+    expected_skips = {"initial-exact-outputs"}  # every output is calculated
+    if model == "NeuroControllerNative":
+        expected_skips.add("regression")
     assert {name for name, v in verdicts.items() if v != "pass"} == expected_skips
 
 
@@ -64,3 +66,41 @@ def test_reference_files_follow_the_cross_check_rules(
     signals, times, _ = read_csv(files.ref)
     assert all(variables[name].causality == "output" for name in signals)
     assert times[0] == 0.0
+
+
+@pytest.mark.parametrize("model", [*MODELS, "NeuroControllerNative"])
+def test_our_outputs_are_calculated_and_declare_their_dependencies(
+    model, plant_fmu: Path, controller_fmu: Path, native_fmu: Path
+):
+    # an output computed during initialization is not initial="exact" (FMI 2.0 §2.2.7); every
+    # output says on which inputs it depends, while stepping and after initialization (§2.2.8)
+    from fmpy import read_model_description
+
+    fmu = {"TwoLinkRobot": plant_fmu, "NeuroController": controller_fmu}.get(model, native_fmu)
+    md = read_model_description(str(fmu))
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert [v.name for v in outputs if v.initial != "calculated"] == []
+    initial = {u.variable.name: u for u in md.initialUnknowns}
+    assert sorted(initial) == sorted(v.name for v in outputs)
+    assert [u.variable.name for u in md.outputs if u.dependencies is None] == []
+    assert [name for name, u in initial.items() if u.dependencies is None] == []
+
+
+@pytest.mark.parametrize("model", [*MODELS, "NeuroControllerNative"])
+def test_every_log_category_named_in_our_binaries_is_declared(
+    model, plant_fmu: Path, controller_fmu: Path, native_fmu: Path
+):
+    # a category string compiled into the FMU's libraries (the status shim's fatal message
+    # included) is one that <LogCategories> declares
+    import re
+    import zipfile
+
+    from fmpy import read_model_description
+
+    fmu = {"TwoLinkRobot": plant_fmu, "NeuroController": controller_fmu}.get(model, native_fmu)
+    declared = {c.name for c in read_model_description(str(fmu)).logCategories}
+    with zipfile.ZipFile(fmu) as archive:
+        binaries = [archive.read(n) for n in archive.namelist() if n.startswith("binaries/")]
+    named = {m.decode() for data in binaries for m in re.findall(rb"\blog[A-Z][A-Za-z]+", data)}
+    assert named, "no category found: the pattern no longer matches the binaries"
+    assert sorted(named - declared) == []
