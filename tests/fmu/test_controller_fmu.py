@@ -157,10 +157,12 @@ def test_every_variable_is_described_and_units_are_declared(unpacked: Unpacked):
     assert units["difference_interval"] == "s"
 
 
-def test_outputs_are_exact_initial_and_parameters_fixed(unpacked: Unpacked):
+def test_outputs_are_calculated_and_parameters_fixed(unpacked: Unpacked):
+    # initialization computes the outputs from the inputs (FMI 2.0 §2.2.7: not "exact")
     for v in unpacked.md.modelVariables:
         if v.causality == "output":
-            assert v.initial == "exact", v.name
+            assert v.initial == "calculated", v.name
+            assert v.start is None, v.name
         if v.causality == "parameter":
             assert v.variability == "fixed", v.name
 
@@ -287,16 +289,22 @@ def test_torque_limit_clips_the_control_joint_by_joint(unpacked: Unpacked, limit
         np.testing.assert_array_equal(c.vector("u"), np.clip(pd, -bound, bound))
 
 
-def test_start_values_are_the_outputs_after_default_initialization(unpacked: Unpacked):
-    start = {v.name: v.start for v in unpacked.md.modelVariables}
+def table_starts() -> dict:
+    """Name -> start value in the FMU's variable table (outputs: the core's initial outputs)."""
+    from fmu_controller.variables import variable_table
+
+    return {v.name: v.start for v in variable_table(N).variables}
+
+
+def test_outputs_after_default_initialization_are_the_cores(unpacked: Unpacked):
+    # the outputs are calculated (no start in the model description): the core's outputs
+    # after initialization with the defaults and all inputs at 0, as the variable table has them
+    start = table_starts()
     with controller(unpacked) as c:
         c.initialize()
         for name, value in zip(unpacked.names("output"), c.outputs(), strict=True):
             expected = start[name]
-            if isinstance(value, bool):
-                assert value == (expected in (True, "true")), name
-            else:
-                assert value == float(expected), name
+            assert value == expected, name
 
 
 def test_step_timing_u_from_inputs_at_t_identifier_to_t_plus_h(unpacked: Unpacked):
@@ -418,9 +426,9 @@ def test_reset_returns_to_the_initial_state(unpacked: Unpacked):
         c.initialize({"mode": 0, "eta": 0.01}, open_loop_inputs(0.0))
         first = run_steps(c, open_loop_inputs, 200)
         c.slave.reset()
-        start = {v.name: v.start for v in unpacked.md.modelVariables}
-        assert c.get(["eta"]) == [float(start["eta"])]  # parameters back to start values
-        assert c.get(["u[1]"]) == [float(start["u[1]"])]
+        start = table_starts()
+        assert c.get(["eta"]) == [start["eta"]]  # parameters back to start values
+        assert c.get(["u[1]"]) == [start["u[1]"]]  # outputs back to their values before init
         c.initialize({"mode": 0, "eta": 0.01}, open_loop_inputs(0.0))
         second = run_steps(c, open_loop_inputs, 200)
     assert first == second
