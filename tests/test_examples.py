@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
 import subprocess
@@ -76,3 +77,54 @@ def test_the_closed_loop_fmpy_example_runs_and_agrees_with_the_master(velocity_d
     rms = float(value.removesuffix(" rad"))
     assert rms == pytest.approx(_master_rms(velocity_dist, 20.0), rel=5e-3)  # printed to 3 digits
     assert rms < 0.2  # tracking: the reference swings by 2 rad on joint 1
+
+
+OWN_PLANT = ROOT / "docs" / "own_plant.md"
+RENAMED = {"theta": "q", "dtheta": "qd", "ddtheta": "qdd", "tau": "torque"}
+RENAMED_PARAMETERS = {"t_change": "t_switch", "D": "disturbance"}
+
+
+def _renamed_plant(plant_fmu: Path, out: Path) -> Path:
+    """``TwoLinkRobot.fmu`` with other variable names (the code finds variables by reference)."""
+    import re
+    import zipfile
+
+    def rename(xml: str) -> str:
+        for old, new in RENAMED.items():
+            xml = xml.replace(f'name="{old}[', f'name="{new}[')
+        for old, new in RENAMED_PARAMETERS.items():
+            xml = xml.replace(f'name="{old}"', f'name="{new}"')
+        assert not re.search(r'name="(d?d?theta|tau)\[', xml)
+        return xml
+
+    with zipfile.ZipFile(plant_fmu) as source, zipfile.ZipFile(out, "w") as target:
+        for item in source.infolist():
+            data = source.read(item)
+            if item.filename == "modelDescription.xml":
+                data = rename(data.decode()).encode()
+            target.writestr(item, data)
+    return out
+
+
+@pytest.mark.timeout(600)
+def test_the_own_plant_recipe_runs_a_plant_with_other_names_as_velocity_runs_ours(
+    fmu_dist, plant_fmu, tmp_path
+):
+    from cosim.cli import main
+
+    text = OWN_PLANT.read_text()
+    recipe = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    arm = _renamed_plant(plant_fmu, tmp_path / "my_arm.fmu")
+    assert recipe.count('fmu = "/path/to/my_arm.fmu"') == 1
+    scenario = tmp_path / "my_arm.toml"
+    scenario.write_text(recipe.replace("/path/to/my_arm.fmu", str(arm)))
+    common = ["--stop-time", "20", "--dist", str(fmu_dist), "--no-progress"]
+    assert main(["run", str(scenario), "--out", str(tmp_path / "mine"), *common]) == 0
+    assert main(["run", "velocity", "--out", str(tmp_path / "ours"), *common]) == 0
+    mine = json.loads((tmp_path / "mine" / "my_arm.json").read_text())
+    ours = json.loads((tmp_path / "ours" / "velocity.json").read_text())
+    assert mine["components"]["plant"]["path"] == str(arm)
+    assert not mine["diverged"]
+    for key in ("rms_theta1_before", "rms_theta2_before", "final_error_theta1", "max_abs_torque"):
+        assert mine["metrics"][key] == ours["metrics"][key], key
+    assert mine["metrics"]["rms_theta1_before"] < 1.0  # it tracks (θ1* = 3 rad from rest)
