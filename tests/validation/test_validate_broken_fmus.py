@@ -141,3 +141,15 @@ def test_an_exception_on_a_nan_input_is_fatal_and_fails_the_check(extra_fmus):
     detail = report.result("non-finite-inputs").detail
     assert detail.startswith("force=nan: fmi2DoStep returned fmi2Fatal")
     assert detail.endswith("(fatal: expected fmi2Error and a usable process)")
+
+
+def test_pythonfmu_logs_an_escaped_exception_with_a_null_category(extra_fmus):
+    # pythonfmu 0.7.0 reports the exception (fmi2Fatal) through the logger with category NULL;
+    # logger-calls sees it in the check that provoked it
+    report = validate_fmu(extra_fmus["raises_on_nan"], ["non-finite-inputs", "logger-calls"])
+    result = report.result("logger-calls")
+    assert result.verdict == "fail"
+    assert "in non-finite-inputs; first, in non-finite-inputs: category NULL in a fmi2Fatal " in (
+        result.detail
+    )
+    assert "Fatal py exception encountered" in result.detail

@@ -104,3 +104,25 @@ def test_every_log_category_named_in_our_binaries_is_declared(
     named = {m.decode() for data in binaries for m in re.findall(rb"\blog[A-Z][A-Za-z]+", data)}
     assert named, "no category found: the pattern no longer matches the binaries"
     assert sorted(named - declared) == []
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 20: the status shim (fmu_controller/fmu/neurofmu_status_shim.c) hands the "
+    "host pythonfmu's NULL category of its 'Fatal py exception' message; a host that builds a "
+    "string from it aborts (OMSimulator did)",
+)
+def test_a_controller_that_cannot_start_logs_why_with_a_category(
+    controller_fmu: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+):
+    # a Python without scipy: the FMU refuses to instantiate, and says why in a well-formed
+    # logger call (the workers inherit the environment)
+    from cosim.validation import validate_fmu
+
+    fake = tmp_path / "scipy"
+    fake.mkdir()
+    (fake / "__init__.py").write_text("raise ImportError('no scipy in this Python')\n")
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    report = validate_fmu(controller_fmu, ["instantiate", "logger-calls"], timeout=120)
+    assert "no scipy in this Python" in report.result("instantiate").detail
+    assert report.result("logger-calls").verdict == "pass", report.result("logger-calls").detail
