@@ -1,9 +1,9 @@
 """``neurofmu report``: ``reports/<name>/index.md``, the answer to "what does the network add?".
 
 The report reads every ``<run>.json`` / ``<run>.csv`` pair in a results folder (and the learning
-map's table, if the demo wrote one) and writes, in this order: a headline of five or six
-sentences with numbers (does the claim reproduce as printed; at velocity level, by how much
-against PD 10/5 and the gain-matched PD; how much of it is learning), the velocity-level
+map's table, if the demo wrote one) and writes, in this order: a headline of three one-line
+verdicts and a small table (does the claim reproduce as printed; at velocity level, by what
+ratio against PD 10/5; how much of it is learning), the velocity-level
 ablation (:mod:`cosim.ablation`), the "where learning matters" heat map
 (:mod:`cosim.learning_map`), the identification verdict (:mod:`cosim.identification`), a summary
 bar figure (these sections are written by :mod:`cosim.report_findings`), the metrics of every

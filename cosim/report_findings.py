@@ -36,8 +36,9 @@ def _position_runs(runs: Mapping[str, Mapping[str, Any]]) -> list[tuple[str, Map
     ]
 
 
-def _times(value: float) -> str:
-    return f"{value:.2g}×" if value < 10 else f"{value:.0f}×"
+def _ratio(value: float) -> str:
+    """A ratio as a ratio: ``0.023`` -> ``0.023``, ``256.3`` -> ``256``; never a unit."""
+    return fmt(value) if value < 10 else f"{value:.0f}"
 
 
 def headline(
@@ -45,95 +46,157 @@ def headline(
     rows: list[AblationRow],
     cells: Mapping[tuple[str, str], Any],
 ) -> list[str]:
-    """Five or six sentences with numbers: as printed, at velocity level, and learning."""
-    out = ["## Headline", ""]
-    sentences = _partial_sentence(runs)
+    """Three one-line verdicts (as printed, at velocity level, how much is learning), each
+    decided by the numbers, then a small table of the velocity-level numbers behind them."""
+    verdicts = [
+        *_partial_sentence(runs),
+        _printed_verdict(runs),
+        _velocity_verdict(rows),
+        _learning_verdict(rows, cells),
+    ]
+    lines = [f"- {v}" for v in verdicts if v]
+    if not lines:
+        lines = ["No neurocontrol runs with a baseline in these results: nothing to compare."]
+    table = _headline_table(rows)
+    return ["## Headline", "", *lines, *(["", *table] if table else []), ""]
+
+
+def _printed_verdict(runs: Mapping[str, Mapping[str, Any]]) -> str:
+    """Does the paper's position-level neurocontrol, as printed, stay bounded?"""
     printed = _position_runs(runs)
-    if printed:
-        diverged = [(n, m) for n, m in printed if m.get("diverged")]
-        pd = runs.get(printed[0][1]["report"]["baseline"], {})
-        if len(diverged) == len(printed):
-            times = ", ".join(f"`{n}` at {fmt(m.get('diverged_at'))} s" for n, m in diverged)
-            matched = [
-                m
-                for m in runs.values()
-                if m.get("matched_pd", {}).get("reference") in dict(printed)
-            ]
-            linear = ""
-            if matched and matched[0].get("diverged"):
-                linear = (
-                    f", and so does a PD with its linearised (indefinite) gains (at "
-                    f"{fmt(matched[0].get('diverged_at'))} s)"
-                )
-            sentences.append(
-                "**As printed, the paper's claim does not reproduce**: the position-level "
-                f"neurocontrol (x = θ, compensators B, C, D of (89), (90), (92)) diverges in every "
-                f"run ({times}){linear}, while PD 10/5 stays bounded (RMS ‖e‖ after the change "
-                f"{fmt(rms_norm(pd, 'after'))} rad)."
-            )
-        else:
-            names = ", ".join(marked(f"`{n}`", m) for n, m in printed if not m.get("diverged"))
-            sentences.append(
-                f"As printed, {len(diverged)} of {len(printed)} position-level neurocontrol runs "
-                f"diverge; bounded: {names}."
-            )
+    if not printed:
+        return ""
+    diverged = [(n, m) for n, m in printed if m.get("diverged")]
+    if len(diverged) < len(printed):
+        names = ", ".join(marked(f"`{n}`", m) for n, m in printed if not m.get("diverged"))
+        return (
+            f"**As printed: {len(diverged)} of {len(printed)} position-level neurocontrol runs "
+            f"diverge**; bounded: {names}."
+        )
+    times = ", ".join(f"`{n}` at {fmt(m.get('diverged_at'))} s" for n, m in diverged)
+    pd = runs.get(printed[0][1]["report"]["baseline"], {})
+    return (
+        "**As printed: not reproduced.** The position-level neurocontrol (x = θ; (89), (90), "
+        f"(92)) diverges in every run ({times}); PD 10/5 stays bounded (RMS ‖e‖ after the "
+        f"change {fmt(rms_norm(pd, 'after'))} rad)."
+    )
+
+
+def _complete(row: AblationRow | None) -> bool:
+    """A run with a finite RMS after the change that ran to its end."""
+    return bool(row and row.meta and not is_partial(row.meta) and math.isfinite(row.after))
+
+
+def _velocity_verdict(rows: list[AblationRow]) -> str:
+    """At velocity level, does the neurocontrol beat PD 10/5 after the change, by how much?"""
     by = {(r.compensator, r.variant): r for r in rows}
     pd = by.get(("A", "PD 10/5"))
-    on = [by.get((c, "learning on")) for c in COMPENSATORS]
-    if pd and pd.meta:
-        finite = [r for r in on if r and r.meta and math.isfinite(r.after)]
-        if finite:
-            best, worst = min(finite, key=lambda r: r.after), max(finite, key=lambda r: r.after)
-            sentences.append(
-                "**At velocity level it reproduces**: after the robot changes, the neurocontrol "
-                f"tracks with RMS ‖e‖ = {fmt(best.after)} rad ({COMPENSATORS[best.compensator]})"
-                f" to {fmt(worst.after)} rad ({COMPENSATORS[worst.compensator]}) against "
-                f"{fmt(pd.after)} rad for PD 10/5, {_times(pd.after / worst.after)} to "
-                f"{_times(pd.after / best.after)} smaller."
-            )
-        matched = [
-            (c, by[(c, "learning on")], by.get((c, "gain-matched PD"))) for c in COMPENSATORS
-        ]
-        parts = [
-            f"{c}: {fmt(m.after)} rad vs {fmt(o.after)}"
-            for c, o, m in matched
-            if m is not None and m.meta is not None and math.isfinite(m.after)
-        ]
-        if parts:
-            sentences.append(
-                "A PD with each controller's own linearised gains (the gain-matched PD, run as an "
-                "explicitly requested linear law) gives " + "; ".join(parts) + " rad for the "
-                "neurocontrol, so the advantage is not proportional-derivative gain alone."
-            )
-    ratios = {c: on_frozen_ratio(rows, c) for c in COMPENSATORS}
-    if any(math.isfinite(v) for v in ratios.values()):
-        text = ", ".join(f"{c} {fmt(v)}" for c, v in ratios.items() if math.isfinite(v))
-        sentences.append(
-            "**How much of it is learning** (RMS after the change, learning on / frozen at W⁰: "
-            f"{text}): as configured, almost none for the exact and finite-difference "
-            "compensators (43), (47), "
-            "whose measured or differenced θ̈ cancels the model error whatever the weights; most "
-            "of it for the sliding-mode and local-optimal compensators (61), (78), which rely on "
-            "the learned model W1σ + W2φ."
-        )
-    if cells:
-        helped = [k for k, c in cells.items() if c.ratio < 0.5]
-        hurt = [k for k, c in cells.items() if c.ratio > 2.0]
-        counts = ", ".join(
-            f"{c}: {sum(1 for s, _ in helped if _letter(s) == c)}" for c in COMPENSATORS
-        )
-        sentences.append(
-            f"Over the {len(cells)}-cell sweep (4 compensators × {len(cells) // 4} conditions, "
-            f"short horizon) learning more than halves the error in {len(helped)} cells "
-            f"({counts}) and more than doubles it in {len(hurt)}."
-        )
-    out.append(
-        " ".join(sentences)
-        if sentences
-        else "No neurocontrol runs with a baseline in these results: nothing to compare."
+    on = [r for c in COMPENSATORS if _complete(r := by.get((c, "learning on")))]
+    if not (on and _complete(pd)):
+        return ""
+    assert pd is not None
+    better = [r for r in on if r.after < pd.after]
+    word = (
+        "reproduced"
+        if len(better) == len(on)
+        else ("partly reproduced" if better else "not reproduced")
     )
-    out.append("")
+    best, worst = min(on, key=lambda r: r.after), max(on, key=lambda r: r.after)
+    tracks = f"{fmt(best.after)} rad ({COMPENSATORS[best.compensator]})"
+    ratio = _ratio(pd.after / best.after)
+    if worst is not best:
+        tracks += f" to {fmt(worst.after)} rad ({COMPENSATORS[worst.compensator]})"
+        ratio = f"{_ratio(pd.after / worst.after)} to {ratio}"
+    return (
+        f"**At velocity level: {word}.** After the robot changes, the neurocontrol tracks with "
+        f"RMS ‖e‖ = {tracks}, PD 10/5 with {fmt(pd.after)} rad: ratio PD 10/5 / neurocontrol "
+        f"{ratio}."
+    )
+
+
+def _learning_verdict(rows: list[AblationRow], cells: Mapping[tuple[str, str], Any]) -> str:
+    """How much of the result is learning: the on / frozen ratio per compensator."""
+    ratios = {c: on_frozen_ratio(rows, c) for c in COMPENSATORS}
+    ratios = {c: v for c, v in ratios.items() if math.isfinite(v)}
+    if not ratios:
+        return ""
+    helps = [c for c, v in ratios.items() if v < 0.5]
+    nothing = [c for c, v in ratios.items() if 0.8 <= v <= 1.25]
+    listed = ", ".join(f"{c} {_ratio(v)}" for c, v in ratios.items())
+    parts = [f"ratio of RMS ‖e‖ after the change, learning on / frozen at W⁰: {listed}"]
+    if helps:
+        parts.append(f"learning at least halves the error for {', '.join(helps)}")
+    if nothing:
+        parts.append(f"learning changes it by less than 25 % for {', '.join(nothing)}")
+    if cells:
+        halved = sum(1 for c in cells.values() if c.ratio < 0.5)
+        parts.append(f"learning halves it in {halved} of the {len(cells)} cells of the sweep")
+    return "**How much is learning:** " + "; ".join(parts) + "."
+
+
+def _headline_table(rows: list[AblationRow]) -> list[str]:
+    """RMS after the change per compensator and variant, the two ratios, and the conditions."""
+    by = {(r.compensator, r.variant): r for r in rows}
+    shown = [c for c in COMPENSATORS if (c, "learning on") in by and by[(c, "learning on")].meta]
+    if not shown:
+        return []
+    out = [
+        "| compensator | learning on (rad) | frozen at W⁰ (rad) | gain-matched PD (rad) "
+        "| PD 10/5 (rad) | ratio on / frozen | ratio PD 10/5 / on |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for c in shown:
+        cell = {v: by.get((c, v)) for v in ("learning on", "frozen", "gain-matched PD", "PD 10/5")}
+        value = {v: (r.after if r and r.meta else math.nan) for v, r in cell.items()}
+        fair = _complete(cell["learning on"]) and _complete(cell["PD 10/5"])
+        over_pd = value["PD 10/5"] / value["learning on"] if fair else math.nan
+        out.append(
+            f"| {COMPENSATORS[c]} | "
+            + " | ".join(_cell(cell[v], value[v]) for v in cell)
+            + f" | {fmt(on_frozen_ratio(rows, c))} | {fmt(over_pd)} |"
+        )
+    conditions = _conditions(rows)
+    out += [
+        "",
+        "RMS ‖e‖ = (RMS e1² + RMS e2²)^½ over [t_c, T]"
+        + (f"; {conditions}" if conditions else "")
+        + ".",
+    ]
     return out
+
+
+def _cell(row: AblationRow | None, value: float) -> str:
+    """A table cell: the value, or why there is none (marked when partial)."""
+    if row is None or row.meta is None:
+        return "not run"
+    if not math.isfinite(value):
+        return status(row.meta)
+    return fmt(value) + (" (partial)" if is_partial(row.meta) else "")
+
+
+def _conditions(rows: list[AblationRow]) -> str:
+    """The step and torque limit of each variant, where they differ (a fair comparison says so)."""
+    seen: dict[str, set[str]] = {}
+    for row in rows:
+        if row.meta:
+            seen.setdefault(_setting(row.meta), set()).add(row.variant)
+    if len(seen) <= 1:
+        return f"every run {next(iter(seen))}" if seen else ""
+    order = {v: i for i, v in enumerate(("learning on", "frozen", "gain-matched PD", "PD 10/5"))}
+    groups = sorted(seen.items(), key=lambda kv: min(order.get(v, 9) for v in kv[1]))
+    return "; ".join(f"{', '.join(sorted(vs, key=order.get))}: {text}" for text, vs in groups)
+
+
+def _setting(meta: Mapping[str, Any]) -> str:
+    """``h = 1 ms, |τ| ≤ 50 N·m`` of a run (its step and the controller's torque limit)."""
+    h = meta.get("simulation", {}).get("step_size")
+    parameters = meta.get("components", {}).get("controller", {}).get("parameters", {})
+    limit = parameters.get("torque_limit")
+    limits = {float(v) for v in (limit if isinstance(limit, list) else [limit]) if v is not None}
+    finite = sorted(v for v in limits if math.isfinite(v))
+    torque = f"|τ| ≤ {'/'.join(fmt(v) for v in finite)} N·m" if finite else "no torque limit"
+    step = f"h = {fmt(1e3 * float(h))} ms" if isinstance(h, int | float) else "h unknown"
+    return f"{step}, {torque}"
 
 
 def _partial_sentence(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
@@ -145,12 +208,6 @@ def _partial_sentence(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
         f"**{len(partial)} of these runs are partial**, stopped before their end: "
         f"{', '.join(partial)}; their numbers below cover only the time they ran."
     ]
-
-
-def _letter(scenario: str) -> str:
-    return {"velocity": "A", "velocity_b": "B", "velocity_c": "C", "velocity_d": "D"}.get(
-        scenario, "A"
-    )
 
 
 # ------------------------------------------------------------------------------- ablation
@@ -171,7 +228,7 @@ def ablation_section(rows: list[AblationRow]) -> list[str]:
         "block). RMS ‖e‖ = (RMS e1² + RMS e2²)^½ in rad.",
         "",
         "| compensator | variant | run | RMS ‖e‖ [0,t_c) | RMS ‖e‖ [t_c,T] | max \\|τ\\| (N·m) "
-        "| on / frozen | outcome |",
+        "| ratio on / frozen | outcome |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
@@ -184,14 +241,14 @@ def ablation_section(rows: list[AblationRow]) -> list[str]:
         )
     out += [
         "",
-        "on / frozen < 1: learning improves the tracking after the change; ≈ 1: it adds "
-        "nothing. The gain-matched PD's gains are Kp = −∂τ/∂θ, Kd = −∂τ/∂θ̇ of the controller "
-        "at θ = θ*, θ̇ = 0 with W = W⁰ (`docs/cosim.md`, effective linear gains); it has the "
-        "neurocontroller's 50 N·m torque limit, PD 10/5 has none. For (43) and (47) the law is "
-        "incremental (τ_k = τ_{k−1} + [W2φ]⁻¹(…), feeding back the measured or differenced θ̈): "
-        "its one-sample linearisation is what such a PD can copy, and no constant-gain PD "
-        "reproduces the acceleration feedback — that PD is the comparison asked for, not an "
-        "equivalent.",
+        "ratio on / frozen (a ratio, not rad) < 1: learning improves the tracking after the "
+        "change; ≈ 1: it adds nothing. The gain-matched PD's gains are Kp = −∂τ/∂θ, "
+        "Kd = −∂τ/∂θ̇ of the controller at θ = θ*, θ̇ = 0 with W = W⁰ (`docs/cosim.md`, "
+        "effective linear gains); it has the neurocontroller's 50 N·m torque limit, PD 10/5 "
+        "has none. For (43) and (47) the law is incremental (τ_k = τ_{k−1} + [W2φ]⁻¹(…), "
+        "feeding back the measured or differenced θ̈): its one-sample linearisation is what "
+        "such a PD can copy, and no constant-gain PD reproduces the acceleration feedback — "
+        "that PD is the comparison asked for, not an equivalent.",
         "",
     ]
     return out

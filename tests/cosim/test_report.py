@@ -62,15 +62,17 @@ def test_report_figures_show_data_and_a_diverged_run_spans_its_lifetime(fmu_dist
     index = write_report(results, tmp_path / "report", title="t")
     text = index.read_text()
     assert text.startswith("# t\n\n## Headline")
-    headline = text.split("## Headline\n\n", 1)[1].split("\n\n", 1)[0]
-    # the three questions, answered in the first paragraph with numbers
-    assert "**As printed, the paper's claim does not reproduce**" in headline
-    assert "**At velocity level it reproduces**" in headline
-    assert "**How much of it is learning**" in headline
-    assert headline.count(". ") + 1 <= 6
-    assert any(ch.isdigit() for ch in headline)
+    headline = text.split("## Headline\n\n", 1)[1].split("\n\n", 1)[0].splitlines()
+    # the three questions, one line each, answered with numbers
+    assert [line.split("**")[1].split(":")[0] for line in headline] == [
+        "As printed",
+        "At velocity level",
+        "How much is learning",
+    ]
+    assert all(any(ch.isdigit() for ch in line) for line in headline)
     assert "None" not in text
-    assert text.count("| A: exact (43) |") == 4  # four variants of compensator A
+    ablation = text.split("\n## Ablation", 1)[1].split("\n## ", 1)[0]
+    assert ablation.count("| A: exact (43) |") == 4  # four variants of compensator A
     manifest = json.loads((index.parent / "figures" / "manifest.json").read_text())
     for name in (*runs, "rms_after_change"):
         assert name in manifest
@@ -196,7 +198,7 @@ def test_a_report_marks_partial_runs_and_has_no_empty_sections(fmu_dist, tmp_pat
     mark = f"partial: interrupted at t = {interrupted_at['diverged_at']:.4g} s"
     assert 0.0 < interrupted_at["diverged_at"] < 800.0
     headline = text.split("## Headline\n\n", 1)[1].split("\n\n", 1)[0]
-    assert headline.startswith(f"**1 of these runs are partial**, stopped before their end: "
+    assert headline.startswith(f"- **1 of these runs are partial**, stopped before their end: "
                                f"`velocity_frozen` ({mark})")  # fmt: skip
     ended = {  # the metrics table's "ended" column, by run
         cells[0]: cells[-2]
@@ -219,3 +221,62 @@ def test_a_report_marks_partial_runs_and_has_no_empty_sections(fmu_dist, tmp_pat
     assert "The paper's claim, run by run" not in headings  # no run has its baseline here
     intro = next(line for line in text.splitlines() if line.startswith("Results from"))
     assert intro.endswith("Sections: " + "; ".join(headings[1:]) + ".")
+
+
+def _run(report: dict, after: float, *, step: float = 0.001, limit: float = 50.0, **meta):
+    """The metadata the report reads of one run: RMS ‖e‖ after the change = ``after``."""
+    return {
+        "report": report,
+        "metrics": {"rms_theta1_after": after, "rms_theta2_after": 0.0},
+        "simulation": {"step_size": step},
+        "components": {"controller": {"parameters": {"torque_limit": limit}}},
+        **meta,
+    }
+
+
+def test_the_headline_is_three_verdicts_and_a_table_with_ratios_labelled_as_ratios():
+    from cosim.report_findings import headline
+
+    velocity = {"baseline": "pd_velocity"}
+    runs = {
+        "neuro_b": _run(
+            {"baseline": "pd_b", "figure": "2"}, math.nan, diverged=True, diverged_at=0.26
+        ),
+        "pd_b": _run({}, 0.3, step=0.005, limit=math.inf),
+        "velocity": _run({**velocity, "compensator": "A", "variant": "learning on"}, 0.01),
+        "velocity_frozen": _run({**velocity, "compensator": "A", "variant": "frozen"}, 0.01),
+        "pd_matched_velocity": _run({"compensator": "A", "variant": "gain-matched PD"}, 0.5),
+        "velocity_c": _run({**velocity, "compensator": "C", "variant": "learning on"}, 0.02),
+        "velocity_c_frozen": _run({**velocity, "compensator": "C", "variant": "frozen"}, 1.0),
+        "pd_velocity": _run({"variant": "PD 10/5"}, 2.56, step=0.005, limit=math.inf),
+    }
+    lines = headline(runs, ablation_rows(runs), {})
+    assert lines[:2] == ["## Headline", ""]
+    verdicts = [line for line in lines if line.startswith("- ")]
+    assert [v.split("**")[1] for v in verdicts] == [
+        "As printed: not reproduced.",
+        "At velocity level: reproduced.",
+        "How much is learning:",
+    ]
+    assert "diverges in every run (`neuro_b` at 0.26 s); PD 10/5 stays bounded" in verdicts[0]
+    assert verdicts[1].endswith(
+        "C: sliding mode (61)), PD 10/5 with 2.56 rad: ratio PD 10/5 / neurocontrol 128 to 256."
+    )
+    assert verdicts[2] == (
+        "- **How much is learning:** ratio of RMS ‖e‖ after the change, learning on / frozen "
+        "at W⁰: A 1, C 0.02; learning at least halves the error for C; learning changes it by "
+        "less than 25 % for A."
+    )
+    table = [line for line in lines if line.startswith("| ")]
+    assert table[0] == (
+        "| compensator | learning on (rad) | frozen at W⁰ (rad) | gain-matched PD (rad) "
+        "| PD 10/5 (rad) | ratio on / frozen | ratio PD 10/5 / on |"
+    )
+    assert table[1:] == [
+        "| A: exact (43) | 0.01 | 0.01 | 0.5 | 2.56 | 1 | 256 |",
+        "| C: sliding mode (61) | 0.02 | 1 | not run | 2.56 | 0.02 | 128 |",
+    ]
+    assert lines[-2].endswith(  # the comparison says where the conditions differ
+        "learning on, frozen, gain-matched PD: h = 1 ms, |τ| ≤ 50 N·m; "
+        "PD 10/5: h = 5 ms, no torque limit."
+    )
