@@ -239,12 +239,13 @@ def plot_control_run(
         thetas, refs = columns(result, theta), columns(result, reference)
         for j, (c, r) in enumerate(zip(thetas, refs, strict=False)):
             color = _JOINT_COLORS[j % 2]
-            if k == 0:  # reference under the run: wide and light, so the run stays visible
+            if k == 0:  # reference under the run: wide and light in its joint's colour
                 ax_theta.plot(
                     t,
                     result[r][keep],
-                    color="0.75",
-                    lw=3.0,
+                    color=color,
+                    alpha=0.3,
+                    lw=3.5,
                     zorder=1,
                     label=f"θ{j + 1}* (reference)",
                 )
@@ -310,6 +311,8 @@ def _symlog(ax: plt.Axes, linear: float, top: float) -> None:
     first, last = math.ceil(math.log10(linear)), math.ceil(math.log10(top))
     step = max(1, math.ceil((last - first) / 3))
     powers = [10.0**k for k in range(first, last + 1, step)]
+    if step > 1 and len(powers) > 1:  # ±linear sit one decade from 0 while the others are
+        powers = powers[1:]  # `step` decades apart: their labels would overlap 0's
     ax.yaxis.set_major_locator(FixedLocator([-p for p in reversed(powers)] + [0.0] + powers))
     ax.yaxis.set_minor_locator(FixedLocator([]))
     ax.yaxis.set_major_formatter(
@@ -403,7 +406,8 @@ def plot_ratio_heatmap(
     image = ax.imshow(data, cmap=cmap, norm=LogNorm(10**-span, 10**span), aspect="auto")
     for i in range(len(rows)):
         for j in range(len(cols)):
-            ax.text(j, i, notes[i][j], ha="center", va="center", fontsize=8)
+            shade = cmap.get_bad() if np.ma.getmaskarray(data)[i, j] else image.to_rgba(data[i, j])
+            ax.text(j, i, notes[i][j], ha="center", va="center", fontsize=8, color=_ink(shade))
     ax.set_xticks(range(len(cols)), cols, rotation=30, ha="right", fontsize=8)
     ax.set_yticks(range(len(rows)), rows, fontsize=8)
     bar = fig.colorbar(image, ax=ax)
@@ -411,6 +415,12 @@ def plot_ratio_heatmap(
     bar.ax.set_label("<colorbar>")
     ax.set_title(title, fontsize=10)
     return _checked_save(fig, stem, (0.0, float(len(cols))))
+
+
+def _ink(rgba: Sequence[float]) -> str:
+    """Black text on a light colour, white on a dark one (relative luminance below 0.4)."""
+    red, green, blue = rgba[:3]
+    return "black" if 0.2126 * red + 0.7152 * green + 0.0722 * blue >= 0.4 else "white"
 
 
 def plot_relative_error(
