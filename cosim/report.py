@@ -36,7 +36,16 @@ from .report_findings import (
     learning_section,
     summary_figure,
 )
-from .report_format import fmt, manifest_entry, marked, matrix, partial_note, status, t_change
+from .report_format import (
+    fmt,
+    manifest_entry,
+    marked,
+    matrix,
+    partial_note,
+    run_title,
+    status,
+    t_change,
+)
 from .results import is_partial, load_runs, read_result
 
 
@@ -239,9 +248,9 @@ def _run_figures(
     for name, meta in runs.items():
         rep = meta.get("report", {})
         result = read_result(Path(meta["_csv"]))
-        label = marked(rep.get("title", name), meta)
+        label, heading = marked(rep.get("title", name), meta), run_title(name, meta)
         if not len(result):
-            out += [f"### {label}", "", f"No figure: {status(meta)}.", ""]
+            out += [f"### {heading}", "", f"No figure: {status(meta)}.", ""]
             continue
         stem = figures / f"{name}"
         if columns(result, "reference.theta"):
@@ -264,7 +273,7 @@ def _run_figures(
                 pair,
                 stem,
                 t_change=t_change(meta),
-                title=f"{label}"
+                title=heading
                 + (
                     f" (diverged at {fmt(meta.get('diverged_at'))} s)"
                     if meta.get("diverged")
@@ -272,12 +281,12 @@ def _run_figures(
                 ),
             )
             manifest[stem.name] = manifest_entry(saved)
-            out += [f"### {label}", "", meta.get("description", ""), ""]
+            out += [f"### {heading}", "", meta.get("description", ""), ""]
             if lifetime:
                 out += [f"Drawn {lifetime} (t = 0 … {fmt(saved.x_range[1])} s).{coarse}", ""]
         else:
-            plot_overview(result, stem, title=label)
-            out += [f"### {label}", "", meta.get("description", ""), ""]
+            plot_overview(result, stem, title=heading)
+            out += [f"### {heading}", "", meta.get("description", ""), ""]
             extra = _extra(meta)
             if extra:
                 out += [extra, ""]

@@ -64,6 +64,16 @@ def marked(label: str, meta: Mapping[str, Any]) -> str:
     return f"{label} ({note})" if note else label
 
 
+def run_title(name: str, meta: Mapping[str, Any]) -> str:
+    """A run's title (its ``[report]`` title) with the component parameters its ``--set``
+    overrides changed, so that ``neuro_d --set plant.D=2`` is not titled "D = 3" alone; marked
+    when partial."""
+    title = meta.get("report", {}).get("title", name)
+    components = set(meta.get("components", {}))
+    changed = [o for o in meta.get("overrides") or () if o.split(".", 1)[0] in components]
+    return marked(title + (f" [--set {', '.join(changed)}]" if changed else ""), meta)
+
+
 def status(meta: Mapping[str, Any]) -> str:
     """How a run ended, in a few words."""
     if meta.get("failed"):

@@ -213,6 +213,8 @@ def test_a_report_marks_partial_runs_and_has_no_empty_sections(fmu_dist, tmp_pat
     by_stem = {stem: (title, labels) for stem, title, labels in titles}
     assert mark in by_stem["velocity_frozen"][0]
     assert "partial" not in by_stem["velocity"][0]
+    assert "[--set plant.t_change=0.3]" in by_stem["velocity"][0]  # its title says what --set did
+    assert "### Velocity level, exact compensator (43), D = 1 [--set plant.t_change=0.3]" in text
     assert f"- `velocity_frozen` ({mark}):" in text  # the list of runs
     # no empty section; the introduction lists exactly the sections written
     sections = text.split("\n## ")[1:]
