@@ -408,7 +408,8 @@ static int settable(Instance *inst, const char *function, long k, double value) 
     const char *reason;
     if (v->causality == FMU_INPUT) return 1;
     if (v->causality != FMU_PARAMETER) {
-        LOG_ERROR(inst, "%s: %s is not an input or parameter (nothing set)", function, v->name);
+        LOG_ERROR(inst, "%s: %s is %s and cannot be set (nothing set)", function, v->name,
+                  v->causality == FMU_OUTPUT ? "an output" : "a constant");
         return 0;
     }
     if (!(inst->phase & BEFORE_INIT)) {
@@ -620,6 +621,7 @@ static int get_f64(Reader *r, double *d) {
 /* A decoded snapshot: the variable values go into `proposal` (a copy of the model data). */
 typedef struct {
     Phase phase;
+    char reason[256]; /* why a value is refused */
     char message[MESSAGE_SIZE];
     double time;
     uint64_t model_count;
@@ -662,8 +664,11 @@ static const char *decode(const unsigned char *bytes, size_t size, Decoded *d, v
             return "an Integer value is not an integer";
         if (var->type == FMU_BOOLEAN && x != 0.0 && x != 1.0) return "a Boolean value is not 0 or 1";
         if (var->causality == FMU_CONSTANT && x != var->start) return "a constant differs";
-        if (var->causality == FMU_PARAMETER && rule_violation(var->rule, x) != NULL)
-            return "a parameter is outside its rule";
+        if (var->causality == FMU_PARAMETER && rule_violation(var->rule, x) != NULL) {
+            snprintf(d->reason, sizeof d->reason, "parameter %s = %.17g is invalid: %s",
+                     var->name, x, rule_violation(var->rule, x));
+            return d->reason;
+        }
         *value_at(proposal, i) = x;
     }
     if (!get_u64(&r, &d->model_count, 8) || d->model_count > MAX_MODEL_STATE ||
@@ -673,9 +678,10 @@ static const char *decode(const unsigned char *bytes, size_t size, Decoded *d, v
     return NULL;
 }
 
-/* decode a blob and, with `apply`, make it the instance's state; NULL or why not */
-static const char *load(Instance *inst, const unsigned char *bytes, size_t size, int apply,
-                        char *message, size_t message_size) {
+/* Decode a blob and, with `apply`, make it the instance's state: 0, or 1 with why not in
+ * message (the instance unchanged). */
+static int load(Instance *inst, const unsigned char *bytes, size_t size, int apply,
+                char *message, size_t message_size) {
     const char *why = NULL;
     Decoded *d = inst->functions.allocateMemory(1, sizeof(Decoded));
     void *proposal = inst->functions.allocateMemory(1, M->data_size);
@@ -692,11 +698,15 @@ static const char *load(Instance *inst, const unsigned char *bytes, size_t size,
         for (size_t i = 0; model_state != NULL && i < d->model_count; i++)
             get_f64(&r, &model_state[i]);
     }
+    int initialized = why == NULL && (d->phase == PHASE_STEP_COMPLETE ||
+                                      d->phase == PHASE_TERMINATED);
+    if (why == NULL && !initialized && d->model_count != 0)
+        why = "model state present before initialisation";
+    if (why == NULL && initialized && M->check_state != NULL &&
+        M->check_state(proposal, model_state, (size_t)d->model_count, message, message_size))
+        why = message;
     if (why == NULL && apply) {
-        int initialized = d->phase == PHASE_STEP_COMPLETE || d->phase == PHASE_TERMINATED;
-        if (!initialized && d->model_count != 0) {
-            why = "model state present before initialisation";
-        } else if (!initialized) {
+        if (!initialized) {
             if (M->clear != NULL) M->clear(inst->data);
         } else if (M->restore(inst->data, proposal, d->time, model_state,
                               (size_t)d->model_count, message, message_size) != 0) {
@@ -712,8 +722,9 @@ static const char *load(Instance *inst, const unsigned char *bytes, size_t size,
     }
     if (model_state != NULL) inst->functions.freeMemory(model_state);
     if (proposal != NULL) inst->functions.freeMemory(proposal);
+    if (why != NULL && why != message) snprintf(message, message_size, "%s", why);
     if (d != NULL) inst->functions.freeMemory(d);
-    return why;
+    return why != NULL;
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
@@ -742,9 +753,8 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     }
     const Snapshot *s = FMUstate;
     char message[MESSAGE_SIZE];
-    const char *why = load(inst, s->bytes, s->size, 1, message, sizeof message);
-    if (why != NULL) {
-        LOG_ERROR(inst, "fmi2SetFMUstate: invalid FMU state (%s); state unchanged", why);
+    if (load(inst, s->bytes, s->size, 1, message, sizeof message) != 0) {
+        LOG_ERROR(inst, "fmi2SetFMUstate: invalid FMU state (%s); state unchanged", message);
         return fmi2Error;
     }
     log_status(inst, fmi2OK, "logEvents", "FMU state restored (t = %.17g)", inst->time);
@@ -796,10 +806,9 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         LOG_ERROR(inst, "fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL");
         return fmi2Error;
     }
-    const char *why =
-        load(inst, (const unsigned char *)serializedState, size, 0, NULL, 0);
-    if (why != NULL) {
-        LOG_ERROR(inst, "fmi2DeSerializeFMUstate: not a valid serialised state (%s)", why);
+    char message[MESSAGE_SIZE];
+    if (load(inst, (const unsigned char *)serializedState, size, 0, message, sizeof message)) {
+        LOG_ERROR(inst, "fmi2DeSerializeFMUstate: not a valid serialised state (%s)", message);
         return fmi2Error;
     }
     Snapshot *s = inst->functions.allocateMemory(1, sizeof(Snapshot) + size);
@@ -853,8 +862,14 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     (void)noSetFMUStatePriorToCurrentPoint;
     double t0 = currentCommunicationPoint, h = communicationStepSize;
-    Instance *inst = enter(c, "fmi2DoStep", PHASE_STEP_COMPLETE | PHASE_ERROR);
+    Instance *inst = enter(c, "fmi2DoStep", ANY_PHASE);
     if (inst == NULL) return fmi2Error;
+    if (inst->phase & (BEFORE_INIT | PHASE_TERMINATED)) {
+        LOG_ERROR(inst, "fmi2DoStep: the FMU is %s", inst->phase == PHASE_TERMINATED
+                            ? "terminated"
+                            : "not initialized (call fmi2ExitInitializationMode first)");
+        return fmi2Error;
+    }
     if (inst->phase == PHASE_ERROR) {
         LOG_ERROR(inst, "fmi2DoStep: rejected: %s", inst->message);
         return fmi2Error;
@@ -879,7 +894,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     }
     char message[MESSAGE_SIZE];
     if (M->step(inst->data, t0, h, message, sizeof message) != 0) {
-        LOG_ERROR(inst, "fmi2DoStep: step at t = %.17g rejected: %s", t0, message);
+        LOG_ERROR(inst, "fmi2DoStep: %s; the step from t0 = %.17g is rejected", message, t0);
         return fmi2Error;
     }
     inst->time = t0 + h;

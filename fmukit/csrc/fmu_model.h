@@ -73,6 +73,11 @@ typedef struct {
     /* the model's own state beyond the variables, as doubles (saved-state format) */
     size_t (*state_count)(const void *data);
     int (*get_state)(const void *data, double *state, size_t capacity, size_t *count);
+    /* why a saved state (`proposal`: a copy of the data holding its variable values, `state`:
+     * count doubles from get_state) is not admissible, checked when it is de-serialized
+     * (optional: restore checks too) */
+    int (*check_state)(const void *proposal, const double *state, size_t count, char *message,
+                       size_t size);
     /* restore: `proposal` is a copy of the data holding the restored variable values; check
      * it and `state` (count doubles from get_state) and, when admissible, make `data` the
      * restored model (the plumbing then writes the variable values into it) */

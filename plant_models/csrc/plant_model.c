@@ -57,8 +57,8 @@ int plant_get_state(const void *data, double *state, size_t capacity, size_t *co
     return 0;
 }
 
-int plant_restore(void *data, const void *proposal, double time, const double *state,
-                  size_t count, char *message, size_t size) {
+int plant_check_state(const void *proposal, const double *state, size_t count, char *message,
+                      size_t size) {
     const char *bad;
     if (count != P->state_count) {
         snprintf(message, size, "%lu state values, expected %lu", (unsigned long)count,
@@ -71,6 +71,12 @@ int plant_restore(void *data, const void *proposal, double time, const double *s
         snprintf(message, size, "invalid value of %s in the state", bad);
         return 1;
     }
+    return 0;
+}
+
+int plant_restore(void *data, const void *proposal, double time, const double *state,
+                  size_t count, char *message, size_t size) {
+    if (plant_check_state(proposal, state, count, message, size)) return 1;
     memcpy(data, proposal, FMU_MODEL.data_size);
     header_of(data)->time = time;
     if (P->state_count > 0) P->load_state(data, state);

@@ -59,6 +59,8 @@ int plant_step(void *data, double t0, double h, char *message, size_t size);
 void plant_inputs_changed(void *data, double time);
 size_t plant_state_count(const void *data);
 int plant_get_state(const void *data, double *state, size_t capacity, size_t *count);
+int plant_check_state(const void *proposal, const double *state, size_t count, char *message,
+                      size_t size);
 int plant_restore(void *data, const void *proposal, double time, const double *state,
                   size_t count, char *message, size_t size);
 
@@ -67,7 +69,7 @@ int plant_restore(void *data, const void *proposal, double time, const double *s
     {(name),           (guid),         (data_size),          (variables),                         \
      (n_variables),    NULL,           NULL,                 NULL,                                \
      plant_preview,    plant_initialize, plant_step,         plant_inputs_changed,                \
-     plant_state_count, plant_get_state, plant_restore}
+     plant_state_count, plant_get_state, plant_check_state, plant_restore}
 
 /* For the models' do_step: 1 with the message when a step of h needs more than
  * PLANT_MAX_SUBSTEPS internal steps of h_internal (a positive but absurdly small h_internal

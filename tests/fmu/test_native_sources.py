@@ -1,14 +1,12 @@
 """The C sources that ``NeuroControllerNative.fmu`` ships under ``sources/``.
 
 Compiled the way an importer on another platform would, from ``buildDescription.xml`` alone:
-once into a shared library that must behave exactly like the shipped binary, and once, without
-the QP, statically with AddressSanitizer and UndefinedBehaviorSanitizer into the driver
-``native/plumbing_check.c``, which feeds the FMI functions hostile and ordinary calls.
+into a shared library that must behave exactly like the shipped binary (the FMI checks under
+the sanitizers are the plumbing suite's, ``tests/fmukit``, run on every C FMU we build).
 """
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import zipfile
@@ -21,8 +19,6 @@ from controller_fmu_harness import Unpacked, controller, open_loop_inputs
 from fmukit.compiler import find_compiler
 
 pytestmark = pytest.mark.timeout(600)
-
-CHECK_SOURCE = Path(__file__).parent / "native" / "plumbing_check.c"
 
 
 def compiler() -> str:
@@ -69,25 +65,3 @@ def test_sources_compile_from_the_build_description_into_the_same_fmu(
                 assert c.step(0.002) == 0, c.errors()
                 rows[name].append(c.outputs())
     assert rows["rebuilt"] == rows["shipped"]
-
-
-def test_fmi_plumbing_is_clean_under_address_and_undefined_behaviour_sanitizers(
-    sources: Path, tmp_path: Path
-):
-    files, _, includes = build_recipe(sources)
-    files = [f for f in files if not f.startswith("daqp/")]  # n_constraints = 0: no QP needed
-    exe = tmp_path / "plumbing_check"
-    flags = ["-std=c99", "-g", "-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
-    flags += ["-fno-omit-frame-pointer", "-Wall", "-Wextra", "-Werror", *includes]
-    subprocess.run(
-        [compiler(), *flags, "-o", str(exe), str(CHECK_SOURCE), *files, "-lm"],
-        cwd=sources, check=True, timeout=300,
-    )  # fmt: skip
-    env = {"PATH": os.environ.get("PATH", ""), "ASAN_OPTIONS": "detect_leaks=1"}
-    done = subprocess.run(
-        [str(exe)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120, check=False
-    )
-    assert done.returncode == 0, done.stdout + done.stderr[-3000:]
-    assert "0 failure(s)" in done.stdout
-    assert "runtime error" not in done.stderr  # UBSan
-    assert "ERROR: AddressSanitizer" not in done.stderr

@@ -104,5 +104,6 @@ class Plant:
         return np.array(times), np.array(rows)
 
     def free(self) -> None:
-        self.slave.terminate()
+        """Free the instance (FMI 2.0 allows fmi2FreeInstance in every state; fmi2Terminate
+        only after initialization, which a test may not have reached)."""
         self.slave.freeInstance()

@@ -1,8 +1,8 @@
 """FMU state: get/set and serialization round trips are exact, hostile bytes are rejected.
 
-The serialized state is a 16-byte header (magic, version, payload size, FNV-1a checksum, all
-uint32) followed by the raw ``ModelData`` struct (parameters, τ, time, state, noise generator,
-noise sample, outputs).
+The serialized state is the one format of every C FMU we build (:mod:`fmukit.state`): magic,
+version, variable count, GUID hash, phase, message, time, every variable value, the plant's own
+state (x, the noise generator as two 32-bit halves, the noise sample) and an FNV-1a checksum.
 """
 
 from __future__ import annotations
@@ -14,7 +14,9 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
+from fmukit.state import HEADER_SIZE, state_checksum
 from plant_models.parameters import RobotParameters
+from plant_models.variables import VR
 
 PARAMS = RobotParameters(noise_std=1e-3, noise_seed=42, t_change=1.5, theta0=(0.3, -0.2))
 
@@ -26,13 +28,6 @@ def pd_torque(t, outputs):
 def continue_run(plant, t0: float) -> np.ndarray:
     _, outputs = plant.run(pd_torque, t0 + 1.0, 0.01, start_time=t0)
     return outputs
-
-
-def fnv1a(data: bytes) -> int:
-    value = 2166136261
-    for byte in data:
-        value = ((value ^ byte) * 16777619) & 0xFFFFFFFF
-    return value
 
 
 def test_get_and_set_state_replays_bit_identically(plant):
@@ -63,41 +58,36 @@ def test_serialized_state_restores_in_another_instance(make_plant):
 
 
 def hostile_blobs(blob: bytes) -> dict[str, bytes]:
-    header, payload = blob[:16], blob[16:]
-    negative_mass = payload[:M1_OFFSET] + struct.pack("<d", -1.0) + payload[M1_OFFSET + 8 :]
+    phase_at = HEADER_SIZE
+    message_length = struct.unpack_from("<I", blob, phase_at + 4)[0]
+    values_at = phase_at + 8 + message_length + 8  # after the phase, the message and the time
+    count = struct.unpack_from("<I", blob, 12)[0]
+    model_at = values_at + 8 * count + 8  # after the values and the model-state count K
     return {
         "empty": b"",
         "truncated": blob[:-1],
         "extended": blob + b"\0",
         "random": bytes(np.random.default_rng(0).integers(0, 256, len(blob), dtype=np.uint8)),
         "wrong magic": b"XXXX" + blob[4:],
-        "wrong version": header[:4] + struct.pack("<I", 99) + blob[8:],
-        "flipped payload byte": header + bytes([payload[0] ^ 1]) + payload[1:],
-        "forged negative mass": header[:12] + struct.pack("<I", fnv1a(negative_mass))
-        + negative_mass,
-        "forged mode": _forge(header, payload, MODE_OFFSET, struct.pack("<i", 12345)),
-        "forged nan state": _forge(header, payload, X_OFFSET, struct.pack("<d", math.nan)),
-    }  # fmt: skip
+        "wrong version": _forge(blob, 8, struct.pack("<I", 99)),
+        "flipped payload byte": blob[:40] + bytes([blob[40] ^ 1]) + blob[41:],
+        "forged negative mass": _forge(blob, values_at + 8 * VR["m[1]"], struct.pack("<d", -1.0)),
+        "forged phase": _forge(blob, phase_at, struct.pack("<I", 12345)),
+        "forged nan state": _forge(blob, model_at, struct.pack("<d", math.nan)),
+    }
 
 
-#: Layout of ModelData (twolinkrobot.h): the plant header (int32 mode, int32 reserved,
-#: start_time, time), 25 parameter doubles, int32 seed, int32 reserved, tau[2], x[4], ...
-MODE_OFFSET = 0
-M1_OFFSET = 24  # m[1], the first parameter
-X_OFFSET = 24 + 25 * 8 + 8 + 2 * 8
-
-
-def _forge(header: bytes, payload: bytes, offset: int, value: bytes) -> bytes:
-    """A correctly checksummed payload with ``value`` written at ``offset``."""
-    forged = bytearray(payload)
+def _forge(blob: bytes, offset: int, value: bytes) -> bytes:
+    """``blob`` with ``value`` written at ``offset`` and a correct checksum."""
+    forged = bytearray(blob[:-8])
     forged[offset : offset + len(value)] = value
-    return header[:12] + struct.pack("<I", fnv1a(bytes(forged))) + bytes(forged)
+    return bytes(forged) + struct.pack("<Q", state_checksum(bytes(forged)))
 
 
 @pytest.mark.parametrize(
     "case",
     ["empty", "truncated", "extended", "random", "wrong magic", "wrong version",
-     "flipped payload byte", "forged negative mass", "forged mode", "forged nan state"],
+     "flipped payload byte", "forged negative mass", "forged phase", "forged nan state"],
 )  # fmt: skip
 def test_hostile_serialized_state_gives_error_not_crash(plant, case):
     plant.initialize(PARAMS)
@@ -109,8 +99,8 @@ def test_hostile_serialized_state_gives_error_not_crash(plant, case):
     assert message.startswith("fmi2DeSerializeFMUstate")
     if case == "forged negative mass":
         assert "m[1]" in message
-    if case == "forged mode":
-        assert "mode" in message
+    if case == "forged phase":
+        assert "phase" in message
     if case == "forged nan state":
         assert "state x" in message
     # the instance is unharmed and still steps
