@@ -610,7 +610,7 @@ class VariableTable:
 INITIAL_INPUTS: dict[str, tuple[str, ...]] = {
     "x_hat": ("x",),  # x̂(0) = x(0)
     "identification_error": ("x",),
-    "tracking_error": ("x", "x_ref"),
+    "tracking_error": ("x", "x_ref", "q", "q_ref"),  # velocity level: Δ* = θ̇ − v*(q, q*)
     "dead_zone_active": ("x",),
     "w2_distance": (),
     "w2phi_condition": ("x",),

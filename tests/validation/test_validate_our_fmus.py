@@ -126,3 +126,16 @@ def test_a_controller_that_cannot_start_logs_why_with_a_category(
     report = validate_fmu(controller_fmu, ["instantiate", "logger-calls"], timeout=120)
     assert "no scipy in this Python" in report.result("instantiate").detail
     assert report.result("logger-calls").verdict == "pass", report.result("logger-calls").detail
+
+
+def test_the_velocity_preset_declares_the_dependencies_it_has(tmp_path: Path):
+    # at the velocity level the tracking error Δ* = θ̇ − v* also depends on q and q*, and the
+    # exact compensator (43) makes u depend on dx: the declaration covers every configuration
+    from cosim.validation import Options, validate_fmu
+    from fmu_controller.native_fmu.build import build_native_controller_fmu
+
+    fmu = build_native_controller_fmu(tmp_path, preset="velocity", compensator="exact")
+    checks = ["dependencies", "initial-dependencies", "initial-exact-outputs"]
+    report = validate_fmu(fmu, checks, Options(policy="strict"), jobs=2)
+    assert _problems(report) == []
+    assert report.result("initial-dependencies").verdict == "pass"
