@@ -54,3 +54,28 @@ def lag_loop(test_fmus: dict[str, Path]):
         )
 
     return make
+
+
+@pytest.fixture
+def interrupt_after(monkeypatch: pytest.MonkeyPatch):
+    """``interrupt_after(seconds)``: every run of the master from then on is "Ctrl-C'd" that many
+    seconds after its stepping starts (the master's SIGINT flag set by a timer)."""
+    import contextlib
+    import threading
+
+    import cosim.master
+
+    def install(seconds: float) -> None:
+        @contextlib.contextmanager
+        def flag_set_later(flag: list[bool]):
+            flag[0] = False
+            timer = threading.Timer(seconds, flag.__setitem__, (0, True))
+            timer.start()
+            try:
+                yield
+            finally:
+                timer.cancel()
+
+        monkeypatch.setattr(cosim.master, "_sigint_flag", flag_set_later)
+
+    return install

@@ -133,6 +133,29 @@ def test_weight_search_runs_windows_and_writes_the_weights(plant_fmu, controller
     assert (tmp_path / "weight_search_weights.toml").is_file()
 
 
+@pytest.mark.timeout(300)
+def test_ctrl_c_ends_a_weight_search_and_its_files_are_partial(
+    plant_fmu, controller_fmu, tmp_path, interrupt_after
+):
+    """Not only the window running: the search stops there, and its files (the weights
+    snippet too) are written as partial results."""
+    scenario = load_scenario(
+        "weight_search",
+        [f"components.plant.fmu={plant_fmu}", f"components.controller.fmu={controller_fmu}"],
+    )
+    interrupt_after(0.05)  # 50 ms into a window of 20,000 steps
+    record = run_scenario(scenario, tmp_path, progress=False)
+    search = record.extra["weight_search"]
+    assert search["stop_reason"] == f"interrupted in window {len(search['windows'])}"
+    assert record.partial
+    written = sorted(p.name for p in tmp_path.iterdir())
+    assert written == [
+        "weight_search.partial.csv",
+        "weight_search.partial.json",
+        "weight_search_weights.partial.toml",
+    ]
+
+
 def test_effective_gains_of_the_pd_baseline_are_its_gains(plant_fmu, controller_fmu):
     from cosim.runner import effective_gains
 

@@ -149,38 +149,21 @@ def test_learning_map_runs_every_compensator_on_and_frozen_per_condition(fmu_dis
     assert all(math.isfinite(c.ratio) or c.note.endswith("diverged") for c in cells.values())
 
 
-def _interrupt_after(seconds: float):
-    """A stand-in for the master's Ctrl-C handler that 'presses Ctrl-C' ``seconds`` into a run."""
-    import contextlib
-    import threading
-
-    @contextlib.contextmanager
-    def flag_set_later(flag: list[bool]):
-        flag[0] = False
-        timer = threading.Timer(seconds, flag.__setitem__, (0, True))
-        timer.start()
-        try:
-            yield
-        finally:
-            timer.cancel()
-
-    return flag_set_later
-
-
 @pytest.mark.timeout(300)
-def test_a_report_marks_partial_runs_and_has_no_empty_sections(fmu_dist, tmp_path, monkeypatch):
+def test_a_report_marks_partial_runs_and_has_no_empty_sections(
+    fmu_dist, tmp_path, monkeypatch, interrupt_after
+):
     """Two runs: ``velocity`` complete (its later interrupted re-run beside it) and
     ``velocity_frozen`` interrupted only. The complete one is reported, the partial one is
     marked in the headline, every table and its figure's title, never as ended at T; no
     section is empty and the introduction names exactly the sections there are."""
-    import cosim.master
     import cosim.report
 
     results = tmp_path / "results"
     short = ["plant.t_change=0.3", "simulation.output_interval=0.01"]
     run_scenario(load_scenario("velocity", short, dist=fmu_dist, stop_time=0.6), results)
     complete = (results / "velocity.json").read_bytes()
-    monkeypatch.setattr(cosim.master, "_sigint_flag", _interrupt_after(0.5))
+    interrupt_after(0.5)
     for name in ("velocity", "velocity_frozen"):
         record = run_scenario(load_scenario(name, short, dist=fmu_dist, stop_time=800.0), results)
         assert record.partial
