@@ -96,6 +96,7 @@ def test_junit_survives_control_characters_in_an_fmu_message(tmp_path):
         ["{fmu}", "--update-reference"],
         ["{fmu}", "--check", "no-such-check"],
         ["{fmu}", "--jobs", "0"],
+        ["{fmu}", "--memory-cycles", "0"],
     ],
 )
 def test_misuse_gives_exit_code_2(test_fmus, argv, capsys):
