@@ -310,7 +310,8 @@ def dask_client(
     client = Client(cluster)
     try:
         if quiet:
-            client.run(_quiet_cancellations)
+            with contextlib.suppress(Exception):  # cosmetic: never the reason a sweep fails
+                client.run(_quiet_cancellations)
         yield client
     finally:
         client.close()
