@@ -110,14 +110,15 @@ class CallTracker:
 class LogCollector:
     """FMI logger callback that keeps the FMU's messages instead of printing them.
 
-    It also keeps how the FMU used the logger: every call with a NULL ``instanceName``,
-    ``category`` or ``message`` (:attr:`malformed`) and how often each category was used
-    (:attr:`categories`).
+    It also keeps how the FMU used the logger: how many calls had a NULL ``instanceName``,
+    ``category`` or ``message`` (:attr:`malformed_calls`, the last ones described in
+    :attr:`malformed`) and how often each category was used (:attr:`categories`).
     """
 
     def __init__(self) -> None:
         self.messages: list[tuple[int, str, str]] = []
         self.malformed: list[str] = []
+        self.malformed_calls = 0
         self.categories: dict[str, int] = {}
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks = fmi2CallbackFunctions()
@@ -135,6 +136,7 @@ class LogCollector:
             if raw is None
         ]
         if nulls:
+            self.malformed_calls += 1
             self.malformed.append(
                 f"{' and '.join(nulls)} NULL in a {status_name(int(status))} message "
                 f"{text(msg).strip()[:120]!r}"

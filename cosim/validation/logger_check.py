@@ -26,8 +26,9 @@ def logger_use(log: LogCollector, md: ModelDescription | None) -> dict:
     declared = {category.name for category in md.logCategories} if md is not None else set()
     undeclared = {name: n for name, n in sorted(log.categories.items()) if name not in declared}
     use: dict = {}
-    if log.malformed:
+    if log.malformed_calls:
         use["malformed"] = list(log.malformed)
+        use["malformed_calls"] = log.malformed_calls
     if undeclared:
         use["undeclared"] = undeclared
     return use
@@ -47,7 +48,7 @@ def judge(uses: Mapping[str, dict], declared: int) -> Outcome:
             undeclared[category] = undeclared.get(category, 0) + n
     watched = f"the logger watched in {len(uses)} check(s)"
     if malformed:
-        calls = sum(len(found) for found in malformed.values())
+        calls = sum(use.get("malformed_calls", 0) for use in uses.values())
         first_check, found = next(iter(malformed.items()))
         return Outcome(
             "fail",
