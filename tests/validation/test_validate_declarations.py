@@ -126,7 +126,10 @@ def test_a_null_category_in_any_check_fails_logger_calls(defect_c_reports):
 def test_a_null_category_fails_even_when_logger_calls_runs_alone(c_fmus):
     report = validate_fmu(c_fmus["null_category"], ["logger-calls"])
     assert report.result("logger-calls").verdict == "fail"
-    assert "in logger-calls; first, in logger-calls:" in report.result("logger-calls").detail
+    detail = report.result("logger-calls").detail
+    # one life cycle, one instantiation: one message
+    assert detail.startswith("1 logger call(s) with a NULL argument")
+    assert "in logger-calls; first, in logger-calls:" in detail
 
 
 def test_an_undeclared_category_fails_with_policy_strict(c_fmus):
