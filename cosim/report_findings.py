@@ -205,7 +205,8 @@ def _partial_sentence(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
     if not partial:
         return []
     return [
-        f"**{len(partial)} of these runs are partial**, stopped before their end: "
+        f"**{len(partial)} of these runs {'is' if len(partial) == 1 else 'are'} partial**, "
+        "stopped before their end: "
         f"{', '.join(partial)}; their numbers below cover only the time they ran."
     ]
 

@@ -181,7 +181,7 @@ def test_a_report_marks_partial_runs_and_has_no_empty_sections(
     mark = f"partial: interrupted at t = {interrupted_at['diverged_at']:.4g} s"
     assert 0.0 < interrupted_at["diverged_at"] < 800.0
     headline = text.split("## Headline\n\n", 1)[1].split("\n\n", 1)[0]
-    assert headline.startswith(f"- **1 of these runs are partial**, stopped before their end: "
+    assert headline.startswith(f"- **1 of these runs is partial**, stopped before their end: "
                                f"`velocity_frozen` ({mark})")  # fmt: skip
     ended = {  # the metrics table's "ended" column, by run
         cells[0]: cells[-2]
