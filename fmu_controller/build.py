@@ -5,6 +5,8 @@ The FMU bundles
 - a copy of the numerical core (every ``fmu_controller/*.py`` except this file) and of the
   facade :mod:`fmu_controller.fmu.neurofmu_controller_slave` as the package
   ``neurofmu_core_<hash>``, with its ``fmu_controller`` imports rewritten,
+- a copy of the FMU kit's Python modules (:mod:`fmukit`: the saved-state format the slave
+  writes) as ``neurofmu_fmukit_<hash>``, its imports rewritten the same way,
 - the two-line entry module ``neurofmu_controller_slave_<hash>.py`` that pythonfmu loads; it
   only imports ``NeuroController`` from that package,
 - ``neurofmu_controller_build.json`` with the structural sizes ``n`` and ``n_constraints``,
@@ -64,7 +66,8 @@ _RECORD_SCRIPT = _PACKAGE_DIR / "fmu" / "neurofmu_python_record.py"
 _INNER_LIBRARY = "neurofmu_pythonfmu_export.so"
 _CORE_EXCLUDE = {"build.py"}
 _CORE_PLACEHOLDER = '_CORE_PACKAGE = "fmu_controller"'
-_IMPORT_RE = re.compile(r"^(\s*)(from|import)\s+fmu_controller(?=[\s.])", re.MULTILINE)
+_IMPORT_RE = re.compile(r"^(\s*)(from|import)\s+(fmu_controller|fmukit)(?=[\s.])", re.MULTILINE)
+_KIT_DIR = Path(__file__).resolve().parents[1] / "fmukit"
 # The module pythonfmu loads. pythonfmu 0.7.0 re-executes this module's source on every
 # fmi2Instantiate (to find the Fmi2Slave subclass), never frees the classes and functions that
 # creates, and drops one reference too many to the module's globals each time (a crash once
@@ -84,6 +87,11 @@ def _core_sources() -> list[Path]:
     return sorted(p for p in _PACKAGE_DIR.glob("*.py") if p.name not in _CORE_EXCLUDE)
 
 
+def _kit_sources() -> list[Path]:
+    """The FMU kit's modules bundled into the FMU (sorted for a stable digest)."""
+    return sorted(_KIT_DIR.glob("*.py"))
+
+
 def source_digest() -> str:
     """Digest of the slave and core sources; names the bundled modules.
 
@@ -94,15 +102,16 @@ def source_digest() -> str:
     """
     digest = hashlib.sha256()
     for path in [_SLAVE_SOURCE, _SHIM_SOURCE, *_PYTHON_SETUP_SOURCES, _RECORD_SCRIPT,
-                 *_core_sources(), *sorted((_PACKAGE_DIR / "csrc").glob("*.[ch]"))]:  # fmt: skip
+                 *_core_sources(), *_kit_sources(),
+                 *sorted((_PACKAGE_DIR / "csrc").glob("*.[ch]"))]:  # fmt: skip
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:12]
 
 
-def _rewrite_imports(text: str, package: str) -> str:
-    """Point ``from fmu_controller...``/``import fmu_controller...`` at ``package``."""
-    return _IMPORT_RE.sub(lambda m: f"{m.group(1)}{m.group(2)} {package}", text)
+def _rewrite_imports(text: str, packages: dict[str, str]) -> str:
+    """Point ``from fmu_controller...``/``import fmukit...`` at their bundled ``packages``."""
+    return _IMPORT_RE.sub(lambda m: f"{m.group(1)}{m.group(2)} {packages[m.group(3)]}", text)
 
 
 def _compile_status_shim(staging: Path, with_core: bool = True) -> bytes | None:
@@ -195,17 +204,23 @@ def _stage(
     preset: str = "paper",
     compensator: str | None = None,
 ) -> tuple[Path, list[Path], dict]:
-    """Write the slave, the renamed core package and the build info into ``staging``."""
+    """Write the slave, the renamed core and kit packages and the build info into ``staging``."""
+    from fmu_controller.native_fmu.build import state_identity
+    from fmu_controller.variables import variable_table
+
     digest = source_digest()
-    core_package = f"neurofmu_core_{digest}"
-    core_dir = staging / core_package
-    core_dir.mkdir()
-    for path in _core_sources():
-        (core_dir / path.name).write_text(_rewrite_imports(path.read_text(), core_package))
+    core_package, kit_package = f"neurofmu_core_{digest}", f"neurofmu_fmukit_{digest}"
+    packages = {"fmu_controller": core_package, "fmukit": kit_package}
+    core_dir, kit_dir = staging / core_package, staging / kit_package
+    for folder, sources in ((core_dir, _core_sources()), (kit_dir, _kit_sources())):
+        folder.mkdir()
+        for path in sources:
+            (folder / path.name).write_text(_rewrite_imports(path.read_text(), packages))
     slave_text = _SLAVE_SOURCE.read_text()
     if _CORE_PLACEHOLDER not in slave_text:
         raise RuntimeError(f"{_SLAVE_SOURCE.name} lacks the line {_CORE_PLACEHOLDER!r}")
     slave_text = slave_text.replace(_CORE_PLACEHOLDER, f'_CORE_PACKAGE = "{core_package}"', 1)
+    slave_text = _rewrite_imports(slave_text, packages)
     (core_dir / _SLAVE_SOURCE.name).write_text(slave_text)
     script = staging / f"neurofmu_controller_slave_{digest}.py"
     script.write_text(_ENTRY_MODULE.format(package=core_package, module=_SLAVE_SOURCE.stem))
@@ -215,12 +230,14 @@ def _stage(
         "preset": preset,
         "compensator": compensator,
         "core_package": core_package,
+        "kit_package": kit_package,
+        "state_identity": state_identity(variable_table(n, n_constraints, preset, compensator)),
         "source_digest": digest,
         "status_shim": status_shim,
     }
     info_file = staging / BUILD_INFO_FILE
     info_file.write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
-    return script, [core_dir, info_file], info
+    return script, [core_dir, kit_dir, info_file], info
 
 
 def _stage_python_record(staging: Path) -> list[Path]:
@@ -378,7 +395,7 @@ def build_controller_fmu(
                 canSerializeFMUstate=True,
             )
         finally:
-            _forget_modules((script.stem, info["core_package"]), str(staging))
+            _forget_modules((script.stem, info["core_package"], info["kit_package"]), str(staging))
     guid = uuid.uuid5(_GUID_NAMESPACE, json.dumps(info, sort_keys=True))
     _make_reproducible(Path(built), f"{{{guid}}}", shim)
     if Path(built).resolve() != target.resolve():  # pythonfmu names the file after the class

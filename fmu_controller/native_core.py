@@ -47,8 +47,10 @@ __all__ = [
     "daqp_sources",
     "default_library",
     "design_arrays",
+    "flat_state",
     "load_library",
     "robust_inverse",
+    "state_dict",
 ]
 
 CSRC = Path(__file__).resolve().parent / "csrc"
@@ -77,6 +79,54 @@ _STATUS_CODES = {"OK": 0, "E_ARGUMENT": 1, "E_DESIGN": 2, "E_INPUT": 3, "E_DIVER
 _STATUS_CODES |= {"E_HISTORY": 5, "E_STATE": 6, "E_MEMORY": 7, "E_UNSUPPORTED": 8, "E_NOT_READY": 9}
 _HISTORY_STATUS = _STATUS_CODES["E_HISTORY"]
 _INVERSE_METHODS = {InverseMethod.CUTOFF: 0, InverseMethod.DAMPED: 1, InverseMethod.PSEUDO: 2}
+
+
+def state_dict(flat: Sequence[float], n: int) -> dict[str, object]:
+    """The core's flat state (``neurofmu_core.h``: x̂, W1, W2, u_prev, time, L, the L history
+    times, the L history samples) as :meth:`ControllerState.to_dict
+    <fmu_controller.controller.ControllerState.to_dict>` writes it.
+
+    Raises
+    ------
+    ValueError
+        When ``flat`` is too short for ``n`` or its history length L does not fit.
+    """
+    s, nn = [float(v) for v in flat], n * n
+    t0 = 2 * n + 2 * nn + 2
+    if len(s) < t0:
+        raise ValueError(f"a core state of n = {n} has at least {t0} values, got {len(s)}")
+    length = s[t0 - 1]
+    if not (length == int(length) and length >= 0 and len(s) == t0 + int(length) * (n + 1)):
+        raise ValueError("the history length of the core state does not fit its size")
+    length = int(length)
+    history_x = s[t0 + length :]
+    return {
+        "identifier": {
+            "x_hat": s[0:n],
+            "w1": [s[n + i * n : n + (i + 1) * n] for i in range(n)],
+            "w2": [s[n + nn + i * n : n + nn + (i + 1) * n] for i in range(n)],
+        },
+        "u_prev": s[n + 2 * nn : 2 * n + 2 * nn],
+        "time": s[2 * n + 2 * nn],
+        "history_t": s[t0 : t0 + length],
+        "history_x": [history_x[i * n : (i + 1) * n] for i in range(length)],
+    }
+
+
+def flat_state(data: dict) -> list[float]:
+    """The core's flat state of a :meth:`ControllerState.to_dict
+    <fmu_controller.controller.ControllerState.to_dict>` (the inverse of :func:`state_dict`)."""
+    ident = data["identifier"]
+    return [
+        *ident["x_hat"],
+        *(v for row in ident["w1"] for v in row),
+        *(v for row in ident["w2"] for v in row),
+        *data["u_prev"],
+        data["time"],
+        len(data["history_t"]),
+        *data["history_t"],
+        *(v for row in data["history_x"] for v in row),
+    ]
 
 
 class NativeCoreError(RuntimeError):
@@ -596,37 +646,11 @@ class NativeCore:
 
     def state_dict(self) -> dict[str, object]:
         """The state as :meth:`fmu_controller.controller.ControllerState.to_dict` writes it."""
-        s = self.get_state()
-        n, nn = self.n, self.n * self.n
-        length = int(s[2 * n + 2 * nn + 1])
-        t0 = 2 * n + 2 * nn + 2
-        history_x = s[t0 + length :]
-        return {
-            "identifier": {
-                "x_hat": s[0:n],
-                "w1": [s[n + i * n : n + (i + 1) * n] for i in range(n)],
-                "w2": [s[n + nn + i * n : n + nn + (i + 1) * n] for i in range(n)],
-            },
-            "u_prev": s[n + 2 * nn : 2 * n + 2 * nn],
-            "time": s[2 * n + 2 * nn],
-            "history_t": s[t0 : t0 + length],
-            "history_x": [history_x[i * n : (i + 1) * n] for i in range(length)],
-        }
+        return state_dict(self.get_state(), self.n)
 
     def load_state_dict(self, data: dict) -> None:
         """Restore a state written by :meth:`state_dict` (or ``ControllerState.to_dict``)."""
-        ident = data["identifier"]
-        values = [
-            *ident["x_hat"],
-            *(v for row in ident["w1"] for v in row),
-            *(v for row in ident["w2"] for v in row),
-            *data["u_prev"],
-            data["time"],
-            len(data["history_t"]),
-            *data["history_t"],
-            *(v for row in data["history_x"] for v in row),
-        ]
-        self.set_state(values)
+        self.set_state(flat_state(data))
 
     # -- samples ---------------------------------------------------------------------------
 

@@ -39,6 +39,8 @@ from pythonfmu import DefaultExperiment, Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real, ScalarVariable
 
+from fmukit.state import Phase, StateFormatError, decode_state, encode_state
+
 _CORE_PACKAGE = "fmu_controller"
 _errors = importlib.import_module(f"{_CORE_PACKAGE}.errors")
 _identifier = importlib.import_module(f"{_CORE_PACKAGE}.identifier")
@@ -48,8 +50,6 @@ _variables = importlib.import_module(f"{_CORE_PACKAGE}.variables")
 ParameterError = _variables.ParameterError
 
 BUILD_INFO_FILE = "neurofmu_controller_build.json"
-STATE_FORMAT = "neurofmu-controller-state"
-STATE_VERSION = 1
 MAX_STATE_BYTES = 64 * 1024 * 1024  # far above any real snapshot (history of (46) included)
 
 # Log categories (FMI 2.0 LogCategories); the host selects them with fmi2SetDebugLogging.
@@ -150,6 +150,7 @@ class NeuroController(Fmi2Slave):
         self._core: Any = None  # the native core (fmu_controller/csrc) doStep calls
         self._core_has_state = False  # the native core holds the controller state
         self._time = 0.0
+        self._state_identity = ""  # who may restore our saved states (the build's, both FMUs)
         self._n = 0
         self._m = 0
         self._groups: list[Any] = []
@@ -160,6 +161,7 @@ class NeuroController(Fmi2Slave):
             _forget_duplicate_path(self.resources)
             info = self._read_build_info()
             self._n = int(info["n"])
+            self._state_identity = str(info.get("state_identity", ""))
             self._setup_variables(
                 info.get("n_constraints"), info.get("preset", "paper"), info.get("compensator")
             )
@@ -638,37 +640,69 @@ class NeuroController(Fmi2Slave):
 
     # -- FMU state ------------------------------------------------------------------------
 
-    def _get_fmu_state(self) -> dict[str, Any]:
-        """Snapshot: all variable values, the phase and the whole core ``ControllerState``."""
+    def _get_fmu_state(self) -> bytes:
+        """Snapshot in the saved-state format of every neurofmu FMU (:mod:`fmukit.state`): the
+        phase, the error message, the time, every variable value and the core's flat state, as
+        ``NeuroControllerNative.fmu`` writes it (a snapshot of one restores into the other)."""
         try:
-            return {
-                "format": STATE_FORMAT,
-                "version": STATE_VERSION,
-                "n": self._n,
-                "n_constraints": self._m,
-                "phase": self._phase,
-                "error": self._error,
-                "time": self._time,
-                "values": self._all_values(),
-                "controller_state": self._controller_state_dict(),
-            }
+            initialized = self._phase in ("step", "terminated") and self._error is None
+            model_state = self._flat_controller_state() if initialized else []
+            return encode_state(
+                self._state_identity,
+                _SAVED_PHASE[self._phase] if initialized or self._error is None else Phase.ERROR,
+                self._error or "",
+                self._time,
+                [float(v) for v in self._all_values()],
+                model_state,
+            )
         except Exception as exc:
             self._log_error(f"getFMUstate failed: {type(exc).__name__}: {exc}")
-            return {"format": STATE_FORMAT, "invalid": f"getFMUstate failed: {exc}"}
+            return b""  # setFMUstate refuses it ("not a neurofmu FMU state")
 
-    def _controller_state_dict(self) -> dict[str, Any] | None:
-        """``ControllerState.to_dict`` of the state of whichever core steps (None before
-        initialisation)."""
+    def _flat_controller_state(self) -> list[float]:
+        """The core's flat state (``neurofmu_core.h``) of whichever core steps."""
         if self._core is not None and self._core_has_state:
-            return self._core.state_dict()
-        return None if self._state is None else self._state.to_dict()
+            return list(self._core.get_state())
+        return _native_core.flat_state(self._state.to_dict())
 
-    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+    def _decode_fmu_state(self, blob: bytes) -> dict[str, Any]:
+        """The snapshot in ``blob`` as the fields :meth:`_set_fmu_state` applies.
+
+        Raises
+        ------
+        StateFormatError
+            For bytes that are not a snapshot of this FMU, or values of the wrong type.
+        """
+        saved = decode_state(blob, self._state_identity, len(self._kind))
+        values = []
+        for value, kind in zip(saved.values, self._kind, strict=True):
+            if kind == "integer" and not (value == math.floor(value) and abs(value) < 2**31):
+                raise StateFormatError("an Integer value is not an integer")
+            if kind == "boolean" and value not in (0.0, 1.0):
+                raise StateFormatError("a Boolean value is not 0 or 1")
+            values.append({"integer": int, "boolean": bool}.get(kind, float)(value))
+        failed = saved.phase is Phase.ERROR
+        if failed or saved.phase not in (Phase.STEP_COMPLETE, Phase.TERMINATED):
+            controller_state = None
+        else:
+            if not saved.model_state:
+                raise StateFormatError("model state missing")
+            controller_state = _native_core.state_dict(list(saved.model_state), self._n)
+        return {
+            "phase": "step" if failed else _RESTORED_PHASE[saved.phase],
+            "error": (saved.message or "exitInitializationMode failed") if failed else None,
+            "time": saved.time,
+            "values": values,
+            "controller_state": controller_state,
+        }
+
+    def _set_fmu_state(self, blob: bytes) -> None:
         """Restore a snapshot atomically; an invalid one is logged and changes nothing."""
         try:
-            problem = _check_state(state, self._n, self._m, self._kind)
-            if problem is not None:
-                self._log_error(f"setFMUstate: invalid FMU state ({problem}); state unchanged")
+            try:
+                state = self._decode_fmu_state(blob)
+            except StateFormatError as exc:
+                self._log_error(f"setFMUstate: invalid FMU state ({exc}); state unchanged")
                 return
             controller_state = None
             if state["controller_state"] is not None:
@@ -683,12 +717,7 @@ class NeuroController(Fmi2Slave):
                 self._core,
                 self._controller_state_dict(),
             )
-            self._load_values(
-                [
-                    float(v) if k == "real" else v
-                    for v, k in zip(state["values"], self._kind, strict=True)
-                ]
-            )
+            self._load_values(state["values"])
             self._error = state["error"]
             if state["phase"] == "step" and self._error is None and not self._configure():
                 self._restore(previous)
@@ -714,6 +743,13 @@ class NeuroController(Fmi2Slave):
                 f"setFMUstate: invalid FMU state ({type(exc).__name__}: {exc}); state unchanged"
             )
 
+    def _controller_state_dict(self) -> dict[str, Any] | None:
+        """``ControllerState.to_dict`` of the state of whichever core steps (None before
+        initialisation)."""
+        if self._core is not None and self._core_has_state:
+            return self._core.state_dict()
+        return None if self._state is None else self._state.to_dict()
+
     def _restore(self, previous: tuple) -> None:
         """Undo a partly applied setFMUstate (values, configuration, core and its state)."""
         values, self._config, self._config_key, self._error, self._core, saved = previous
@@ -722,25 +758,14 @@ class NeuroController(Fmi2Slave):
             self._core.load_state_dict(saved)
 
     @staticmethod
-    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
-        """JSON bytes of a snapshot (floats written exactly; never pickle)."""
-        try:
-            return json.dumps(state, allow_nan=True, separators=(",", ":")).encode("utf-8")
-        except Exception as exc:
-            return json.dumps({"format": STATE_FORMAT, "invalid": str(exc)}).encode("utf-8")
+    def _fmu_state_to_bytes(state: bytes) -> bytes:
+        """A snapshot is its own serialisation (never pickle)."""
+        return bytes(state)
 
     @staticmethod
-    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
-        """Decode serialised bytes; hostile input yields a marker that setFMUstate rejects."""
-        try:
-            if len(data) > MAX_STATE_BYTES:
-                return {"format": STATE_FORMAT, "invalid": f"larger than {MAX_STATE_BYTES} bytes"}
-            state = json.loads(bytes(data).decode("utf-8"))
-        except Exception as exc:
-            return {"format": STATE_FORMAT, "invalid": f"not a serialised state: {exc}"}
-        if not isinstance(state, dict):
-            return {"format": STATE_FORMAT, "invalid": "not a serialised state: not an object"}
-        return state
+    def _fmu_state_from_bytes(data: bytes) -> bytes:
+        """The bytes, checked when the state is set (hostile input is refused there)."""
+        return bytes(data) if len(data) <= MAX_STATE_BYTES else b""
 
 
 # ------------------------------------------------------------------------------------------
@@ -748,6 +773,15 @@ class NeuroController(Fmi2Slave):
 # ------------------------------------------------------------------------------------------
 
 _INPUTS = _controller.FLAT_INPUTS  # the value-reference order of the inputs
+#: The facade's phases in the saved-state format, and back (a failed initialisation is
+#: Phase.ERROR with its message).
+_SAVED_PHASE = {
+    "instantiated": Phase.INSTANTIATED,
+    "initialization": Phase.INITIALIZATION,
+    "step": Phase.STEP_COMPLETE,
+    "terminated": Phase.TERMINATED,
+}
+_RESTORED_PHASE = {phase: name for name, phase in _SAVED_PHASE.items()}
 
 
 _RETAINED_NAMESPACES: list[dict] = []
@@ -815,36 +849,3 @@ def _has_nonfinite(group: Any, flat: list, slices: dict, offset: int) -> bool:
     if group.name == "w2phi_condition":
         return math.isnan(flat[start - offset])
     return not all(map(math.isfinite, flat[start - offset : stop - offset]))
-
-
-def _check_state(state: Any, n: int, m: int, kinds: list[str]) -> str | None:
-    """Why ``state`` is not a snapshot of this FMU, or None when its structure is valid."""
-    if not isinstance(state, dict):
-        return "not an object"
-    if state.get("format") != STATE_FORMAT:
-        return "not a NeuroController FMU state"
-    if "invalid" in state:
-        return str(state["invalid"])
-    if state.get("version") != STATE_VERSION:
-        return f"unsupported version {state.get('version')!r}"
-    if state.get("n") != n or state.get("n_constraints") != m:
-        return f"built for n = {state.get('n')}, n_constraints = {state.get('n_constraints')}"
-    if state.get("phase") not in ("instantiated", "initialization", "step", "terminated"):
-        return f"unknown phase {state.get('phase')!r}"
-    if state.get("error") is not None and not isinstance(state.get("error"), str):
-        return "error must be a string or null"
-    if not isinstance(state.get("time"), int | float) or isinstance(state.get("time"), bool):
-        return "time must be a number"
-    values = state.get("values")
-    if not isinstance(values, list) or len(values) != len(kinds):
-        return f"values must be a list of {len(kinds)} entries"
-    types = {"real": (int, float), "integer": (int,), "boolean": (bool,)}
-    for i, (value, kind) in enumerate(zip(values, kinds, strict=True)):
-        if not isinstance(value, types[kind]) or (kind != "boolean" and isinstance(value, bool)):
-            return f"value {i} must be {kind}"
-    cs = state.get("controller_state")
-    if cs is not None and not isinstance(cs, dict):
-        return "controller_state must be an object or null"
-    if state["phase"] == "step" and state.get("error") is None and cs is None:
-        return "controller_state missing"
-    return None

@@ -38,6 +38,7 @@ __all__ = [
     "NativeBuildError",
     "build_native_controller_fmu",
     "compile_sources",
+    "state_identity",
 ]
 
 MODEL_IDENTIFIER = "NeuroControllerNative"
@@ -95,6 +96,7 @@ def variables_header(table: VariableTable, guid: str) -> str:
             "#include <stddef.h>",
             '#include "native_fmu.h"',
             f"#define NV_GUID {c_string(guid)}",
+            f"#define NV_STATE_IDENTITY {c_string(state_identity(table))}",
             f"#define NV_N {table.n}u",
             f"#define NV_M {table.n_constraints}u",
             f"#define NV_COUNT {len(table.variables)}u",
@@ -232,6 +234,17 @@ def _collect_sources(daqp: Path | None) -> tuple[dict[str, bytes], list[str], li
             files[f"daqp/src/{path.name}"] = path.read_bytes()
             c_files.append(f"daqp/src/{path.name}")
     return files, c_files, defines
+
+
+def state_identity(table: VariableTable) -> str:
+    """Who may restore a controller FMU's saved state: both controller FMUs of one interface
+    (names, types, causalities) and one core (whose state the blob carries) share it, so a state
+    saved by ``NeuroController.fmu`` restores into ``NeuroControllerNative.fmu`` and back."""
+    digest = hashlib.sha256()
+    digest.update(repr([(v.name, v.kind, v.causality) for v in table.variables]).encode())
+    for name in (*native_core.CORE_SOURCES, "neurofmu_core.h", "neurofmu_core_internal.h"):
+        digest.update((native_core.CSRC / name).read_bytes())
+    return f"neurofmu-controller-{digest.hexdigest()[:32]}"
 
 
 def _guid(table: VariableTable, files: dict[str, bytes]) -> str:

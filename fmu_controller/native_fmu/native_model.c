@@ -441,7 +441,7 @@ static int nc_restore(void *data, const void *proposal, double time, const doubl
 }
 
 const FmuModel FMU_MODEL = {
-    "NeuroControllerNative", NV_GUID, sizeof(ControllerData), NV_TABLE, NV_COUNT,
+    "NeuroControllerNative", NV_GUID, NV_STATE_IDENTITY, sizeof(ControllerData), NV_TABLE, NV_COUNT,
     nc_create, nc_destroy, nc_clear, NULL, nc_initialize, nc_step, NULL,
     nc_state_count, nc_get_state, NULL, nc_restore,
 };

@@ -14,7 +14,7 @@
  *
  * FMU state: a snapshot is its own serialisation. Layout (integers little-endian, doubles as
  * their IEEE-754 bits, little-endian):
- *   "NFMUSTAT"  u32 format version  u32 variable count  u64 FNV-1a hash of the GUID
+ *   "NFMUSTAT"  u32 format version  u32 variable count  u64 FNV-1a hash of the state identity
  *   u32 phase  u32 message length L  L bytes message  f64 time
  *   f64 × variable count (every value, in table order)
  *   u64 K  f64 × K (the model's own state)  u64 FNV-1a hash of every byte before it.
@@ -562,7 +562,7 @@ static void write_state(Instance *inst, Writer *w, const double *model_state, si
     for (int i = 0; i < 8; i++) put_u64(w, (unsigned char)STATE_MAGIC[i], 1);
     put_u64(w, STATE_VERSION, 4);
     put_u64(w, M->n_variables, 4);
-    put_u64(w, fnv1a((const unsigned char *)M->guid, strlen(M->guid)), 8);
+    put_u64(w, fnv1a((const unsigned char *)M->state_identity, strlen(M->state_identity)), 8);
     put_u64(w, (uint64_t)inst->phase, 4);
     put_u64(w, length, 4);
     for (size_t i = 0; i < length; i++) put_u64(w, (unsigned char)inst->message[i], 1);
@@ -643,8 +643,8 @@ static const char *decode(const unsigned char *bytes, size_t size, Decoded *d, v
     if (v != STATE_VERSION) return "unsupported format version (this FMU reads version 2)";
     if (!get_u64(&r, &count, 4) || !get_u64(&r, &guid, 8)) return "truncated";
     if (count != M->n_variables) return "saved by an FMU with other variables";
-    if (guid != fnv1a((const unsigned char *)M->guid, strlen(M->guid)))
-        return "saved by another FMU or another build of it (GUID differs)";
+    if (guid != fnv1a((const unsigned char *)M->state_identity, strlen(M->state_identity)))
+        return "saved by another FMU or another build of it (state identity differs)";
     if (!get_u64(&r, &v, 4)) return "truncated";
     if (v != PHASE_INSTANTIATED && v != PHASE_INITIALIZATION && v != PHASE_STEP_COMPLETE &&
         v != PHASE_TERMINATED && v != PHASE_ERROR)

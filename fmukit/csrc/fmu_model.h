@@ -53,6 +53,9 @@ typedef struct {
 typedef struct {
     const char *name; /* the model identifier, used in messages */
     const char *guid;
+    /* who may restore a saved state: the GUID, or a name that FMUs of one interface and one
+     * model share (both controller FMUs: a state of one restores into the other) */
+    const char *state_identity;
     size_t data_size;
     const FmuVariable *variables; /* sorted by value reference */
     size_t n_variables;

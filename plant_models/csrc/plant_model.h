@@ -66,7 +66,7 @@ int plant_restore(void *data, const void *proposal, double time, const double *s
 
 /* FMU_MODEL of a plant: its identifier, GUID, data size (with the cache) and variable table */
 #define PLANT_FMU_MODEL(name, guid, data_size, variables, n_variables)                           \
-    {(name),           (guid),         (data_size),          (variables),                         \
+    {(name),           (guid),         (guid),               (data_size),         (variables),    \
      (n_variables),    NULL,           NULL,                 NULL,                                \
      plant_preview,    plant_initialize, plant_step,         plant_inputs_changed,                \
      plant_state_count, plant_get_state, plant_check_state, plant_restore}

@@ -18,6 +18,8 @@ import pytest
 from controller_fmu_harness import Controller, RobotLoop, Unpacked, controller, open_loop_inputs
 from fmpy.validation import validate_fmu
 
+from fmukit.state import decode_state, encode_state
+
 N = 2
 IDX = range(1, N + 1)
 
@@ -356,7 +358,7 @@ def test_serialized_state_restores_in_a_new_instance(unpacked: Unpacked):
         c.slave.freeFMUstate(state)
         plant_state, t_saved = loop.state.copy(), loop.t
         first = loop.run_until(8.0, record(c))
-    json.loads(blob.decode("utf-8"))  # JSON, not pickle
+    assert bytes(blob[:8]) == b"NFMUSTAT"  # the portable binary format of every FMU, not pickle
     with controller(unpacked, name="fresh", logging=False) as fresh:
         fresh.slave.setupExperiment(startTime=0.0)
         fresh.slave.enterInitializationMode()
@@ -381,6 +383,7 @@ HOSTILE = [
     b'{"format": "neurofmu-controller-state", "version": 99, "n": 2}',
     b"[" * 100000,
     b'{"format": "neurofmu-controller-state", "version": "%s%s%n"}',  # printf in the message
+    b"NFMUSTAT" + bytes(100),  # our magic, then nothing that checks out
 ]
 
 
@@ -399,26 +402,68 @@ def test_hostile_state_bytes_are_rejected_without_a_crash(unpacked: Unpacked, bl
     assert len(reference) == 3
 
 
+def _state_identity(unpacked: Unpacked) -> str:
+    info = Path(unpacked.directory) / "resources" / "neurofmu_controller_build.json"
+    return json.loads(info.read_text())["state_identity"]
+
+
 def test_tampered_state_values_are_rejected(unpacked: Unpacked):
-    """A real snapshot with a NaN weight or the wrong dimension is refused, atomically."""
+    """A real snapshot, re-encoded with a valid checksum but a NaN weight, another identity or
+    a value too few, is refused, atomically; re-encoded unchanged it is accepted."""
+    identity = _state_identity(unpacked)
     with controller(unpacked) as c:
         c.initialize({"mode": 0}, open_loop_inputs(0.0))
         run_steps(c, open_loop_inputs, 3)
         state = c.slave.getFMUstate()
-        data = json.loads(c.slave.serializeFMUstate(state).decode())
+        blob = bytes(c.slave.serializeFMUstate(state))
         c.slave.freeFMUstate(state)
         before = c.outputs()
-        nan_weight = json.loads(json.dumps(data))
-        nan_weight["controller_state"]["identifier"]["w1"][0][0] = math.nan
-        other_n = dict(data, n=3)
-        short = dict(data, values=data["values"][:-1])
-        for bad in (nan_weight, other_n, short):
-            blob = json.dumps(bad).encode()
-            restored = c.slave.deSerializeFMUstate(blob)
+        saved = decode_state(blob, identity, len(unpacked.vr))
+        fields = (saved.phase, saved.message, saved.time)
+        values, model = list(saved.values), list(saved.model_state)
+        nan_weight = [*model[:2], math.nan, *model[3:]]  # W1[1,1], after x̂ (n = 2)
+        bad = [
+            encode_state(identity, *fields, values, nan_weight),
+            encode_state("another FMU", *fields, values, model),
+            encode_state(identity, *fields, values[:-1], model),
+        ]
+        for forged in bad:
+            restored = c.slave.deSerializeFMUstate(forged)
             assert c.status(c.slave.setFMUstate, restored) == ERROR
             c.slave.freeFMUstate(restored)
             assert c.outputs() == before
         assert len([e for e in c.errors() if "state unchanged" in e]) == 3
+        restored = c.slave.deSerializeFMUstate(encode_state(identity, *fields, values, model))
+        assert c.status(c.slave.setFMUstate, restored) == 0
+        c.slave.freeFMUstate(restored)
+
+
+@pytest.mark.parametrize("direction", ["pythonfmu to native", "native to pythonfmu"])
+def test_a_state_of_one_controller_fmu_restores_into_the_other(
+    unpacked: Unpacked, unpacked_native: Unpacked, direction: str
+):
+    """Both controller FMUs write one format with one identity: a snapshot of one, restored
+    into the other, continues bit-identically, and both then save the same bytes."""
+    source, target = (unpacked, unpacked_native)
+    if direction == "native to pythonfmu":
+        source, target = target, source
+    with controller(source, logging=False) as a, controller(target, name="b", logging=False) as b:
+        for c in (a, b):
+            assert c.initialize({"mode": 0}, open_loop_inputs(0.0)) == 0
+        run_steps(a, open_loop_inputs, 30)
+        run_steps(b, open_loop_inputs, 7)  # elsewhere, to be overwritten
+        state = a.slave.getFMUstate()
+        blob = bytes(a.slave.serializeFMUstate(state))
+        a.slave.freeFMUstate(state)
+        restored = b.slave.deSerializeFMUstate(blob)
+        assert b.status(b.slave.setFMUstate, restored) == 0, b.errors()
+        b.slave.freeFMUstate(restored)
+        b.time = a.time
+        assert b.outputs() == a.outputs()
+        assert run_steps(b, open_loop_inputs, 20) == run_steps(a, open_loop_inputs, 20)
+        saved = [c.slave.getFMUstate() for c in (a, b)]
+        blobs = [bytes(c.slave.serializeFMUstate(s)) for c, s in zip((a, b), saved, strict=True)]
+        assert blobs[0] == blobs[1]
 
 
 def test_reset_returns_to_the_initial_state(unpacked: Unpacked):
