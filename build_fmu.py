@@ -3,11 +3,12 @@
 Usage::
 
     python build_fmu.py                      # NeuroController.fmu, NeuroControllerNative.fmu
-                                             # (n = 2) and TwoLinkRobot.fmu
+                                             # (n = 2), TwoLinkRobot.fmu, ReferenceTrajectory.fmu
     python build_fmu.py --n 3 --only controller --dist out/
     python build_fmu.py --only native        # NeuroControllerNative.fmu alone (no Python in it)
     python build_fmu.py --n-constraints 4   # controller with QP constraint rows a0[k,j], b0[k] (77)
-    python build_fmu.py --plant plant_models/robots/ur5.urdf   # dist/ur5.fmu, ur5_baseline.fmu
+    python build_fmu.py --plant plant_models/robots/ur5.urdf   # dist/ur5.fmu, ur5_baseline.fmu,
+                                                              # ur5_reference.fmu (n = 6)
 
 The build is idempotent: re-running overwrites the FMUs with identical content. Any problem
 reported by ``fmpy.validation.validate_fmu`` fails the build with a non-zero exit code.
@@ -20,7 +21,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-TARGETS = ("controller", "native", "plant")
+TARGETS = ("controller", "native", "plant", "reference")
 PRESETS = ("paper", "velocity")  # fmu_controller.variables.PRESETS (not imported: no numpy here)
 COMPENSATORS = ("pd", "exact", "approximate", "sliding", "local_optimal", "none")
 
@@ -55,8 +56,9 @@ def build(
         Output folder, created if missing.
     n : int
         Dimension of the neural state of the controller FMUs (structural).
-    only : sequence of {"controller", "native", "plant"}
-        Which FMUs to build: the pythonfmu controller, the native (C) controller, the plant.
+    only : sequence of {"controller", "native", "plant", "reference"}
+        Which FMUs to build: the pythonfmu controller, the native (C) controller, the plant,
+        the reference-trajectory FMU (the reference and excitation signals, n joints).
     n_constraints : int, optional
         Rows of the controller's QP constraint ``A0 (U1 + U) <= B0`` of (77) (structural);
         default: none, the paper's unconstrained configuration.
@@ -67,8 +69,9 @@ def build(
     compensator : str, optional
         The velocity preset's compensator (default: local optimal).
     plants : sequence of Path
-        URDF files: a serial-arm plant FMU ``<robot>.fmu`` each (n fixed by the URDF), and
-        ``<robot>_baseline.fmu``, its model-based reference controllers (nominal model).
+        URDF files: a serial-arm plant FMU ``<robot>.fmu`` each (n fixed by the URDF),
+        ``<robot>_baseline.fmu``, its model-based reference controllers (nominal model), and
+        ``<robot>_reference.fmu``, the reference-trajectory FMU for its n joints.
 
     Returns
     -------
@@ -85,8 +88,12 @@ def build(
         from plant_models.build import build_plant_fmu
 
         built.append(build_plant_fmu(dist))
+    if "reference" in only:
+        from plant_models.build import build_reference_fmu
+
+        built.append(build_reference_fmu(dist, n=n))
     if plants:
-        from plant_models.build import build_arm_fmu, build_baseline_fmu
+        from plant_models.build import build_arm_fmu, build_arm_reference_fmu, build_baseline_fmu
         from plant_models.urdf import UrdfError
 
         for urdf in plants:
@@ -94,6 +101,7 @@ def build(
                 built += [build_arm_fmu(urdf, dist), build_baseline_fmu(urdf, dist)]
             except UrdfError as error:
                 raise ValueError(f"--plant {urdf}: {error}") from error
+            built.append(build_arm_reference_fmu(urdf, dist))
     if "controller" in only:
         from fmu_controller.build import build_controller_fmu
 
@@ -135,9 +143,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         action="append",
         default=[],
         metavar="URDF",
-        help="build a serial-arm plant FMU <robot>.fmu and its model-based baselines "
-        "<robot>_baseline.fmu from this URDF (repeatable); alone, only these are built (add "
-        "--only to build others too)",
+        help="build a serial-arm plant FMU <robot>.fmu, its model-based baselines "
+        "<robot>_baseline.fmu and its reference trajectory <robot>_reference.fmu from this URDF "
+        "(repeatable); alone, only these are built (add --only to build others too)",
     )
     parser.add_argument(
         "--preset",

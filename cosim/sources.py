@@ -14,6 +14,11 @@ any FMU output. The sources of the paper's Section 4 are:
   moving about its centre, started from rest), with exact derivatives.
 - :class:`Sine` -- the identification input τ1 = 7 sin t, τ2 = 0 of Section 4.
 - :class:`Constant` -- constant values.
+
+The reference-trajectory FMU (``ReferenceTrajectory.fmu``, built by ``build_fmu.py``) computes
+the first three with the same expressions, bit for bit: :meth:`Source.fmu_parameters` gives the
+FMU parameters that reproduce a source, so a scenario can use either (the FMU makes the whole
+experiment an FMI system that runs in any tool).
 """
 
 from __future__ import annotations
@@ -43,6 +48,16 @@ class Source:
     def values(self, t: float) -> tuple[float, ...]:
         """Output values at time ``t``, in the order of :attr:`names`."""
         raise NotImplementedError
+
+    def fmu_parameters(self) -> dict[str, Any]:
+        """The parameters of the reference-trajectory FMU that reproduce this source.
+
+        Raises
+        ------
+        ScenarioError
+            For a source the FMU does not provide.
+        """
+        raise ScenarioError("type", f"the reference-trajectory FMU has no {self.kind} source")
 
     def settings(self) -> dict[str, Any]:
         """JSON-safe settings (the scenario keys) for the result metadata."""
@@ -167,6 +182,10 @@ class Reference(Source):
         v, dv, ddv = square_wave(t, self.amplitude, self.period, self.transition, self.offset)
         return (self.theta1, v, 0.0, dv, 0.0, ddv)
 
+    def fmu_parameters(self) -> dict[str, Any]:
+        names = ("theta1", "amplitude", "period", "transition", "offset")
+        return {"shape": 0} | {name: float(getattr(self, name)) for name in names}
+
 
 @dataclass(frozen=True)
 class JointTrajectory(Source):
@@ -221,6 +240,12 @@ class JointTrajectory(Source):
             ddtheta.append(dds * wave + 2.0 * ds * dwave - s * w * w * wave)
         return (*theta, *dtheta, *ddtheta)
 
+    def fmu_parameters(self) -> dict[str, Any]:
+        names = ("centre", "amplitude", "omega", "phase")
+        return {"shape": 1, "joint_ramp": float(self.ramp)} | {
+            f"joint_{name}": list(getattr(self, name)) for name in names
+        }
+
 
 @dataclass(frozen=True)
 class Sine(Source):
@@ -254,6 +279,10 @@ class Sine(Source):
             a * sin(w * t + p) + c
             for a, w, p, c in zip(self.amplitude, self.omega, self.phase, self.offset, strict=True)  # type: ignore[arg-type]
         )
+
+    def fmu_parameters(self) -> dict[str, Any]:
+        names = ("amplitude", "omega", "phase", "offset")
+        return {f"sine_{name}": list(getattr(self, name)) for name in names}
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ from fmukit.archive import platform_folder, write_fmu_zip
 from fmukit.compiler import CFLAGS, CompilerError, run_compiler
 from fmukit.text import c_double, xml_double
 from plant_models.arm_variables import arm_variables, baseline_variables
+from plant_models.reference_variables import reference_variables
 from plant_models.urdf import SerialChain, read_urdf
 from plant_models.variables import UNITS, VARIABLES, Variable, base_name
 
@@ -32,7 +33,11 @@ from plant_models.variables import UNITS, VARIABLES, Variable, base_name
 COMMON_SOURCES = ("plant_model.c", "plant_model.h", *PLUMBING_SOURCES, *FMI_HEADERS)
 _CSRC = Path(__file__).resolve().parent / "csrc"
 #: Units beyond the two-link robot's (SI base-unit exponents).
-_EXTRA_UNITS = {"kg.m2": {"kg": 1, "m": 2}, "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1}}
+_EXTRA_UNITS = {
+    "kg.m2": {"kg": 1, "m": 2},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+    "1/s": {"s": -1},
+}
 _RULE_ENUM = {
     "any": "FMU_RULE_ANY",
     "positive": "FMU_RULE_POSITIVE",
@@ -346,6 +351,47 @@ def build_arm_fmu(urdf: Path, dist: Path) -> Path:
 def build_baseline_fmu(urdf: Path, dist: Path) -> Path:
     """Build ``dist/<robot>_baseline.fmu``, the arm's model-based reference controllers."""
     return build_fmu(baseline_spec(read_urdf(urdf)), dist)
+
+
+#: The model identifier of the reference-trajectory FMU (``dist/ReferenceTrajectory.fmu``).
+REFERENCE_IDENTIFIER = "ReferenceTrajectory"
+
+
+def reference_spec(n: int, identifier: str = REFERENCE_IDENTIFIER) -> PlantSpec:
+    """The reference-trajectory FMU for ``n`` joints (``reference_fmu.c``)."""
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 32:
+        raise ValueError(f"n: must be an integer in [1, 32], got {n!r}")
+    return PlantSpec(
+        identifier=identifier,
+        description=f"Reference and excitation signals for {n} joints: the paper's reference "
+        "(36) (theta1 constant, a smoothed square wave) or a joint trajectory, with exact first "
+        "and second derivatives, and the identification excitation (sine)",
+        variables=reference_variables(n),
+        model_sources=("reference_fmu.c", "reference_fmu.h"),
+        prefix="RF",
+        header_name="reference_variables.h",
+        generated={"reference_size.h": f"/* Generated: the joints. */\n#define RF_N {n}\n"},
+        step_size=1e-3,
+    )
+
+
+def build_reference_fmu(dist: Path, n: int = 2, identifier: str = REFERENCE_IDENTIFIER) -> Path:
+    """Build ``dist/<identifier>.fmu``, the reference and excitation signals for ``n`` joints.
+
+    Raises
+    ------
+    ValueError
+        For ``n`` outside [1, 32].
+    PlantBuildError
+        If compilation fails.
+    """
+    return build_fmu(reference_spec(n, identifier), dist)
+
+
+def build_arm_reference_fmu(urdf: Path, dist: Path) -> Path:
+    """Build ``dist/<robot>_reference.fmu``, the reference-trajectory FMU for the arm's n."""
+    chain = read_urdf(urdf)
+    return build_reference_fmu(dist, n=chain.n, identifier=_identifier(chain.name) + "_reference")
 
 
 def _identifier(name: str) -> str:

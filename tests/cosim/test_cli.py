@@ -375,10 +375,10 @@ def test_the_readme_command_runs_the_controller_against_another_plant_fmu(
     assert meta["components"]["plant"]["path"] == str(other)
 
 
-def test_the_top_level_help_says_build_makes_all_three_fmus():
+def test_the_top_level_help_says_build_makes_all_four_fmus():
     help_text = build_parser().format_help()
     line = next(x for x in help_text.splitlines() if x.strip().startswith("neurofmu build "))
-    assert "three FMUs" in line
+    assert "four FMUs" in line
 
 
 @pytest.mark.timeout(120)
