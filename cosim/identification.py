@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from fmu_controller.activations import ActivationParameters, phi
-from plant_models.dynamics import mass_matrix
+from plant_models.dynamics import gravity_torque, mass_matrix
 from plant_models.parameters import RobotParameters
 
 from .metrics import columns
@@ -88,3 +88,11 @@ def inverse_inertia_range(plant: Mapping[str, Any], after: bool) -> tuple[float,
         for q2 in np.linspace(-np.pi, np.pi, 73)
     ]
     return float(np.min(values)), float(np.max(values))
+
+
+def gravity_load(plant: Mapping[str, Any], theta: tuple[float, float]) -> float:
+    """max_i |G_i(θ)| of the nominal robot (the links before the change) at ``theta``, N·m:
+    the torque a controller must hold at θ to keep the arm there."""
+    robot = RobotParameters()
+    m, length = _pair(plant, "m", robot.m), _pair(plant, "l", robot.l)
+    return float(np.max(np.abs(gravity_torque(theta, m, length, float(plant.get("g", robot.g))))))

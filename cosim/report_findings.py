@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .ablation import COMPENSATORS, AblationRow, on_frozen_ratio, rms_norm
-from .identification import input_gain_error, inverse_inertia_range
+from .identification import gravity_load, input_gain_error, inverse_inertia_range
 from .learning_map import COMPENSATORS as LM_COMPENSATORS
 from .learning_map import CONDITIONS, TABLE, ratio_cells, read_learning_map
 from .metrics import columns
@@ -267,7 +267,25 @@ def _outcome(row: AblationRow) -> str:
         text += f"; Kp = {matrix(mp['kp'])}, Kd = {matrix(mp['kd'])} ({kind})"
         if meta.get("diverged"):
             text += ": no stabilising PD with these gains"
+        text += _gravity_note(meta, row.max_torque)
     return text
+
+
+def _gravity_note(meta: Mapping[str, Any], max_torque: float) -> str:
+    """Says so when a run's largest torque is below the gravity load at every θ* it tracks."""
+    reference = meta.get("sources", {}).get("reference", {})
+    if "theta1" not in reference or not math.isfinite(max_torque):
+        return ""
+    theta1, offset = float(reference["theta1"]), float(reference.get("offset", 0.0))
+    amplitude = float(reference.get("amplitude", 0.0))
+    plant = meta.get("components", {}).get("plant", {}).get("parameters", {})
+    need = min(gravity_load(plant, (theta1, offset + s * amplitude)) for s in (1.0, -1.0))
+    if max_torque >= need:
+        return ""
+    return (
+        f"; its largest torque, {fmt(max_torque)} N·m, is below the {fmt(need)} N·m that "
+        "gravity needs at θ* (nominal arm): it cannot hold the arm at the reference"
+    )
 
 
 # ------------------------------------------------------------------------ learning map

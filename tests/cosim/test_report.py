@@ -265,3 +265,28 @@ def test_the_headline_is_three_verdicts_and_a_table_with_ratios_labelled_as_rati
         "learning on, frozen, gain-matched PD: h = 1 ms, |τ| ≤ 50 N·m; "
         "PD 10/5: h = 5 ms, no torque limit."
     )
+
+
+def test_a_gain_matched_pd_too_weak_to_hold_the_arm_says_so_next_to_its_number():
+    """(43)'s matched PD (Kp ≈ 0.44) peaks at 2.9 N·m; gravity at θ* = (3, ±1) rad needs more
+    than 9 N·m on joint 1 of the nominal arm: (0.5·m1 + m2)·l1·g·|cos 3| alone is 8.1 N·m."""
+    from cosim.report_findings import ablation_section
+
+    reference = {"reference": {"type": "reference", "theta1": 3.0, "amplitude": 1.0}}
+    gains = {"kp": [[0.44, 0.0], [0.0, 0.44]], "kd": [[0.1, 0.0], [0.0, 0.1]]}
+    runs = {}
+    for letter, name, torque in (("A", "pd_matched_velocity", 2.9), ("C", "pd_matched_c", 50.0)):
+        runs[name] = _run({"compensator": letter, "variant": "gain-matched PD"}, 4.5,
+                          sources=reference, matched_pd=gains)  # fmt: skip
+        runs[name]["metrics"]["max_abs_torque"] = torque
+    outcome = {
+        line.split(" | ")[0]: line.split(" | ")[-1]
+        for line in ablation_section(ablation_rows(runs))
+        if "| gain-matched PD |" in line
+    }
+    weak = outcome["| A: exact (43)"]
+    assert "its largest torque, 2.9 N·m, is below the " in weak
+    need = float(weak.split("is below the ", 1)[1].split(" N·m", 1)[0])
+    assert 8.1 < need < 12.0
+    assert weak.endswith("it cannot hold the arm at the reference |")
+    assert "cannot hold" not in outcome["| C: sliding mode (61)"]  # 50 N·m can
