@@ -407,7 +407,7 @@ def _estimated_steps(scenario: object) -> float:
 
 EXAMPLES = """\
 examples:
-  neurofmu build                                  # four FMUs into dist/ (2 controllers, ...)
+  neurofmu build                                  # four FMUs: 2 controllers, robot, reference
   neurofmu list                                   # the scenarios of Section 4
   neurofmu run pd_b --stop-time 100               # results/pd_b.csv + .json
   neurofmu run velocity_d --set plant.D=2         # override a parameter (D acts from 480 s)
