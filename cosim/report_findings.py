@@ -245,11 +245,11 @@ def ablation_section(rows: list[AblationRow]) -> list[str]:
         "ratio on / frozen (a ratio, not rad) < 1: learning improves the tracking after the "
         "change; ≈ 1: it adds nothing. The gain-matched PD's gains are Kp = −∂τ/∂θ, "
         "Kd = −∂τ/∂θ̇ of the controller at θ = θ*, θ̇ = 0 with W = W⁰ (`docs/cosim.md`, "
-        "effective linear gains); it has the neurocontroller's 50 N·m torque limit, PD 10/5 "
-        "has none. For (43) and (47) the law is incremental (τ_k = τ_{k−1} + [W2φ]⁻¹(…), "
-        "feeding back the measured or differenced θ̈): its one-sample linearisation is what "
-        "such a PD can copy, and no constant-gain PD reproduces the acceleration feedback — "
-        "that PD is the comparison asked for, not an equivalent.",
+        f"effective linear gains). Steps and torque limits: {_conditions(rows)}. For (43) and "
+        "(47) the law is incremental (τ_k = τ_{k−1} + [W2φ]⁻¹(…), feeding back the measured or "
+        "differenced θ̈): its one-sample linearisation is what such a PD can copy, and no "
+        "constant-gain PD reproduces the acceleration feedback — that PD is the comparison "
+        "asked for, not an equivalent.",
         "",
     ]
     return out

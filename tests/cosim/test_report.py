@@ -219,11 +219,10 @@ def _run(report: dict, after: float, *, step: float = 0.001, limit: float = 50.0
     }
 
 
-def test_the_headline_is_three_verdicts_and_a_table_with_ratios_labelled_as_ratios():
-    from cosim.report_findings import headline
-
+def _velocity_runs() -> dict:
+    """A position-level run that diverged, and A and C at velocity level with PD 10/5."""
     velocity = {"baseline": "pd_velocity"}
-    runs = {
+    return {
         "neuro_b": _run(
             {"baseline": "pd_b", "figure": "2"}, math.nan, diverged=True, diverged_at=0.26
         ),
@@ -235,6 +234,12 @@ def test_the_headline_is_three_verdicts_and_a_table_with_ratios_labelled_as_rati
         "velocity_c_frozen": _run({**velocity, "compensator": "C", "variant": "frozen"}, 1.0),
         "pd_velocity": _run({"variant": "PD 10/5"}, 2.56, step=0.005, limit=math.inf),
     }
+
+
+def test_the_headline_is_three_verdicts_and_a_table_with_ratios_labelled_as_ratios():
+    from cosim.report_findings import headline
+
+    runs = _velocity_runs()
     lines = headline(runs, ablation_rows(runs), {})
     assert lines[:2] == ["## Headline", ""]
     verdicts = [line for line in lines if line.startswith("- ")]
@@ -290,3 +295,13 @@ def test_a_gain_matched_pd_too_weak_to_hold_the_arm_says_so_next_to_its_number()
     assert 8.1 < need < 12.0
     assert weak.endswith("it cannot hold the arm at the reference |")
     assert "cannot hold" not in outcome["| C: sliding mode (61)"]  # 50 N·m can
+
+
+def test_the_ablation_states_the_steps_and_torque_limits_where_they_differ():
+    from cosim.report_findings import ablation_section
+
+    text = "\n".join(ablation_section(ablation_rows(_velocity_runs())))
+    assert (
+        "Steps and torque limits: learning on, frozen, gain-matched PD: h = 1 ms, |τ| ≤ 50 N·m; "
+        "PD 10/5: h = 5 ms, no torque limit." in text
+    )
