@@ -73,15 +73,14 @@ def _ours(scenario, stop_time: float) -> tuple[float, dict[str, float]]:
 def _fmpy_ssp(scenario, stop_time: float, folder: Path) -> float:
     from fmpy.ssp.simulation import simulate_ssp
 
-    from cosim.ssp import export_ssp, read_parameter_set, ssp_inputs
+    from cosim.ssp import export_scenario, read_parameter_set
 
     h = scenario.simulation.step_size
-    ssp = export_ssp(scenario.system, folder / "bench.ssp", stop_time=stop_time, step_size=h)
-    params, inputs = read_parameter_set(ssp), ssp_inputs(scenario.system)
+    dist = Path(scenario.system.component("plant").fmu).parent  # with ReferenceTrajectory.fmu
+    ssp = export_scenario(scenario, folder / "bench.ssp", dist)
+    params = read_parameter_set(ssp)
     started = time.perf_counter()
-    result = simulate_ssp(
-        str(ssp), stop_time=stop_time, step_size=h, parameter_set=params, input=inputs
-    )
+    result = simulate_ssp(str(ssp), stop_time=stop_time, step_size=h, parameter_set=params)
     wall = time.perf_counter() - started
     return 1e6 * wall / len(result)
 

@@ -153,18 +153,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for note in scenario.notes:
         print(f"neurofmu: note: {note}", file=sys.stderr)
     if args.ssp is not None:
-        from .ssp import export_ssp
+        from .ssp import export_scenario
 
-        sim = scenario.simulation
-        export_ssp(
-            scenario.system,
-            args.ssp,
-            name=scenario.name,
-            start_time=sim.start_time,
-            stop_time=sim.stop_time,
-            step_size=sim.step_size,
-        )
-        print(f"wrote {args.ssp} (fmpy: simulate_ssp, see docs/cosim.md)")
+        export_scenario(scenario, args.ssp, args.dist)
+        print(f"wrote {args.ssp} (a self-contained SSP 1.0: docs/cosim.md, 'SSP export')")
     where = scenario.path.name if scenario.path else scenario.name
     sim = scenario.simulation
     try:
@@ -194,6 +186,18 @@ def _interrupted_message(record: Any) -> str:
     at = record.outcome.diverged_at
     when = f" at t = {at} s" if at is not None else ""
     return f"interrupted{when}; partial results in {record.csv} and {record.json.name}{kept}"
+
+
+def _cmd_ssp(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario
+    from .ssp import export_scenario
+
+    scenario = load_scenario(
+        args.scenario, args.set or (), stop_time=args.stop_time, dist=args.dist
+    )
+    export_scenario(scenario, args.output, args.dist)
+    print(f"wrote {args.output} (a self-contained SSP 1.0: docs/cosim.md, 'SSP export')")
+    return 0
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -556,6 +560,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--ssp", type=Path, help="also export the system as an SSP 1.0 archive (default: none)"
     )
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser(
+        "ssp", help="write a scenario as a self-contained SSP 1.0 archive (every FMU inside)"
+    )
+    p.add_argument("scenario", help="scenario name (neurofmu list) or TOML file")
+    p.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override (repeatable)")
+    p.add_argument("--stop-time", type=positive_float, default=None, help="override, s")
+    dist_option(p)
+    p.set_defaults(func=_cmd_ssp)
 
     p = sub.add_parser("plot", help="figures of a result CSV")
     p.add_argument("result", help="results/<name>.csv")

@@ -90,18 +90,14 @@ def test_too_long_a_step_makes_the_sampled_pd_diverge_and_is_detected(plant_fmu,
 def test_ssp_cross_check_with_the_robot_and_the_controller(plant_fmu, controller_fmu, tmp_path):
     from fmpy.ssp.simulation import simulate_ssp
 
-    from cosim.ssp import export_ssp, read_parameter_set, ssp_inputs
+    from cosim.ssp import export_ssp, read_parameter_set, sources_as_fmus
+    from plant_models.build import build_reference_fmu
 
     scenario = _pd(plant_fmu, controller_fmu, "sources.reference.period=4.0", stop=2.0)
-    system, h = scenario.system, scenario.simulation.step_size
+    build_reference_fmu(tmp_path)
+    system, h = sources_as_fmus(scenario.system, tmp_path), scenario.simulation.step_size
     ssp = export_ssp(system, tmp_path / "pd.ssp", stop_time=2.0, step_size=h)
-    ref = simulate_ssp(
-        str(ssp),
-        stop_time=2.0,
-        step_size=h,
-        parameter_set=read_parameter_set(ssp),
-        input=ssp_inputs(system),
-    )
+    ref = simulate_ssp(str(ssp), stop_time=2.0, step_size=h, parameter_set=read_parameter_set(ssp))
     ours = run_system(system, 2.0, h, algorithm="jacobi", ssp_compatible=True).result
     n = min(len(ref), len(ours) - 1)
     assert n >= 399

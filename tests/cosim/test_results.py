@@ -124,18 +124,17 @@ def test_ssp_export_is_run_identically_by_fmpy(tmp_path, lag_loop):
     from fmpy.ssp.simulation import simulate_ssp
 
     from cosim.sources import Sine
-    from cosim.ssp import export_ssp, read_parameter_set, ssp_inputs
+    from cosim.ssp import export_ssp, read_parameter_set, sources_as_fmus
     from cosim.system import System
+    from plant_models.build import build_reference_fmu
 
     base = lag_loop()
+    build_reference_fmu(tmp_path, n=1)  # the sine, as the FMU the SSP carries
     system = System(base.components, base.connections, {"ref": Sine((1.0,), 0.7)})
+    system = sources_as_fmus(system, tmp_path)
     ssp = export_ssp(system, tmp_path / "loop.ssp", stop_time=5.0, step_size=0.01)
     ref = simulate_ssp(
-        str(ssp),
-        stop_time=5.0,
-        step_size=0.01,
-        parameter_set=read_parameter_set(ssp),
-        input=ssp_inputs(system),
+        str(ssp), stop_time=5.0, step_size=0.01, parameter_set=read_parameter_set(ssp)
     )
     ours = run_system(system, 5.0, 0.01, algorithm="jacobi", ssp_compatible=True).result
     # fmpy's row at t holds the values after the step [t, t + h]: ours at t + h
