@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .ablation import COMPENSATORS, AblationRow, on_frozen_ratio, rms_norm
+from .ablation import COMPENSATORS, VARIANTS, AblationRow, on_frozen_ratio, rms_norm
 from .identification import gravity_load, input_gain_error, inverse_inertia_range
 from .learning_map import COMPENSATORS as LM_COMPENSATORS
 from .learning_map import CONDITIONS, TABLE, ratio_cells, read_learning_map
@@ -175,16 +175,30 @@ def _cell(row: AblationRow | None, value: float) -> str:
 
 
 def _conditions(rows: list[AblationRow]) -> str:
-    """The step and torque limit of each variant, where they differ (a fair comparison says so)."""
-    seen: dict[str, set[str]] = {}
+    """The step and torque limit of each variant, where they differ (a fair comparison says so).
+
+    A variant whose runs differ among themselves is named with its compensators in each group
+    ("gain-matched PD (A, B): h = 5 ms ...").
+    """
+    seen: dict[str, dict[str, set[str]]] = {}
     for row in rows:
         if row.meta:
-            seen.setdefault(_setting(row.meta), set()).add(row.variant)
+            seen.setdefault(_setting(row.meta), {}).setdefault(row.variant, set()).add(
+                row.compensator
+            )
     if len(seen) <= 1:
         return f"every run {next(iter(seen))}" if seen else ""
-    order = {v: i for i, v in enumerate(("learning on", "frozen", "gain-matched PD", "PD 10/5"))}
-    groups = sorted(seen.items(), key=lambda kv: min(order.get(v, 9) for v in kv[1]))
-    return "; ".join(f"{', '.join(sorted(vs, key=order.get))}: {text}" for text, vs in groups)
+    split = {v for v in VARIANTS if sum(v in group for group in seen.values()) > 1}
+
+    def named(variant: str, compensators: set[str]) -> str:
+        return f"{variant} ({', '.join(sorted(compensators))})" if variant in split else variant
+
+    order = {v: i for i, v in enumerate(VARIANTS)}
+    groups = sorted(seen.items(), key=lambda kv: min(order[v] for v in kv[1]))
+    return "; ".join(
+        ", ".join(named(v, group[v]) for v in sorted(group, key=order.__getitem__)) + f": {text}"
+        for text, group in groups
+    )
 
 
 def _setting(meta: Mapping[str, Any]) -> str:

@@ -305,3 +305,17 @@ def test_the_ablation_states_the_steps_and_torque_limits_where_they_differ():
         "Steps and torque limits: learning on, frozen, gain-matched PD: h = 1 ms, |τ| ≤ 50 N·m; "
         "PD 10/5: h = 5 ms, no torque limit." in text
     )
+
+
+def test_a_variant_whose_runs_differ_is_named_with_its_compensators_in_each_group():
+    from cosim.report_findings import ablation_section
+
+    runs = _velocity_runs()
+    runs["pd_matched_velocity"]["simulation"]["step_size"] = 0.005  # A's at 5 ms
+    runs["pd_matched_c"] = _run({"compensator": "C", "variant": "gain-matched PD"}, 0.9)
+    text = "\n".join(ablation_section(ablation_rows(runs)))
+    assert (
+        "Steps and torque limits: learning on, frozen, gain-matched PD (C): h = 1 ms, "
+        "|τ| ≤ 50 N·m; gain-matched PD (A): h = 5 ms, |τ| ≤ 50 N·m; PD 10/5: h = 5 ms, no "
+        "torque limit." in text
+    )
