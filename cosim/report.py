@@ -157,7 +157,7 @@ def write_report(
         *_runs_list(runs),
     ]
     intro = _introduction(results, runs, sections)
-    lines = [f"# {title}", "", *headline(runs, rows, cells), "", intro]
+    lines = [f"# {title}", "", *headline(runs, rows, cells), intro]
     (figures / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True))
     index = out / "index.md"
     index.write_text("\n".join([*lines, "", *sections]))
