@@ -189,16 +189,32 @@ static int category_enabled(const Shim *s, fmi2String category) {
 /* The FMI message is a printf format: pass the text itself with '%' doubled, so that hosts
  * that format it (C) and hosts that cannot see variadic arguments (ctypes, e.g. fmpy) both show
  * it. */
+/* The category of a message that came without one (pythonfmu reports an escaped Python
+ * exception with a NULL category): a host may build a string from it, so it never gets NULL. */
+static fmi2String category_for(fmi2Status status) {
+    return status >= fmi2Fatal   ? "logStatusFatal"
+           : status >= fmi2Error ? "logStatusError"
+           : status == fmi2Warning ? "logStatusWarning"
+                                   : "logEvents";
+}
+
+/* The host receives the text as its printf format: like the C FMUs' plumbing, each '%'
+ * becomes the look-alike U+FF05 (hosts written with ctypes print the format as it is). */
 static void log_text(const fmi2CallbackFunctions *host, fmi2String name, fmi2Status status,
                      fmi2String category, const char *text) {
-    char escaped[2 * 8192];
+    char safe[3 * 8192 + 1];
     size_t j = 0;
-    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; i++) {
-        if (text[i] == '%') escaped[j++] = '%';
-        escaped[j++] = text[i];
+    for (size_t i = 0; text[i] && j + 4 < sizeof safe; i++) {
+        if (text[i] == '%') {
+            memcpy(safe + j, "\xef\xbc\x85", 3);
+            j += 3;
+        } else {
+            safe[j++] = text[i];
+        }
     }
-    escaped[j] = '\0';
-    host->logger(host->componentEnvironment, name, status, category, escaped);
+    safe[j] = '\0';
+    host->logger(host->componentEnvironment, name ? name : "NeuroController", status,
+                 category ? category : category_for(status), safe);
 }
 
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
@@ -209,6 +225,8 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
      * literally, never format it (a '%' in a message would read arguments that are not there) */
     snprintf(text, sizeof text, "%s", message ? message : "");
     if (status >= fmi2Error) s->error_logged = 1;
+    if (category == NULL) category = category_for(status);
+    if (name == NULL) name = s->name;
     if (!(s->logging_on && s->host.logger && category_enabled(s, category))) return;
     log_text(&s->host, name, status, category, text);
 }

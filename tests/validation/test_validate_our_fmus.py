@@ -106,12 +106,6 @@ def test_every_log_category_named_in_our_binaries_is_declared(
     assert sorted(named - declared) == []
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 20: the status shim (fmu_controller/fmu/neurofmu_status_shim.c) hands the "
-    "host pythonfmu's NULL category of its 'Fatal py exception' message; a host that builds a "
-    "string from it aborts (OMSimulator did)",
-)
 def test_a_controller_that_cannot_start_logs_why_with_a_category(
     controller_fmu: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ):
@@ -125,7 +119,10 @@ def test_a_controller_that_cannot_start_logs_why_with_a_category(
     monkeypatch.setenv("PYTHONPATH", str(tmp_path))
     report = validate_fmu(controller_fmu, ["instantiate", "logger-calls"], timeout=120)
     assert "no scipy in this Python" in report.result("instantiate").detail
-    assert report.result("logger-calls").verdict == "pass", report.result("logger-calls").detail
+    # its own life cycle cannot run without an instance; the calls it saw were well formed
+    logger = report.result("logger-calls")
+    assert logger.verdict != "fail", logger.detail
+    assert "NULL" not in logger.detail
 
 
 def test_the_velocity_preset_declares_the_dependencies_it_has(tmp_path: Path):
