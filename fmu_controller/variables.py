@@ -31,7 +31,9 @@ from fmu_controller import errors as _errors
 from fmu_controller import identifier_config as _identifier_config
 
 __all__ = [
+    "COARSE_STEP_WARNING",
     "DESIGN_STEP",
+    "FACADE_PARAMETERS",
     "PRESETS",
     "PRINTED_CONFIGURATION_WARNING",
     "UNITS",
@@ -52,6 +54,19 @@ PRESETS = ("paper", "velocity")
 #: descriptions' ``DefaultExperiment`` step. The paper's position-level loop needs at most 5 ms
 #: (docs/cosim.md); the velocity-level defaults were tuned at 1 ms (docs/controller.md).
 DESIGN_STEP = {"paper": 0.005, "velocity": 0.001}
+
+#: Parameters of the FMU facade, not of the core's configuration: ``design_step_size`` (the
+#: step the design assumes, filled in from :data:`DESIGN_STEP` by the presets).
+FACADE_PARAMETERS = frozenset({"design_step_size"})
+
+#: Logged once, at the first communication step coarser than ``design_step_size`` (by both
+#: controller FMUs; ``{h}`` and ``{design}`` in s, as Python's ``repr`` writes them).
+COARSE_STEP_WARNING = (
+    "the communication step h = {h} s is coarser than design_step_size = {design} s, the step "
+    "this configuration was designed for: expect worse tracking or divergence (the velocity "
+    "preset's tracking error grows from 0.014 rad at 1 ms to 2.15 rad at 4 ms); refine the "
+    "host's step, or redesign the controller for it"
+)
 
 #: Logged once at initialization by both controller FMUs when the paper preset runs its printed
 #: position-level configuration (level 0, mode 1, a compensator, the preset's A, W1⁰, W2⁰).
@@ -319,6 +334,15 @@ def interface(n: int, m: int) -> list[Group]:
             (),
             "true: the identifier's learning error uses x + τ·dx inside a step (first-order hold)",
         ),
+        Group(
+            "design_step_size",
+            "real",
+            "parameter",
+            (),
+            "the communication step the design assumes; a coarser step logs one warning "
+            "(0 = no check)",
+            "s",
+        ),
         # structure (build options)
         Group("n", "integer", "constant", (), "dimension of x (structural, build option)"),
         Group(
@@ -429,6 +453,10 @@ def parameter_defaults(config: Any, groups: list[Group]) -> dict[str, list]:
     for group in groups:
         if group.causality != "parameter":
             continue
+        if group.name == "design_step_size":  # the preset's step for the configuration's level
+            velocity = config.level == _controller.ControlLevel.VELOCITY
+            out[group.name] = [DESIGN_STEP["velocity" if velocity else "paper"]]
+            continue
         obj, field = FIELDS[group.name]
         value = getattr(objects[obj], field)
         if group.name in ENUMS:
@@ -490,6 +518,8 @@ def configuration(base: Any, values: dict[str, Any]) -> tuple[Any, list[str]]:
     """
     sections: dict[str, dict[str, Any]] = {"identifier": {}, "activation": {}, "controller": {}}
     for name, value in values.items():
+        if name in FACADE_PARAMETERS:
+            continue
         obj, field = FIELDS[name]
         if name in ENUMS:
             value = int(value)  # validated (and named) by the core

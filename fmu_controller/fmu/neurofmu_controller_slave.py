@@ -150,6 +150,7 @@ class NeuroController(Fmi2Slave):
         self._core: Any = None  # the native core (fmu_controller/csrc) doStep calls
         self._core_has_state = False  # the native core holds the controller state
         self._time = 0.0
+        self._coarse_above = math.inf  # a step above it logs COARSE_STEP_WARNING (once)
         self._state_identity = ""  # who may restore our saved states (the build's, both FMUs)
         self._n = 0
         self._m = 0
@@ -512,6 +513,8 @@ class NeuroController(Fmi2Slave):
                 self._state = state
             if self._preset == "paper" and printed_position_level(self._config, self._base):
                 self._log_warning(PRINTED_CONFIGURATION_WARNING)
+            design = float(self._group("design_step_size"))
+            self._coarse_above = design * (1.0 + 1e-9) if design > 0.0 else math.inf
             self._log_event(
                 f"initialized: n = {self._n}, compensator = {self._config.compensator.name}, "
                 f"mode = {_enum_name(self._config.mode)}, level = {self._config.level.name}, "
@@ -580,6 +583,8 @@ class NeuroController(Fmi2Slave):
             if not (step_size > 0.0 and math.isfinite(step_size)):
                 self._log_error(f"doStep rejected: communication step size {step_size} <= 0")
                 return False
+            if step_size > self._coarse_above:
+                self._warn_coarse_step(step_size)
             core = self._core
             if core is not None:  # one foreign call: inputs, outputs, step size are bound arrays
                 core.dt[0] = step_size
@@ -605,6 +610,12 @@ class NeuroController(Fmi2Slave):
         except Exception as exc:
             self._log_error(f"doStep failed at t = {current_time}: {type(exc).__name__}: {exc}")
             return False
+
+    def _warn_coarse_step(self, step_size: float) -> None:
+        """Log :data:`COARSE_STEP_WARNING` once per instance."""
+        design = float(self._group("design_step_size"))
+        self._log_warning(_variables.COARSE_STEP_WARNING.format(h=step_size, design=design))
+        self._coarse_above = math.inf
 
     def _publish(self, flat: list) -> bool:
         """Write the core's flat outputs (``flat_outputs`` order = value-reference order of the

@@ -22,6 +22,7 @@ from xml.sax.saxutils import quoteattr
 from fmu_controller import native_core
 from fmu_controller.native_fmu import SOURCE_DIR
 from fmu_controller.variables import (
+    COARSE_STEP_WARNING,
     DESIGN_STEP,
     PRINTED_CONFIGURATION_WARNING,
     UNITS,
@@ -73,6 +74,13 @@ _C_CAUSALITY = {
 }
 
 
+def _coarse_step_format() -> str:
+    """:data:`COARSE_STEP_WARNING` as a printf format of two strings (h, design step)."""
+    if "%" in COARSE_STEP_WARNING:
+        raise NativeBuildError("COARSE_STEP_WARNING must not contain '%'")
+    return COARSE_STEP_WARNING.replace("{h}", "%s").replace("{design}", "%s")
+
+
 def variables_header(table: VariableTable, guid: str) -> str:
     """The generated C header: sizes, GUID, group offsets and the value-reference table."""
     macros = {f"NV_VR_{g.name.upper()}": table.group_range(g.name).start for g in table.groups}
@@ -104,6 +112,7 @@ def variables_header(table: VariableTable, guid: str) -> str:
             f"#define NV_OUTPUT_COUNT {len(outputs)}u",
             f"#define NV_PRESET_PAPER {int(table.preset == 'paper')}",
             f"#define NV_PRINTED_CONFIGURATION_WARNING {c_string(PRINTED_CONFIGURATION_WARNING)}",
+            f"#define NV_COARSE_STEP_FORMAT {c_string(_coarse_step_format())}",
             *[f"#define {name} {vr}u" for name, vr in macros.items()],
             "/* the model data: every value by value reference, then the model */",
             "typedef struct {",

@@ -30,6 +30,8 @@ struct NativeModel {
     double parameters[NV_COUNT]; /* the values the core was configured from */
     double p3[NN], sliding_gain[NN], p4[NN], gain[NN], weight[NN];
     double dead_zone_threshold;
+    FmuLog log;          /* the host's logger (set at initialization; NULL log: none) */
+    double coarse_above; /* a step above it logs the coarse-step warning, once */
     double outputs[OUTPUT_CAPACITY];
     double work[NEUROFMU_DESIGN_WORKSPACE(NV_N)];
 };
@@ -61,6 +63,7 @@ static NativeModel *native_model_create(const fmi2CallbackFunctions *functions) 
     if (model == NULL) return NULL;
     model->allocate = functions->allocateMemory;
     model->release = functions->freeMemory;
+    model->coarse_above = INFINITY; /* set from design_step_size at initialization */
     return model;
 }
 
@@ -319,6 +322,9 @@ static int native_model_initialize(NativeModel *model, double *values, const Fmu
     }
     adopt(model, core, capacity, values);
     publish(model, values);
+    if (log != NULL) model->log = *log;
+    double design = values[NV_VR_DESIGN_STEP_SIZE];
+    model->coarse_above = design > 0.0 ? design * (1.0 + 1e-9) : INFINITY;
     if (log != NULL && printed_configuration(values))
         log->log(log->context, fmi2Warning, "logStatusWarning", NV_PRINTED_CONFIGURATION_WARNING);
     if (log != NULL) {
@@ -359,8 +365,19 @@ static int grow_history(NativeModel *model, char *message, size_t size) {
     return 0;
 }
 
+/* The coarse-step warning of the pythonfmu twin, once per instance. */
+static void warn_coarse_step(NativeModel *model, double h, double design) {
+    char text[1024], hs[32], ds[32];
+    snprintf(text, sizeof text, NV_COARSE_STEP_FORMAT, python_repr(h, hs, sizeof hs),
+             python_repr(design, ds, sizeof ds));
+    if (model->log.log != NULL)
+        model->log.log(model->log.context, fmi2Warning, "logStatusWarning", text);
+    model->coarse_above = INFINITY;
+}
+
 static int native_model_step(NativeModel *model, double *values, double h, char *message, size_t size) {
     if (model->core == NULL) return say(message, size, "the FMU is not initialised");
+    if (h > model->coarse_above) warn_coarse_step(model, h, values[NV_VR_DESIGN_STEP_SIZE]);
     int status; /* the core checks the inputs and names a non-finite one */
     while ((status = neurofmu_core_step(model->core, &values[NV_VR_X], h, model->outputs)) ==
            NEUROFMU_E_HISTORY)

@@ -213,3 +213,24 @@ def test_the_velocity_preset_tracks_at_its_default_experiment_in_plain_fmpy(
     for s in (ctrl, plant):
         s.terminate()
         s.freeInstance()
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("name", ["NeuroController.fmu", "NeuroControllerNative.fmu"])
+def test_a_host_step_coarser_than_the_design_step_logs_one_warning(velocity_dist, name):
+    """The velocity preset fills design_step_size with its 1 ms; at 5 ms (where it tracks to
+    4.7 rad, not 0.014) the controller says so once, naming both steps; at 1 ms nothing."""
+    fmu = velocity_dist / name
+    starts = _starts(fmu)
+    assert float(starts["design_step_size"]) == 0.001
+    system = System([Component("controller", fmu, {})], [], {}, outputs=["controller.u"])
+    runs = {}
+    for h in (0.001, 0.005):
+        with Master(system) as master:
+            messages = master.run(0.1, h, progress=False).messages
+        runs[h] = [m for m in messages if "coarser than design_step_size" in m]
+    assert runs[0.001] == []
+    assert len(runs[0.005]) == 1
+    assert "[warning]" in runs[0.005][0]
+    assert "h = 0.005 s" in runs[0.005][0]
+    assert "design_step_size = 0.001 s" in runs[0.005][0]
