@@ -656,7 +656,7 @@ def test_quiet_by_default_no_messages_while_stepping(unpacked: Unpacked):
     with controller(unpacked) as c:
         c.initialize({"mode": 0}, open_loop_inputs(0.0))
         at_init = len(c.log)
-        run_steps(c, open_loop_inputs, 300)
+        run_steps(c, open_loop_inputs, 300, h=0.005)  # the design step: no coarse-step warning
         assert len(c.log) == at_init
         assert {r.category for r in c.log} <= {"logEvents", "logStatusWarning"}
 
