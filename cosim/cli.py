@@ -565,9 +565,18 @@ def build_parser() -> argparse.ArgumentParser:
         "ssp", help="write a scenario as a self-contained SSP 1.0 archive (every FMU inside)"
     )
     p.add_argument("scenario", help="scenario name (neurofmu list) or TOML file")
-    p.add_argument("-o", "--output", type=Path, required=True, help="the .ssp file to write")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override (repeatable)")
-    p.add_argument("--stop-time", type=positive_float, default=None, help="override, s")
+    p.add_argument(
+        "-o", "--output", type=Path, required=True, help="the .ssp file to write (no default)"
+    )
+    p.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override (repeatable; default: none)"
+    )
+    p.add_argument(
+        "--stop-time",
+        type=positive_float,
+        default=None,
+        help="the archive's stop time, s (default: the scenario's)",
+    )
     dist_option(p)
     p.set_defaults(func=_cmd_ssp)
 

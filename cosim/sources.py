@@ -16,7 +16,8 @@ any FMU output. The sources of the paper's Section 4 are:
 - :class:`Constant` -- constant values.
 
 The reference-trajectory FMU (``ReferenceTrajectory.fmu``, built by ``build_fmu.py``) computes
-the first three with the same expressions, bit for bit: :meth:`Source.fmu_parameters` gives the
+every one of them with the same expressions, bit for bit (a constant as a sine of zero
+amplitude): :meth:`Source.fmu_parameters` gives the
 FMU parameters that reproduce a source, so a scenario can use either (the FMU makes the whole
 experiment an FMI system that runs in any tool).
 """
@@ -303,6 +304,16 @@ class Constant(Source):
 
     def values(self, t: float) -> tuple[float, ...]:
         return self.value
+
+    def fmu_parameters(self) -> dict[str, Any]:
+        # the excitation with zero amplitude: 0 · sin(0) + value = value exactly
+        zeros = [0.0] * len(self.value)
+        return {
+            "sine_amplitude": zeros,
+            "sine_omega": zeros,
+            "sine_phase": zeros,
+            "sine_offset": list(self.value),
+        }
 
 
 SOURCE_TYPES: dict[str, type[Source]] = {

@@ -386,6 +386,9 @@ def build_controller_fmu(
         )
         if shim is not None:
             project_files += _stage_python_record(staging)
+        # an FMU of the same sources loaded in this process (its resources maybe deleted since)
+        # must not serve the build its modules: import the staged ones
+        _forget_modules((script.stem, info["core_package"], info["kit_package"]), str(staging))
         try:
             built = FmuBuilder.build_FMU(
                 script,

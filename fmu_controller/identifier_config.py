@@ -72,6 +72,16 @@ def _check_learning_rate(name: str, matrix: np.ndarray) -> None:
         )
 
 
+def _odd_one_out(channels: int, w2_0: object) -> str:
+    """Which of ``a_matrix`` and ``activation`` disagrees with the size the other fields have
+    (W2⁰'s): the one to name when the two differ."""
+    try:
+        agrees = np.shape(w2_0) == (channels, channels)
+    except ValueError:  # a ragged W2⁰: the activation's channels decide
+        agrees = True
+    return "a_matrix" if agrees else "activation"
+
+
 @dataclass(frozen=True, eq=False)
 class IdentifierConfig:
     """Identifier (2)/(84) parameters: learning law (15), dead zone (17), projection (16).
@@ -130,6 +140,13 @@ class IdentifierConfig:
         if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
             raise ConfigurationError("a_matrix", f"must be square, got shape {a.shape}")
         n = a.shape[0]
+        if not isinstance(self.activation, ActivationParameters):
+            raise ConfigurationError("activation", "must be an ActivationParameters")
+        if self.activation.n != n:
+            raise ConfigurationError(
+                _odd_one_out(self.activation.n, self.w2_0),
+                f"a_matrix is {n}×{n} but the activation has {self.activation.n} channels",
+            )
         a = _matrix("a_matrix", a, n)
         spectral_abscissa = float(np.max(np.linalg.eigvals(a).real))
         if not spectral_abscissa < 0.0:
@@ -137,11 +154,6 @@ class IdentifierConfig:
                 "a_matrix", f"must be Hurwitz (stable), max Re λ = {spectral_abscissa:.6g}"
             )
         setattr_(self, "a_matrix", a)
-
-        if not isinstance(self.activation, ActivationParameters):
-            raise ConfigurationError("activation", "must be an ActivationParameters")
-        if self.activation.n != n:
-            raise ConfigurationError("activation", f"must have {n} channels like a_matrix")
 
         for name in ("k1p", "k2p"):
             matrix = _matrix(name, getattr(self, name), n)

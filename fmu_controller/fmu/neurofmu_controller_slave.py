@@ -40,6 +40,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from pythonfmu.variables import Boolean, Integer, Real, ScalarVariable
 
 from fmukit.state import Phase, StateFormatError, decode_state, encode_state
+from fmukit.text import xml_double
 
 _CORE_PACKAGE = "fmu_controller"
 _errors = importlib.import_module(f"{_CORE_PACKAGE}.errors")
@@ -93,10 +94,6 @@ class _RealVariable(Real):
         if self.unit is not None:
             attrib["unit"] = self.unit
         if self.start is not None:
-            # to_xml runs only in the build, where the build toolkit is installed; the FMU's
-            # bundled copy of this module never calls it (so never imports fmukit)
-            from fmukit.text import xml_double
-
             attrib["start"] = xml_double(self.start)
         SubElement(parent, "Real", attrib)
         return parent

@@ -69,10 +69,14 @@ def test_run_writes_complete_results_and_metadata(tmp_path, test_fmus, capsys):
     scenario = _write_scenario(tmp_path, test_fmus)
     out = tmp_path / "results"
     ssp = tmp_path / "loop.ssp"
-    assert main(["run", str(scenario), "--out", str(out), "--no-progress", "--ssp", str(ssp)]) == 0
+    from plant_models.build import build_reference_fmu
+
+    build_reference_fmu(tmp_path / "dist", n=1)  # the SSP carries the sine source as this FMU
+    argv = ["run", str(scenario), "--out", str(out), "--no-progress", "--ssp", str(ssp)]
+    assert main([*argv, "--dist", str(tmp_path / "dist")]) == 0
     from fmpy.ssp.ssd import read_ssd
 
-    assert {c.name for c in read_ssd(str(ssp)).system.elements} == {"ctrl", "plant"}
+    assert {c.name for c in read_ssd(str(ssp)).system.elements} == {"ctrl", "plant", "ref"}
     result = read_result(out / "loop.csv")
     meta = json.loads((out / "loop.json").read_text())
     assert result.dtype.names == ("time", "ref.value[1]", "ctrl.u", "plant.y")

@@ -132,7 +132,9 @@ def test_bad_value_names_the_field(field: str, value: object, reason: str) -> No
 def test_shape_mismatch_reported_on_the_mismatching_field() -> None:
     with pytest.raises(ConfigurationError) as info:
         well_conditioned(a_matrix=-np.eye(3))
-    assert info.value.field == "activation"  # first field checked against n = 3
+    # A disagrees with the activation's 2 channels and W2⁰'s 2×2: A is the one named (the
+    # property test above found a 1×1 A reported on the activation instead)
+    assert info.value.field == "a_matrix"
 
 
 def test_small_w2_0_is_reported_on_r() -> None:

@@ -18,7 +18,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from cosim.runner import run_scenario
 from cosim.scenario import build_scenario, find_scenario, read_scenario_data
-from cosim.sources import JointTrajectory, Reference, Sine, make_source
+from cosim.sources import Constant, JointTrajectory, Reference, Sine, make_source
 from plant_models.build import build_reference_fmu
 
 pytestmark = pytest.mark.timeout(600)
@@ -95,6 +95,13 @@ def test_the_six_joint_trajectory_equals_the_python_source(reference_fmus):
     times = [0.5 + k * 1e-3 for k in range(40_000)]  # from a start time other than 0
     fmu = _outputs_over_time(reference_fmus[6], trajectory.fmu_parameters(), times)
     _assert_same_bits(fmu, _source_over_time(trajectory, times))
+
+
+def test_a_constant_is_the_excitation_with_zero_amplitude_exactly(reference_fmus):
+    constant = Constant((0.1, -2.5e-7))
+    times = [k * 1e-3 for k in range(1000)]
+    fmu = _outputs_over_time(reference_fmus[2], constant.fmu_parameters(), times)
+    _assert_same_bits(fmu, _source_over_time(constant, times))
 
 
 def test_off_the_fixed_grid_the_outputs_follow_the_hosts_times(reference_fmus):
