@@ -12,6 +12,7 @@ is evaluated with :func:`scipy.special.expit`, which does not overflow for large
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,15 +108,15 @@ def saturation(u: np.ndarray, bound: np.ndarray | float) -> np.ndarray:
 
 
 def bound_vector(name: str, value: object, n: int) -> np.ndarray:
-    """Validate a per-channel bound (b of (3), an actuator limit): shape (n,), entries > 0.
+    """Validate a per-channel bound (b of (3), an actuator limit): shape (n,), entries ≥ 0.
 
-    A scalar means the same bound for every channel; ``math.inf`` means none. The array is
-    read-only.
+    A scalar means the same bound for every channel; 0 or ``math.inf`` means none (0 is the
+    FMUs' finite default for "no limit"; it becomes ``math.inf`` here). The array is read-only.
 
     Raises
     ------
     ConfigurationError
-        Naming ``name``, for a wrong length, a non-number, NaN or an entry ≤ 0.
+        Naming ``name``, for a wrong length, a non-number, NaN or an entry < 0.
     """
     if isinstance(value, bool | np.bool_):
         raise ConfigurationError(name, f"must be a real number or a vector of {n}, got a bool")
@@ -128,7 +129,10 @@ def bound_vector(name: str, value: object, n: int) -> np.ndarray:
     if array.shape != (n,):
         raise ConfigurationError(name, f"must be one number or {n} entries, got {array.shape}")
     for i, entry in enumerate(array.tolist(), start=1):
-        if not entry > 0.0:  # also NaN
-            raise ConfigurationError(name, f"must be > 0 (inf = none), got {entry:g} at entry {i}")
+        if not entry >= 0.0:  # also NaN
+            raise ConfigurationError(
+                name, f"must be >= 0 (0 or inf = none), got {entry:g} at entry {i}"
+            )
+    array[array == 0.0] = math.inf
     array.setflags(write=False)
     return array

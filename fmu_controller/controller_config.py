@@ -176,7 +176,7 @@ class ControllerConfig:
         False (default): (77) as printed, on ``U1 + U2``. True: on the applied
         ``γ(u) = U1 + [W2φ]⁻¹U2`` of (39), ``A0 (U1 + [W2φ]⁻¹U2) ≤ B0`` (e.g. torque bounds).
     torque_limit : float or numpy.ndarray
-        Actuator limit per joint, |u_i| ≤ torque_limit_i, applied last (inf = none); a scalar
+        Actuator limit per joint, |u_i| ≤ torque_limit_i, applied last (0 or inf = none); a scalar
         means the same limit for every joint. Stored as a read-only vector of n. The identifier
         learns from the limited u, the torque that drives the plant.
     lambda_outer : numpy.ndarray

@@ -34,6 +34,7 @@ __all__ = [
     "COARSE_STEP_WARNING",
     "DESIGN_STEP",
     "FACADE_PARAMETERS",
+    "NO_LIMIT_PARAMETERS",
     "PRESETS",
     "PRINTED_CONFIGURATION_WARNING",
     "UNITS",
@@ -54,6 +55,10 @@ PRESETS = ("paper", "velocity")
 #: descriptions' ``DefaultExperiment`` step. The paper's position-level loop needs at most 5 ms
 #: (docs/cosim.md); the velocity-level defaults were tuned at 1 ms (docs/controller.md).
 DESIGN_STEP = {"paper": 0.005, "velocity": 0.001}
+
+#: Per-joint bounds whose "no limit" the FMUs write as a finite 0 (hosts such as OMSimulator
+#: warn about every INF value they read); 0 and inf both mean none.
+NO_LIMIT_PARAMETERS = frozenset({"input_bound", "torque_limit"})
 
 #: Parameters of the FMU facade, not of the core's configuration: ``design_step_size`` (the
 #: step the design assumes, filled in from :data:`DESIGN_STEP` by the presets).
@@ -224,7 +229,7 @@ def interface(n: int, m: int) -> list[Group]:
             "real",
             "parameter",
             v,
-            "saturation bound b_i of γ (3) per joint, inf = none",
+            "saturation bound b_i of γ (3) per joint, 0 (or inf) = none",
             "N.m",
         ),
         Group(
@@ -300,7 +305,7 @@ def interface(n: int, m: int) -> list[Group]:
             "real",
             "parameter",
             v,
-            "actuator limit |u_i| <= torque_limit_i per joint, inf = none",
+            "actuator limit |u_i| <= torque_limit_i per joint, 0 (or inf) = none",
             "N.m",
         ),
         Group(
@@ -470,6 +475,9 @@ def parameter_defaults(config: Any, groups: list[Group]) -> dict[str, list]:
             if array.shape != group.shape:  # built for another number of constraint rows
                 array = np.zeros(group.shape) if group.name == "a0" else np.ones(group.shape)
             out[group.name] = [float(a) for a in array.ravel()]
+        elif group.name in NO_LIMIT_PARAMETERS:  # "no limit" as the finite 0, not INF
+            array = np.broadcast_to(np.asarray(value, dtype=float), group.shape)
+            out[group.name] = [0.0 if math.isinf(a) else float(a) for a in array.ravel()]
         elif group.kind == "boolean":
             out[group.name] = [bool(value)]
         elif group.kind == "integer":

@@ -53,7 +53,8 @@ class RobotParameters:
     h_internal : float
         Internal fixed RK4 step (s), > 0.
     torque_limit : float
-        Symmetric actuator limit |τ_i| ≤ torque_limit (N·m); ``inf`` or 0 means no limit.
+        Symmetric actuator limit |τ_i| ≤ torque_limit (N·m); 0 (the default, the FMU's finite
+        spelling of none) or ``inf`` means no limit.
     noise_std : float
         Standard deviation of the additive Gaussian sensor noise on θ, θ̇, θ̈ (0 = off).
     noise_seed : int
@@ -74,7 +75,7 @@ class RobotParameters:
     l_after: Pair = (0.5, 0.5)
     D: float = 1.0
     h_internal: float = 1e-3
-    torque_limit: float = math.inf
+    torque_limit: float = 0.0  # no limit (0 or inf)
     noise_std: float = 0.0
     noise_seed: int = 0
 

@@ -29,6 +29,7 @@ struct NativeModel {
     size_t history_capacity; /* of core */
     double parameters[NV_COUNT]; /* the values the core was configured from */
     double p3[NN], sliding_gain[NN], p4[NN], gain[NN], weight[NN];
+    double input_bound[NV_N], torque_limit[NV_N]; /* as the core takes them (0 → INFINITY) */
     double dead_zone_threshold;
     FmuLog log;          /* the host's logger (set at initialization; NULL log: none) */
     double coarse_above; /* a step above it logs the coarse-step warning, once */
@@ -114,16 +115,22 @@ static int check_vector(const double *v, size_t vr, size_t count, const char *na
     return 0;
 }
 
-/* n bounds > 0 per joint, inf = none (input_bound, torque_limit: bound_vector in Python) */
+/* n bounds >= 0 per joint, 0 or inf = none (input_bound, torque_limit: bound_vector in
+ * Python) */
 static int check_bounds(const double *v, size_t vr, const char *name, char *message,
                         size_t size) {
     for (size_t i = 0; i < NV_N; i++) {
-        if (isnan(v[vr + i]) || !(v[vr + i] > 0.0))
+        if (!(v[vr + i] >= 0.0)) /* also NaN */
             return say(message, size,
-                       "invalid parameter %s: must be > 0 (inf = none), got %g at entry %zu", name,
-                       v[vr + i], i + 1);
+                       "invalid parameter %s: must be >= 0 (0 or inf = none), got %g at entry %zu",
+                       name, v[vr + i], i + 1);
     }
     return 0;
+}
+
+/* the bounds as the core takes them: 0 (the FMU's finite "no limit") becomes INFINITY */
+static void core_bounds(const double *v, size_t vr, double *bounds) {
+    for (size_t i = 0; i < NV_N; i++) bounds[i] = v[vr + i] == 0.0 ? INFINITY : v[vr + i];
 }
 
 #define CHECK(call)                                                                               \
@@ -220,8 +227,10 @@ static int configure(NativeModel *model, const double *v, size_t capacity, neuro
     d.identifier_uses_dx = v[NV_VR_IDENTIFIER_USES_DX] != 0.0;
     d.qp_on_input = v[NV_VR_QP_ON_INPUT] != 0.0;
     d.substeps = (int)v[NV_VR_SUBSTEPS];
-    d.input_bound = &v[NV_VR_INPUT_BOUND];
-    d.torque_limit = &v[NV_VR_TORQUE_LIMIT];
+    core_bounds(v, NV_VR_INPUT_BOUND, model->input_bound);
+    core_bounds(v, NV_VR_TORQUE_LIMIT, model->torque_limit);
+    d.input_bound = model->input_bound;
+    d.torque_limit = model->torque_limit;
     d.r = p.r;
     d.dead_zone_threshold = derived.dead_zone_threshold;
     d.boundary_layer = v[NV_VR_BOUNDARY_LAYER];

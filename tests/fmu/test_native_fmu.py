@@ -345,10 +345,10 @@ def test_a_state_with_invalid_parameters_is_refused_atomically(unpacked_native: 
         ({"substeps": 0}, "invalid parameter substeps"),
         ({"K1P[1,2]": -9.0, "K1P[2,1]": 9.0}, "invalid parameter K1P"),
         ({"r": 1e3}, "invalid parameter r"),
-        ({"input_bound": 0.0}, "invalid parameter input_bound"),
+        ({"input_bound": -0.5}, "invalid parameter input_bound"),
         (
             {"torque_limit[2]": -1.0},
-            "invalid parameter torque_limit: must be > 0 (inf = none), got -1 at entry 2",
+            "invalid parameter torque_limit: must be >= 0 (0 or inf = none), got -1 at entry 2",
         ),
         (
             {"k_local_optimal": -1.0, "A[1,2]": 2.0},

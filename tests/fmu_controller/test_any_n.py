@@ -76,7 +76,7 @@ def test_a_scalar_limit_is_the_same_limit_for_every_joint_bit_for_bit():
     ("field", "value", "reason"),
     [
         ("torque_limit", [150.0, 28.0], "6 entries"),
-        ("torque_limit", [*UR5_LIMITS[:4], 0.0, 28.0], "> 0 (inf = none), got 0 at entry 5"),
+        ("torque_limit", [*UR5_LIMITS[:4], -1.0, 28.0], "(0 or inf = none), got -1 at entry 5"),
         ("torque_limit", math.nan, "got nan at entry 1"),
         ("torque_limit", True, "bool"),
     ],

@@ -24,7 +24,7 @@ def test_defaults_are_the_papers_values():
     assert p.t_change == 480.0
     assert p.m_after == (3.5, 3.5)
     assert p.l_after == (0.5, 0.5)
-    assert p.torque_limit == math.inf
+    assert p.torque_limit == 0.0  # no limit (0 or inf mean none; 0 is the finite default)
     assert p.noise_std == 0.0
 
 
