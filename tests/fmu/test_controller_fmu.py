@@ -42,8 +42,8 @@ PAPER_DEFAULTS = {
     "k_local_optimal": 20.0,  # (92)
     "q4": 0.5 * np.eye(2),  # Q = 1/2 of Section 4 (D)
     "r4": np.eye(2) / 20.0,  # R = 1/20 of Section 4 (D)
-    "input_bound": np.full(2, math.inf),
-    "torque_limit": np.full(2, math.inf),
+    "input_bound": np.zeros(2),  # 0 = none: the paper has no bound, written finitely
+    "torque_limit": np.zeros(2),
 }
 
 OK, ERROR = 0, 3  # fmi2Status
@@ -580,7 +580,7 @@ INVALID_PARAMETERS = [
     ({"substeps": 0}, "substeps", "integer"),
     ({"compensator": 9}, "compensator", "9"),
     ({"kp[1,1]": -1.0}, "kp", "definite"),
-    ({"torque_limit": 0.0}, "torque_limit", "> 0"),
+    ({"torque_limit": -1.0}, "torque_limit", ">= 0"),
     ({"inverse_threshold": 0.0}, "inverse_threshold", "> 0"),
 ]
 

@@ -455,7 +455,7 @@ def test_hostile_state_dicts_are_rejected(mutate):
         ("k_local_optimal", "x"),
         ("a0", np.ones((2, 3))),
         ("b0", np.ones(3)),
-        ("torque_limit", 0.0),
+        ("torque_limit", -1.0),
         ("torque_limit", math.nan),
         ("lambda_outer", -np.eye(2)),
         ("inverse_method", "magic"),
