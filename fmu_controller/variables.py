@@ -35,16 +35,19 @@ __all__ = [
     "DESIGN_STEP",
     "FACADE_PARAMETERS",
     "NO_LIMIT_PARAMETERS",
+    "PARAMETER_RULES",
     "PRESETS",
     "PRINTED_CONFIGURATION_WARNING",
     "UNITS",
     "Group",
     "ParameterError",
+    "Rule",
     "Variable",
     "VariableTable",
     "configuration",
     "default_configuration",
     "interface",
+    "rule_violation",
     "variable_table",
 ]
 
@@ -354,6 +357,86 @@ def interface(n: int, m: int) -> list[Group]:
             "n_constraints", "integer", "constant", (), "rows of A0, B0 (structural, build option)"
         ),
     ]
+
+
+@dataclass(frozen=True)
+class Rule:
+    """An admissibility rule of a parameter group, checked by both controller FMUs before the
+    configuration is built, in :data:`PARAMETER_RULES` order: the pythonfmu facade applies the
+    table through :func:`rule_violation`, the C FMU's table is generated from it.
+
+    Attributes
+    ----------
+    kind : str
+        ``choice`` (an integer in 0 … ``count`` − 1), ``integer_range`` (1 … ``count``),
+        ``finite_vector``, ``positive_vector``, ``nonnegative_scalar``, ``positive_scalar``
+        or ``bound`` (≥ 0 per entry; 0 or inf = none).
+    choices : str
+        The allowed values of a choice, for the message.
+    count : int
+        The number of choices, or the upper end of the integer range.
+    """
+
+    kind: str
+    choices: str = ""
+    count: int = 0
+
+
+#: The rules both controller FMUs check, by parameter group (the design equations come after).
+PARAMETER_RULES: dict[str, Rule] = {
+    "mode": Rule("choice", "identify = 0, control = 1", 2),
+    "compensator": Rule(
+        "choice",
+        "pd = 0, exact = 1, approximate = 2, sliding = 3, local_optimal = 4, none = 5",
+        6,
+    ),
+    "level": Rule("choice", "position = 0, velocity = 1", 2),
+    "inverse_method": Rule("choice", "0 = cutoff, 1 = damped, 2 = pseudo", 3),
+    "substeps": Rule("integer_range", count=10000),
+    "act_a": Rule("positive_vector"),
+    "act_b": Rule("positive_vector"),
+    "act_c": Rule("positive_vector"),
+    "W1_0": Rule("finite_vector"),
+    "a0": Rule("finite_vector"),
+    "b0": Rule("finite_vector"),
+    "input_bound": Rule("bound"),
+    "torque_limit": Rule("bound"),
+    "boundary_layer": Rule("nonnegative_scalar"),
+    "difference_interval": Rule("nonnegative_scalar"),
+    "inverse_threshold": Rule("positive_scalar"),
+}
+
+
+def rule_violation(name: str, rule: Rule, values: Sequence[float]) -> str | None:
+    """The message of the first entry of ``values`` that breaks ``rule``, or None.
+
+    The texts are those of the C FMU's table-driven check (printf ``%g`` and ``%.0f`` are
+    Python's ``g`` and ``.0f``), so both FMUs refuse a value with the same words.
+    """
+    head = f"invalid parameter {name}: "
+    x = float(values[0]) if values else 0.0
+    if rule.kind == "choice" and not (0.0 <= x < rule.count and x == math.floor(x)):
+        return head + f"unknown value {x:.0f} (choose one of: {rule.choices})"
+    if rule.kind == "integer_range" and not 1.0 <= x <= rule.count:
+        return head + f"must be an integer in [1, {rule.count}], got {x:.0f}"
+    if rule.kind in ("finite_vector", "positive_vector"):
+        for entry in map(float, values):
+            if not math.isfinite(entry):
+                return head + "must be finite (no NaN or inf)"
+            if rule.kind == "positive_vector" and not entry > 0.0:
+                return head + "every entry must be > 0"
+    if rule.kind in ("nonnegative_scalar", "positive_scalar"):
+        if not math.isfinite(x):
+            return head + f"must be finite, got {x:g}"
+        if rule.kind == "positive_scalar" and not x > 0.0:
+            return head + f"must be > 0, got {x:g}"
+        if rule.kind == "nonnegative_scalar" and x < 0.0:
+            return head + f"must be >= 0, got {x:g}"
+    if rule.kind == "bound":
+        for i, entry in enumerate(map(float, values), start=1):
+            if not entry >= 0.0:
+                return head + f"must be >= 0 (0 or inf = none), got {entry:g} at entry {i}"
+    return None
 
 
 # FMU parameter -> (configuration object, field); "activation" is IdentifierConfig.activation.

@@ -526,21 +526,25 @@ class NeuroController(Fmi2Slave):
         key = self._parameter_key()
         if key == self._config_key and self._config is not None:
             return True
-        try:
-            config, messages = _variables.configuration(self._base, self._parameter_values())
-        except ParameterError as exc:
-            self._error = f"invalid {exc}"
-        except _errors.InfeasibleDesignError as exc:
-            self._error = f"infeasible design: {exc}"
-        except _errors.ConfigurationError as exc:
-            self._error = f"invalid configuration: {exc}"
-        else:
-            for message in messages:
-                self._log_warning(f"configuration: {message}")
-            self._core = self._native_core(config)
-            self._config = config
-            self._config_key = key
-            return True
+        values = self._parameter_values()
+        # the rules of PARAMETER_RULES first, in their order and words, as the C FMU checks them
+        self._error = _broken_rule(values)
+        if self._error is None:
+            try:
+                config, messages = _variables.configuration(self._base, values)
+            except ParameterError as exc:
+                self._error = f"invalid {exc}"
+            except _errors.InfeasibleDesignError as exc:
+                self._error = f"infeasible design: {exc}"
+            except _errors.ConfigurationError as exc:
+                self._error = f"invalid configuration: {exc}"
+            else:
+                for message in messages:
+                    self._log_warning(f"configuration: {message}")
+                self._core = self._native_core(config)
+                self._config = config
+                self._config_key = key
+                return True
         self._log_error(self._error)
         return False
 
@@ -835,6 +839,16 @@ def _forget_duplicate_path(resources: str | None) -> None:
         return
     while sys.path.count(resources) > 1:
         del sys.path[len(sys.path) - 1 - sys.path[::-1].index(resources)]
+
+
+def _broken_rule(values: dict[str, Any]) -> str | None:
+    """The message of the first parameter (in :data:`PARAMETER_RULES` order) breaking its rule."""
+    for name, rule in _variables.PARAMETER_RULES.items():
+        flat = np.ravel(np.asarray(values[name], dtype=float)).tolist()
+        message = _variables.rule_violation(name, rule, flat)
+        if message is not None:
+            return message
+    return None
 
 
 def _group_value_shape(shape: tuple[int, ...], flat: list) -> Any:

@@ -24,6 +24,7 @@ from fmu_controller.native_fmu import SOURCE_DIR
 from fmu_controller.variables import (
     COARSE_STEP_WARNING,
     DESIGN_STEP,
+    PARAMETER_RULES,
     PRINTED_CONFIGURATION_WARNING,
     UNITS,
     VariableTable,
@@ -74,6 +75,19 @@ _C_CAUSALITY = {
 }
 
 
+def _rule_rows(table: VariableTable) -> list[str]:
+    """The generated NV_RULES rows: :data:`PARAMETER_RULES` on the table's value references."""
+    rows = []
+    for name, rule in PARAMETER_RULES.items():
+        span = table.group_range(name)
+        kind = "NV_RULE_" + rule.kind.upper()
+        rows.append(
+            f"    {{{c_string(name)}, {span.start}u, {len(span)}u, {kind}, {rule.count}, "
+            f"{c_string(rule.choices)}}},"
+        )
+    return rows
+
+
 def _coarse_step_format() -> str:
     """:data:`COARSE_STEP_WARNING` as a printf format of two strings (h, design step)."""
     if "%" in COARSE_STEP_WARNING:
@@ -119,6 +133,10 @@ def variables_header(table: VariableTable, guid: str) -> str:
             "    double values[NV_COUNT];",
             "    NativeModel *model;",
             "} ControllerData;",
+            f"#define NV_RULE_COUNT {len(PARAMETER_RULES)}u",
+            "static const NativeRule NV_RULES[NV_RULE_COUNT] = {",
+            *_rule_rows(table),
+            "};",
             "static const FmuVariable NV_TABLE[NV_COUNT] = {",
             *rows,
             "};",

@@ -17,4 +17,23 @@
 
 typedef struct NativeModel NativeModel;
 
+/* The parameter rules of fmu_controller.variables.PARAMETER_RULES (the generated NV_RULES). */
+typedef enum {
+    NV_RULE_CHOICE,
+    NV_RULE_INTEGER_RANGE,
+    NV_RULE_FINITE_VECTOR,
+    NV_RULE_POSITIVE_VECTOR,
+    NV_RULE_NONNEGATIVE_SCALAR,
+    NV_RULE_POSITIVE_SCALAR,
+    NV_RULE_BOUND
+} NativeRuleKind;
+
+typedef struct {
+    const char *name;    /* the parameter group */
+    unsigned vr, size;   /* its first value reference and its number of values */
+    NativeRuleKind kind;
+    int count;           /* choices, or the upper end of the integer range */
+    const char *choices; /* the allowed values of a choice, for the message */
+} NativeRule;
+
 #endif /* NEUROFMU_NATIVE_FMU_H */

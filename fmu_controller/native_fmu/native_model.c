@@ -82,48 +82,51 @@ static void native_model_destroy(NativeModel *model) {
 
 /* ---- parameters ----------------------------------------------------------------------------- */
 
-static int check_choice(const double *v, size_t vr, const char *name, int count,
-                        const char *choices, char *message, size_t size) {
-    double x = v[vr];
-    if (!(x >= 0.0 && x < count && x == floor(x)))
-        return say(message, size, "invalid parameter %s: unknown value %.0f (choose one of: %s)",
-                   name, x, choices);
-    return 0;
-}
-
-static int check_scalar(const double *v, size_t vr, const char *name, int positive,
-                        char *message, size_t size) {
-    double x = v[vr];
-    if (!isfinite(x))
-        return say(message, size, "invalid parameter %s: must be finite, got %g", name, x);
-    if (positive && !(x > 0.0))
-        return say(message, size, "invalid parameter %s: must be > 0, got %g", name, x);
-    if (!positive && x < 0.0)
-        return say(message, size, "invalid parameter %s: must be >= 0, got %g", name, x);
-    return 0;
-}
-
-static int check_vector(const double *v, size_t vr, size_t count, const char *name, int positive,
-                        char *message, size_t size) {
-    for (size_t i = 0; i < count; i++) {
-        if (!isfinite(v[vr + i]))
-            return say(message, size, "invalid parameter %s: must be finite (no NaN or inf)",
-                       name);
-        if (positive && !(v[vr + i] > 0.0))
-            return say(message, size, "invalid parameter %s: every entry must be > 0", name);
-    }
-    return 0;
-}
-
-/* n bounds >= 0 per joint, 0 or inf = none (input_bound, torque_limit: bound_vector in
- * Python) */
-static int check_bounds(const double *v, size_t vr, const char *name, char *message,
-                        size_t size) {
-    for (size_t i = 0; i < NV_N; i++) {
-        if (!(v[vr + i] >= 0.0)) /* also NaN */
-            return say(message, size,
-                       "invalid parameter %s: must be >= 0 (0 or inf = none), got %g at entry %zu",
-                       name, v[vr + i], i + 1);
+/* The first value breaking `rule`, with the message of the pythonfmu twin
+ * (fmu_controller.variables.rule_violation): 1, or 0 when every value is admissible. */
+static int rule_violation(const NativeRule *rule, const double *v, char *message, size_t size) {
+    const double *x = &v[rule->vr];
+    switch (rule->kind) {
+    case NV_RULE_CHOICE:
+        if (!(x[0] >= 0.0 && x[0] < rule->count && x[0] == floor(x[0])))
+            return say(message, size, "invalid parameter %s: unknown value %.0f (choose one of: %s)",
+                       rule->name, x[0], rule->choices);
+        return 0;
+    case NV_RULE_INTEGER_RANGE:
+        if (!(x[0] >= 1.0 && x[0] <= rule->count))
+            return say(message, size, "invalid parameter %s: must be an integer in [1, %d], got %.0f",
+                       rule->name, rule->count, x[0]);
+        return 0;
+    case NV_RULE_FINITE_VECTOR:
+    case NV_RULE_POSITIVE_VECTOR:
+        for (unsigned i = 0; i < rule->size; i++) {
+            if (!isfinite(x[i]))
+                return say(message, size, "invalid parameter %s: must be finite (no NaN or inf)",
+                           rule->name);
+            if (rule->kind == NV_RULE_POSITIVE_VECTOR && !(x[i] > 0.0))
+                return say(message, size, "invalid parameter %s: every entry must be > 0",
+                           rule->name);
+        }
+        return 0;
+    case NV_RULE_NONNEGATIVE_SCALAR:
+    case NV_RULE_POSITIVE_SCALAR:
+        if (!isfinite(x[0]))
+            return say(message, size, "invalid parameter %s: must be finite, got %g", rule->name,
+                       x[0]);
+        if (rule->kind == NV_RULE_POSITIVE_SCALAR && !(x[0] > 0.0))
+            return say(message, size, "invalid parameter %s: must be > 0, got %g", rule->name,
+                       x[0]);
+        if (rule->kind == NV_RULE_NONNEGATIVE_SCALAR && x[0] < 0.0)
+            return say(message, size, "invalid parameter %s: must be >= 0, got %g", rule->name,
+                       x[0]);
+        return 0;
+    case NV_RULE_BOUND:
+        for (unsigned i = 0; i < rule->size; i++)
+            if (!(x[i] >= 0.0)) /* also NaN */
+                return say(message, size,
+                           "invalid parameter %s: must be >= 0 (0 or inf = none), got %g at "
+                           "entry %u", rule->name, x[i], i + 1);
+        return 0;
     }
     return 0;
 }
@@ -138,32 +141,10 @@ static void core_bounds(const double *v, size_t vr, double *bounds) {
         if (call) return 1;                                                                       \
     } while (0)
 
-/* Every rule of the Python configuration that is not a design equation. */
+/* The rules of fmu_controller.variables.PARAMETER_RULES (NV_RULES, generated from them), in
+ * their order, then this build's own: the design equations come after. */
 static int check_parameters(const double *v, char *message, size_t size) {
-    CHECK(check_choice(v, NV_VR_MODE, "mode", 2, "identify = 0, control = 1", message, size));
-    CHECK(check_choice(v, NV_VR_COMPENSATOR, "compensator", 6,
-                       "pd = 0, exact = 1, approximate = 2, sliding = 3, local_optimal = 4, "
-                       "none = 5",
-                       message, size));
-    CHECK(check_choice(v, NV_VR_LEVEL, "level", 2, "position = 0, velocity = 1", message, size));
-    CHECK(check_choice(v, NV_VR_INVERSE_METHOD, "inverse_method", 3,
-                       "0 = cutoff, 1 = damped, 2 = pseudo", message, size));
-    double substeps = v[NV_VR_SUBSTEPS];
-    if (!(substeps >= 1.0 && substeps <= 10000.0))
-        return say(message, size,
-                   "invalid parameter substeps: must be an integer in [1, 10000], got %.0f",
-                   substeps);
-    CHECK(check_vector(v, NV_VR_ACT_A, NV_N, "act_a", 1, message, size));
-    CHECK(check_vector(v, NV_VR_ACT_B, NV_N, "act_b", 1, message, size));
-    CHECK(check_vector(v, NV_VR_ACT_C, NV_N, "act_c", 1, message, size));
-    CHECK(check_vector(v, NV_VR_W1_0, NN, "W1_0", 0, message, size));
-    CHECK(check_vector(v, NV_VR_A0, NV_M * NV_N, "a0", 0, message, size));
-    CHECK(check_vector(v, NV_VR_B0, NV_M, "b0", 0, message, size));
-    CHECK(check_bounds(v, NV_VR_INPUT_BOUND, "input_bound", message, size));
-    CHECK(check_bounds(v, NV_VR_TORQUE_LIMIT, "torque_limit", message, size));
-    CHECK(check_scalar(v, NV_VR_BOUNDARY_LAYER, "boundary_layer", 0, message, size));
-    CHECK(check_scalar(v, NV_VR_DIFFERENCE_INTERVAL, "difference_interval", 0, message, size));
-    CHECK(check_scalar(v, NV_VR_INVERSE_THRESHOLD, "inverse_threshold", 1, message, size));
+    for (size_t i = 0; i < NV_RULE_COUNT; i++) CHECK(rule_violation(&NV_RULES[i], v, message, size));
     if (NV_M > 0 && !neurofmu_core_has_qp())
         return say(message, size, "invalid parameter n_constraints: this build has no QP solver "
                                   "for the constraints of (77)");
