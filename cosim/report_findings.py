@@ -207,7 +207,7 @@ def _setting(meta: Mapping[str, Any]) -> str:
     parameters = meta.get("components", {}).get("controller", {}).get("parameters", {})
     limit = parameters.get("torque_limit")
     limits = {float(v) for v in (limit if isinstance(limit, list) else [limit]) if v is not None}
-    finite = sorted(v for v in limits if math.isfinite(v))
+    finite = sorted(v for v in limits if math.isfinite(v) and v != 0.0)  # 0 and inf: none
     torque = f"|τ| ≤ {'/'.join(fmt(v) for v in finite)} N·m" if finite else "no torque limit"
     step = f"h = {fmt(1e3 * float(h))} ms" if isinstance(h, int | float) else "h unknown"
     return f"{step}, {torque}"

@@ -319,3 +319,14 @@ def test_a_variant_whose_runs_differ_is_named_with_its_compensators_in_each_grou
         "|τ| ≤ 50 N·m; gain-matched PD (A): h = 5 ms, |τ| ≤ 50 N·m; PD 10/5: h = 5 ms, no "
         "torque limit." in text
     )
+
+
+def test_a_torque_limit_of_zero_is_reported_as_none():
+    """0 is the FMUs' finite spelling of 'no limit' (as inf): never '|τ| ≤ 0 N·m'."""
+    from cosim.report_findings import ablation_section
+
+    runs = _velocity_runs()
+    runs["pd_velocity"] = _run({"variant": "PD 10/5"}, 2.56, step=0.005, limit=0.0)
+    text = "\n".join(ablation_section(ablation_rows(runs)))
+    assert "PD 10/5: h = 5 ms, no torque limit." in text
+    assert "≤ 0 N·m" not in text
