@@ -106,12 +106,15 @@ static void check_instantiation(void) {
 }
 
 static void check_before_initialization(fmi2Component c) {
+    /* an input, or for an FMU without inputs (the reference trajectory) a parameter */
     long input = first(FMU_INPUT, FMU_REAL), output = first(FMU_OUTPUT, FMU_REAL);
-    fmi2ValueReference bad = 0, in = (fmi2ValueReference)input, out = (fmi2ValueReference)output;
+    long settable = input >= 0 ? input : first(FMU_PARAMETER, FMU_REAL);
+    fmi2ValueReference bad = 0, in = (fmi2ValueReference)settable;
+    fmi2ValueReference out = (fmi2ValueReference)output;
     fmi2Real r = 0.0, before = 0.0, after = 0.0;
     for (size_t i = 0; i < M->n_variables; i++)
         if (M->variables[i].vr >= bad) bad = M->variables[i].vr + 7;
-    EXPECT(input >= 0 && output >= 0);
+    EXPECT(settable >= 0 && output >= 0);
     /* the state machine */
     EXPECT(fmi2DoStep(c, 0.0, 0.01, fmi2True) == fmi2Error);
     EXPECT(fmi2ExitInitializationMode(c) == fmi2Error);
@@ -198,11 +201,14 @@ static void check_run(fmi2Component c) {
     EXPECT(fmi2DoStep(c, t, 0.0, fmi2True) == fmi2Error);
     EXPECT(fmi2DoStep(c, t, NAN, fmi2True) == fmi2Error);
     EXPECT(fmi2DoStep(c, NAN, h, fmi2True) == fmi2Error);
-    fmi2ValueReference in = (fmi2ValueReference)first(FMU_INPUT, FMU_REAL);
-    fmi2Real nan = NAN;
-    EXPECT(fmi2SetReal(c, &in, 1, &nan) == fmi2OK);
-    EXPECT(fmi2DoStep(c, t, h, fmi2True) == fmi2Error); /* a non-finite input */
-    set_inputs(c, t);
+    long input = first(FMU_INPUT, FMU_REAL);
+    if (input >= 0) { /* a non-finite input is refused, nothing changes */
+        fmi2ValueReference in = (fmi2ValueReference)input;
+        fmi2Real nan = NAN;
+        EXPECT(fmi2SetReal(c, &in, 1, &nan) == fmi2OK);
+        EXPECT(fmi2DoStep(c, t, h, fmi2True) == fmi2Error);
+        set_inputs(c, t);
+    }
     EXPECT(outputs(c, again) == n);
 
     /* save, step, restore, step: bit-identical; and the same from bytes in a new instance */

@@ -18,7 +18,7 @@ from xml.etree import ElementTree
 import pytest
 
 from fmukit.compiler import find_compiler
-from plant_models.build import build_arm_fmu, build_baseline_fmu
+from plant_models.build import build_arm_fmu, build_baseline_fmu, build_reference_fmu
 
 pytestmark = pytest.mark.timeout(900)
 
@@ -30,12 +30,14 @@ SANITIZE += ["-fno-omit-frame-pointer", "-Wall", "-Wextra", "-Werror"]
 
 @pytest.fixture(scope="module")
 def c_fmus(plant_fmu: Path, native_fmu: Path, tmp_path_factory) -> dict[str, Path]:
-    """Every C FMU we build: the two-link plant, an arm and its baseline, the native controller."""
+    """Every C FMU we build: the two-link plant, an arm and its baseline, the reference
+    trajectory, the native controller."""
     dist = tmp_path_factory.mktemp("dist-c-fmus")
     return {
         "TwoLinkRobot": plant_fmu,
         "ur5": build_arm_fmu(UR5, dist),
         "ur5_baseline": build_baseline_fmu(UR5, dist),
+        "ReferenceTrajectory": build_reference_fmu(dist),
         "NeuroControllerNative": native_fmu,
     }
 
@@ -49,7 +51,9 @@ def _sources(fmu: Path, folder: Path) -> tuple[Path, list[str]]:
     return folder / "sources", [f for f in files if not f.startswith("daqp/")]
 
 
-@pytest.mark.parametrize("name", ["TwoLinkRobot", "ur5", "ur5_baseline", "NeuroControllerNative"])
+@pytest.mark.parametrize(
+    "name", ["TwoLinkRobot", "ur5", "ur5_baseline", "ReferenceTrajectory", "NeuroControllerNative"]
+)
 def test_the_fmu_passes_the_plumbing_suite_under_sanitizers(c_fmus, name: str, tmp_path: Path):
     compiler = find_compiler()
     assert compiler, "a C compiler is needed (the FMUs need one too)"
