@@ -170,11 +170,11 @@ const char *neurofmu_core_message(const neurofmu_core *c) {
 /* ---- design ------------------------------------------------------------------------------ */
 
 /* what copy_array admits in every entry */
-enum { FINITE = 0, POSITIVE = 1, POSITIVE_OR_INF = 2 /* a bound: INFINITY = none */ };
+enum { FINITE = 0, POSITIVE = 1, BOUND = 2 /* >= 0; 0 or INFINITY = none, kept as INFINITY */ };
 
 static int copy_array(neurofmu_core *c, const char *name, const double *from, size_t count,
                       int rule, double *to) {
-    static const char *const reasons[] = {"finite", "finite and > 0", "> 0 (inf allowed)"};
+    static const char *const reasons[] = {"finite", "finite and > 0", ">= 0 (0 or inf = none)"};
     size_t i;
     if (count == 0) {
         return NEUROFMU_OK;
@@ -184,15 +184,15 @@ static int copy_array(neurofmu_core *c, const char *name, const double *from, si
         return NEUROFMU_E_DESIGN;
     }
     for (i = 0; i < count; ++i) {
-        int ok = rule == POSITIVE_OR_INF ? from[i] > 0.0 /* NaN fails */
-                                         : isfinite(from[i]) && (rule == FINITE || from[i] > 0.0);
+        int ok = rule == BOUND ? from[i] >= 0.0 /* NaN fails */
+                               : isfinite(from[i]) && (rule == FINITE || from[i] > 0.0);
         if (!ok) {
             neurofmu_set_message(c, "design field %s[%zu] = %g: must be %s", name, i, from[i],
                                  reasons[rule]);
             return NEUROFMU_E_DESIGN;
         }
     }
-    memcpy(to, from, count * sizeof(double));
+    for (i = 0; i < count; ++i) to[i] = rule == BOUND && from[i] == 0.0 ? INFINITY : from[i];
     return NEUROFMU_OK;
 }
 
@@ -242,9 +242,9 @@ int neurofmu_core_configure(neurofmu_core *c, const neurofmu_design *d) {
         c->configured = 0;
         return NEUROFMU_E_DESIGN;
     }
-    CHECK(copy_array(c, "input_bound", d->input_bound, n, POSITIVE_OR_INF, c->input_bound));
+    CHECK(copy_array(c, "input_bound", d->input_bound, n, BOUND, c->input_bound));
     /* u_i is clipped to min(b_i, torque_limit_i): saturation (3), then the actuator */
-    CHECK(copy_array(c, "torque_limit", d->torque_limit, n, POSITIVE_OR_INF, c->u_bound));
+    CHECK(copy_array(c, "torque_limit", d->torque_limit, n, BOUND, c->u_bound));
     CHECK(check_scalar(c, "r", d->r, 1));
     CHECK(check_scalar(c, "dead_zone_threshold", d->dead_zone_threshold, 0));
     CHECK(check_scalar(c, "boundary_layer", d->boundary_layer, 0));

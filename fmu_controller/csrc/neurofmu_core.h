@@ -114,8 +114,9 @@ typedef struct {
     const double *r4;           /* R4 of Ψ (72); m > 0 only (may be NULL when m = 0) */
     const double *a0;           /* A0 of (77), m×n; m > 0 only */
     const double *b0;           /* B0 of (77), m; m > 0 only */
-    const double *input_bound;  /* b_i of the saturation γ (3), n entries > 0, INFINITY = none */
-    const double *torque_limit; /* |u_i| ≤ torque_limit_i, n entries > 0, INFINITY = none */
+    const double *input_bound;  /* b_i of the saturation γ (3), n entries >= 0, 0 or INFINITY
+                                   = none */
+    const double *torque_limit; /* |u_i| ≤ torque_limit_i, n entries >= 0, 0 or INFINITY = none */
 } neurofmu_design;
 
 /* ---- inputs and outputs: flat arrays ------------------------------------------------------- */

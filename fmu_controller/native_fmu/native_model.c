@@ -29,7 +29,6 @@ struct NativeModel {
     size_t history_capacity; /* of core */
     double parameters[NV_COUNT]; /* the values the core was configured from */
     double p3[NN], sliding_gain[NN], p4[NN], gain[NN], weight[NN];
-    double input_bound[NV_N], torque_limit[NV_N]; /* as the core takes them (0 → INFINITY) */
     double dead_zone_threshold;
     FmuLog log;          /* the host's logger (set at initialization; NULL log: none) */
     double coarse_above; /* a step above it logs the coarse-step warning, once */
@@ -131,11 +130,6 @@ static int rule_violation(const NativeRule *rule, const double *v, char *message
     return 0;
 }
 
-/* the bounds as the core takes them: 0 (the FMU's finite "no limit") becomes INFINITY */
-static void core_bounds(const double *v, size_t vr, double *bounds) {
-    for (size_t i = 0; i < NV_N; i++) bounds[i] = v[vr + i] == 0.0 ? INFINITY : v[vr + i];
-}
-
 #define CHECK(call)                                                                               \
     do {                                                                                          \
         if (call) return 1;                                                                       \
@@ -208,10 +202,8 @@ static int configure(NativeModel *model, const double *v, size_t capacity, neuro
     d.identifier_uses_dx = v[NV_VR_IDENTIFIER_USES_DX] != 0.0;
     d.qp_on_input = v[NV_VR_QP_ON_INPUT] != 0.0;
     d.substeps = (int)v[NV_VR_SUBSTEPS];
-    core_bounds(v, NV_VR_INPUT_BOUND, model->input_bound);
-    core_bounds(v, NV_VR_TORQUE_LIMIT, model->torque_limit);
-    d.input_bound = model->input_bound;
-    d.torque_limit = model->torque_limit;
+    d.input_bound = &v[NV_VR_INPUT_BOUND]; /* 0 = none: the core reads it as INFINITY */
+    d.torque_limit = &v[NV_VR_TORQUE_LIMIT];
     d.r = p.r;
     d.dead_zone_threshold = derived.dead_zone_threshold;
     d.boundary_layer = v[NV_VR_BOUNDARY_LAYER];

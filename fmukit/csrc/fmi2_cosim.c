@@ -58,6 +58,8 @@ typedef struct {
     double time;
     char message[MESSAGE_SIZE]; /* why the instance is in PHASE_ERROR */
     void *data;                 /* the model's data (FMU_MODEL.data_size bytes) */
+    size_t *inputs;             /* table indices of the inputs (checked finite every step) */
+    size_t n_inputs;
 } Instance;
 
 typedef struct {
@@ -271,11 +273,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         instantiate_error(functions, instanceName, text);
         return NULL;
     }
+    size_t n_inputs = 0;
+    for (size_t i = 0; i < M->n_variables; i++) n_inputs += M->variables[i].causality == FMU_INPUT;
     Instance *inst = functions->allocateMemory(1, sizeof(Instance));
     size_t length = strlen(instanceName) + 1;
     char *name = functions->allocateMemory(length, 1);
     void *data = functions->allocateMemory(1, M->data_size);
-    if (inst == NULL || name == NULL || data == NULL) {
+    size_t *inputs = functions->allocateMemory(n_inputs > 0 ? n_inputs : 1, sizeof(size_t));
+    if (inst == NULL || name == NULL || data == NULL || inputs == NULL) {
+        if (inputs != NULL) functions->freeMemory(inputs);
         if (data != NULL) functions->freeMemory(data);
         if (name != NULL) functions->freeMemory(name);
         if (inst != NULL) functions->freeMemory(inst);
@@ -287,9 +293,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->functions = *functions;
     inst->name = name;
     inst->data = data;
+    inst->inputs = inputs;
+    for (size_t i = 0; i < M->n_variables; i++)
+        if (M->variables[i].causality == FMU_INPUT) inputs[inst->n_inputs++] = i;
     memset(data, 0, M->data_size);
     reset_values(inst);
     if (M->create != NULL && M->create(data, functions) != 0) {
+        functions->freeMemory(inputs);
         functions->freeMemory(data);
         functions->freeMemory(name);
         functions->freeMemory(inst);
@@ -308,6 +318,7 @@ void fmi2FreeInstance(fmi2Component c) {
     if (inst == NULL) return;
     fmi2CallbackFreeMemory release = inst->functions.freeMemory;
     if (M->destroy != NULL) M->destroy(inst->data);
+    release(inst->inputs);
     release(inst->data);
     release(inst->name);
     inst->magic = 0;
@@ -383,23 +394,25 @@ static const char *type_name(FmuType type) {
     return type == FMU_REAL ? "Real" : type == FMU_INTEGER ? "Integer" : "Boolean";
 }
 
-/* 1 when the nvr references are variables of `type` (logged otherwise) */
-static int resolve(Instance *inst, const char *function, const fmi2ValueReference vr[],
-                   size_t nvr, const void *values, FmuType type) {
-    if (nvr == 0) return 1;
-    if (vr == NULL || values == NULL) {
+/* 1 when the arrays of an nvr-element get or set are there (logged otherwise) */
+static int arguments_ok(Instance *inst, const char *function, const fmi2ValueReference vr[],
+                        size_t nvr, const void *values) {
+    if (nvr > 0 && (vr == NULL || values == NULL)) {
         LOG_ERROR(inst, "%s: vr or value is NULL", function);
         return 0;
     }
-    for (size_t i = 0; i < nvr; i++) {
-        long k = find(vr[i]);
-        if (k < 0 || M->variables[k].type != type) {
-            LOG_ERROR(inst, "%s: value reference %u is not a %s variable", function,
-                      (unsigned)vr[i], type_name(type));
-            return 0;
-        }
-    }
     return 1;
+}
+
+/* the table index of vr when it is a variable of `type`, else -1 (logged) */
+static long lookup(Instance *inst, const char *function, fmi2ValueReference vr, FmuType type) {
+    long k = find(vr);
+    if (k < 0 || M->variables[k].type != type) {
+        LOG_ERROR(inst, "%s: value reference %u is not a %s variable", function, (unsigned)vr,
+                  type_name(type));
+        return -1;
+    }
+    return k;
 }
 
 /* 1 when `value` may be given to variable k now (logged otherwise; nothing is set) */
@@ -437,9 +450,11 @@ static fmi2Status set_values(fmi2Component c, const char *function, const fmi2Va
                              double (*value_of)(const void *, size_t)) {
     int inputs = 0;
     Instance *inst = enter(c, function, SET_PHASES);
-    if (inst == NULL || !resolve(inst, function, vr, nvr, values, type)) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++)
-        if (!settable(inst, function, find(vr[i]), value_of(values, i))) return fmi2Error;
+    if (inst == NULL || !arguments_ok(inst, function, vr, nvr, values)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) { /* every value checked before any is set */
+        long k = lookup(inst, function, vr[i], type);
+        if (k < 0 || !settable(inst, function, k, value_of(values, i))) return fmi2Error;
+    }
     for (size_t i = 0; i < nvr; i++) {
         long k = find(vr[i]);
         *value_at(inst->data, (size_t)k) = value_of(values, i);
@@ -458,39 +473,42 @@ static double boolean_of(const void *values, size_t i) {
     return ((const fmi2Boolean *)values)[i] ? 1.0 : 0.0;
 }
 
-/* the instance when `function` may get the nvr references of `type` (outputs up to date) */
-static Instance *enter_get(fmi2Component c, const char *function, const fmi2ValueReference vr[],
-                           size_t nvr, const void *values, FmuType type) {
+static void store_real(void *values, size_t i, double x) { ((fmi2Real *)values)[i] = x; }
+static void store_integer(void *values, size_t i, double x) {
+    ((fmi2Integer *)values)[i] = (fmi2Integer)x;
+}
+static void store_boolean(void *values, size_t i, double x) {
+    ((fmi2Boolean *)values)[i] = x != 0.0 ? fmi2True : fmi2False;
+}
+
+/* Get the nvr values of `type` (outputs brought up to date first), one lookup each. */
+static fmi2Status get_values(fmi2Component c, const char *function, const fmi2ValueReference vr[],
+                             size_t nvr, void *values, FmuType type,
+                             void (*store)(void *, size_t, double)) {
     Instance *inst = enter(c, function, ANY_PHASE);
-    if (inst == NULL || !resolve(inst, function, vr, nvr, values, type)) return NULL;
+    if (inst == NULL || !arguments_ok(inst, function, vr, nvr, values)) return fmi2Error;
     refresh_outputs(inst);
-    return inst;
+    for (size_t i = 0; i < nvr; i++) {
+        long k = lookup(inst, function, vr[i], type);
+        if (k < 0) return fmi2Error;
+        store(values, i, *value_at(inst->data, (size_t)k));
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
-    Instance *inst = enter_get(c, "fmi2GetReal", vr, nvr, value, FMU_REAL);
-    if (inst == NULL) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++) value[i] = *value_at(inst->data, (size_t)find(vr[i]));
-    return fmi2OK;
+    return get_values(c, "fmi2GetReal", vr, nvr, value, FMU_REAL, store_real);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    Instance *inst = enter_get(c, "fmi2GetInteger", vr, nvr, value, FMU_INTEGER);
-    if (inst == NULL) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++)
-        value[i] = (fmi2Integer)*value_at(inst->data, (size_t)find(vr[i]));
-    return fmi2OK;
+    return get_values(c, "fmi2GetInteger", vr, nvr, value, FMU_INTEGER, store_integer);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
-    Instance *inst = enter_get(c, "fmi2GetBoolean", vr, nvr, value, FMU_BOOLEAN);
-    if (inst == NULL) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++)
-        value[i] = *value_at(inst->data, (size_t)find(vr[i])) != 0.0 ? fmi2True : fmi2False;
-    return fmi2OK;
+    return get_values(c, "fmi2GetBoolean", vr, nvr, value, FMU_BOOLEAN, store_boolean);
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -884,9 +902,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                         "time %.17g", t0, inst->time);
         return fmi2Error;
     }
-    for (size_t i = 0; i < M->n_variables; i++) {
+    for (size_t j = 0; j < inst->n_inputs; j++) {
+        size_t i = inst->inputs[j];
         double u = *value_at(inst->data, i);
-        if (M->variables[i].causality == FMU_INPUT && !isfinite(u)) {
+        if (!isfinite(u)) {
             LOG_ERROR(inst, "fmi2DoStep: input %s is not finite (%.17g) at t = %.17g",
                       M->variables[i].name, u, t0);
             return fmi2Error;
