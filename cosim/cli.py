@@ -130,7 +130,7 @@ def _print_metrics(name: str, metrics: dict) -> None:
         "dead_zone_fraction",
         "us_per_step",
     ]
-    from .report_format import fmt
+    from .study.report_format import fmt
 
     print(f"{name}: " + ", ".join(f"{k} = {fmt(metrics.get(k))}" for k in keys))
 
@@ -201,8 +201,8 @@ def _cmd_ssp(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .plots import plot_overview, plot_tracking
     from .results import read_result
+    from .study.plots import plot_overview, plot_tracking
 
     path = Path(args.result)
     result = read_result(path)  # both files are read before any figure is drawn
@@ -221,7 +221,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from .report import require_runs, write_report
+    from .study.report import require_runs, write_report
 
     results = Path(args.results)
     out = Path(args.out) / (args.name or results.resolve().name)
@@ -270,7 +270,7 @@ def _cmd_fmu_python(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
-    from .report import claim_report_folder, write_report
+    from .study.report import claim_report_folder, write_report
 
     started = time.perf_counter()
     dist = Path(args.dist)
@@ -314,7 +314,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
                 done[0] += 1
                 bar.update()
     if args.learning_map:
-        from .learning_map import run_learning_map
+        from .study.learning_map import run_learning_map
 
         print("demo: learning map (cosim/campaigns/learning_matters.toml)", flush=True)
         try:
@@ -325,7 +325,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             print(f"demo: learning map: error: {error}", flush=True)
             failures += 1
     if args.arm:
-        from .arm_report import ARM_SCENARIOS, run_arm_scenarios
+        from .study.arm_report import ARM_SCENARIOS, run_arm_scenarios
 
         print(f"demo: the 6-joint arm, {len(ARM_SCENARIOS)} ur5_* scenarios -> {out / 'arm'}")
         failures += run_arm_scenarios(dist / "ur5", out / "arm")

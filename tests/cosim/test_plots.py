@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-import cosim.plots
-from cosim.plots import plot_control_run, plot_ratio_heatmap
+import cosim.study.plots
+from cosim.study.plots import plot_control_run, plot_ratio_heatmap
 
 
 @pytest.fixture
@@ -23,10 +23,10 @@ def drawn(monkeypatch):
         figures.append(fig)
         return []
 
-    monkeypatch.setattr(cosim.plots, "_save", keep)
+    monkeypatch.setattr(cosim.study.plots, "_save", keep)
     yield figures
     for fig in figures:
-        cosim.plots.plt.close(fig)
+        cosim.study.plots.plt.close(fig)
 
 
 def _run(torque: np.ndarray) -> np.ndarray:

@@ -9,13 +9,19 @@ import math
 import numpy as np
 import pytest
 
-from cosim.ablation import COMPENSATORS, VARIANTS, ablation_rows
 from cosim.cli import DEMO_SCENARIOS
-from cosim.learning_map import CONDITIONS, Cell, ratio_cells, read_learning_map, run_learning_map
-from cosim.plots import EmptyFigureError, plot_control_run
-from cosim.report import write_report
 from cosim.runner import run_scenario
 from cosim.scenario import load_scenario
+from cosim.study.ablation import COMPENSATORS, VARIANTS, ablation_rows
+from cosim.study.learning_map import (
+    CONDITIONS,
+    Cell,
+    ratio_cells,
+    read_learning_map,
+    run_learning_map,
+)
+from cosim.study.plots import EmptyFigureError, plot_control_run
+from cosim.study.report import write_report
 
 
 def test_the_demo_has_a_run_for_every_compensator_and_variant_of_the_ablation():
@@ -157,7 +163,7 @@ def test_a_report_marks_partial_runs_and_has_no_empty_sections(
     ``velocity_frozen`` interrupted only. The complete one is reported, the partial one is
     marked in the headline, every table and its figure's title, never as ended at T; no
     section is empty and the introduction names exactly the sections there are."""
-    import cosim.report
+    import cosim.study.report
 
     results = tmp_path / "results"
     short = ["plant.t_change=0.3", "simulation.output_interval=0.01"]
@@ -175,7 +181,7 @@ def test_a_report_marks_partial_runs_and_has_no_empty_sections(
         titles.append((stem.name, kwargs["title"], [label for label, _ in runs]))
         return plot_control_run(runs, stem, **kwargs)
 
-    monkeypatch.setattr(cosim.report, "plot_control_run", spy)
+    monkeypatch.setattr(cosim.study.report, "plot_control_run", spy)
     text = write_report(results, tmp_path / "report", title="t").read_text()
     interrupted_at = json.loads((results / "velocity_frozen.partial.json").read_text())
     mark = f"partial: interrupted at t = {interrupted_at['diverged_at']:.4g} s"
@@ -237,7 +243,7 @@ def _velocity_runs() -> dict:
 
 
 def test_the_headline_is_three_verdicts_and_a_table_with_ratios_labelled_as_ratios():
-    from cosim.report_findings import headline
+    from cosim.study.report_findings import headline
 
     runs = _velocity_runs()
     lines = headline(runs, ablation_rows(runs), {})
@@ -275,7 +281,7 @@ def test_the_headline_is_three_verdicts_and_a_table_with_ratios_labelled_as_rati
 def test_a_gain_matched_pd_too_weak_to_hold_the_arm_says_so_next_to_its_number():
     """(43)'s matched PD (Kp ≈ 0.44) peaks at 2.9 N·m; gravity at θ* = (3, ±1) rad needs more
     than 9 N·m on joint 1 of the nominal arm: (0.5·m1 + m2)·l1·g·|cos 3| alone is 8.1 N·m."""
-    from cosim.report_findings import ablation_section
+    from cosim.study.report_findings import ablation_section
 
     reference = {"reference": {"type": "reference", "theta1": 3.0, "amplitude": 1.0}}
     gains = {"kp": [[0.44, 0.0], [0.0, 0.44]], "kd": [[0.1, 0.0], [0.0, 0.1]]}
@@ -298,7 +304,7 @@ def test_a_gain_matched_pd_too_weak_to_hold_the_arm_says_so_next_to_its_number()
 
 
 def test_the_ablation_states_the_steps_and_torque_limits_where_they_differ():
-    from cosim.report_findings import ablation_section
+    from cosim.study.report_findings import ablation_section
 
     text = "\n".join(ablation_section(ablation_rows(_velocity_runs())))
     assert (
@@ -308,7 +314,7 @@ def test_the_ablation_states_the_steps_and_torque_limits_where_they_differ():
 
 
 def test_a_variant_whose_runs_differ_is_named_with_its_compensators_in_each_group():
-    from cosim.report_findings import ablation_section
+    from cosim.study.report_findings import ablation_section
 
     runs = _velocity_runs()
     runs["pd_matched_velocity"]["simulation"]["step_size"] = 0.005  # A's at 5 ms
@@ -323,7 +329,7 @@ def test_a_variant_whose_runs_differ_is_named_with_its_compensators_in_each_grou
 
 def test_a_torque_limit_of_zero_is_reported_as_none():
     """0 is the FMUs' finite spelling of 'no limit' (as inf): never '|τ| ≤ 0 N·m'."""
-    from cosim.report_findings import ablation_section
+    from cosim.study.report_findings import ablation_section
 
     runs = _velocity_runs()
     runs["pd_velocity"] = _run({"variant": "PD 10/5"}, 2.56, step=0.005, limit=0.0)

@@ -59,7 +59,7 @@ def test_learning_is_what_makes_the_sliding_mode_compensator_work_on_the_ur5(ur5
 
 @pytest.mark.timeout(900)
 def test_the_report_section_on_the_arm_has_its_table_figures_and_verdict(ur5_dist, tmp_path):
-    from cosim.arm_report import ARM_SCENARIOS, arm_section, run_arm_scenarios
+    from cosim.study.arm_report import ARM_SCENARIOS, arm_section, run_arm_scenarios
 
     results, figures = tmp_path / "arm", tmp_path / "figures"
     figures.mkdir()

@@ -3,12 +3,13 @@
 The report reads every ``<run>.json`` / ``<run>.csv`` pair in a results folder (and the learning
 map's table, if the demo wrote one) and writes, in this order: a headline of three one-line
 verdicts and a small table (does the claim reproduce as printed; at velocity level, by what
-ratio against PD 10/5; how much of it is learning), the velocity-level
-ablation (:mod:`cosim.ablation`), the "where learning matters" heat map
-(:mod:`cosim.learning_map`), the identification verdict (:mod:`cosim.identification`), a summary
-bar figure (these sections are written by :mod:`cosim.report_findings`), the metrics of every
-run with its columns explained, the paper's claim run by run, and one figure per run (θ with θ*,
-e, log |e|, τ; a diverged run over its own lifetime).
+ratio against PD 10/5; how much of it is learning), the velocity-level ablation
+(:mod:`cosim.study.ablation`), the "where learning matters" heat map
+(:mod:`cosim.study.learning_map`), the identification verdict
+(:mod:`cosim.study.identification`), a summary bar figure (these sections are written by
+:mod:`cosim.study.report_findings`), the metrics of every run with its columns explained, the
+paper's claim run by run, and one figure per run (θ with θ*, e, log |e|, τ; a diverged run over
+its own lifetime).
 ``figures/manifest.json`` records each figure's time range and points per panel.
 """
 
@@ -23,10 +24,11 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
+from ..metrics import columns
+from ..results import is_partial, load_runs, read_result
 from .ablation import ablation_rows
 from .arm_report import arm_section
-from .errors import InputError
-from .metrics import columns
 from .plots import plot_control_run, plot_overview
 from .report_findings import (
     ablation_section,
@@ -46,7 +48,6 @@ from .report_format import (
     status,
     t_change,
 )
-from .results import is_partial, load_runs, read_result
 
 
 def _number(meta: Mapping[str, Any], key: str) -> float:

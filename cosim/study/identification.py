@@ -21,7 +21,7 @@ from fmu_controller.activations import ActivationParameters, phi
 from plant_models.dynamics import gravity_torque, mass_matrix
 from plant_models.parameters import RobotParameters
 
-from .metrics import columns
+from ..metrics import columns
 
 
 def _pair(params: Mapping[str, Any], name: str, default: tuple[float, float]) -> np.ndarray:

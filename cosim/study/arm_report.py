@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from ..results import load_runs, read_result
 from .report_format import fmt, partial_note
-from .results import load_runs, read_result
 
 __all__ = ["ARM_SCENARIOS", "arm_rows", "arm_section", "run_arm_scenarios"]
 
@@ -40,7 +40,7 @@ ARM_SCENARIOS = tuple(
     for _, *names in (*NEURO, *BASELINES)
     for name in names  # type: ignore[misc]
 )
-UR5_URDF = Path(__file__).resolve().parents[1] / "plant_models" / "robots" / "ur5.urdf"
+UR5_URDF = Path(__file__).resolve().parents[2] / "plant_models" / "robots" / "ur5.urdf"
 
 
 def run_arm_scenarios(dist: Path, out: Path, jobs: int = 1) -> int:
@@ -48,8 +48,8 @@ def run_arm_scenarios(dist: Path, out: Path, jobs: int = 1) -> int:
     returns the number of failed runs."""
     import build_fmu
 
-    from .runner import run_scenario
-    from .scenario import load_scenario
+    from ..runner import run_scenario
+    from ..scenario import load_scenario
 
     if not all((dist / f).is_file() for f in ("NeuroControllerNative.fmu", "ur5.fmu")):
         argv = ["--dist", str(dist), "--n", "6", "--preset", "velocity", "--only", "native"]

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .results import is_partial
+from ..results import is_partial
 
 COMPENSATORS = {
     "A": "A: exact (43)",

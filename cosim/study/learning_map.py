@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-CAMPAIGN = Path(__file__).parent / "campaigns" / "learning_matters.toml"
+CAMPAIGN = Path(__file__).parents[1] / "campaigns" / "learning_matters.toml"
 TABLE = "learning_map.csv"
 COMPENSATORS = {
     "velocity": "A: exact (43)",
@@ -106,8 +106,8 @@ def run_learning_map(
     """
     from contextlib import nullcontext
 
-    from .sweep import DaskExecutor, dask_client, load_campaign, run_campaign
-    from .sweep.scenario_runner import ScenarioRunner
+    from ..sweep import DaskExecutor, dask_client, load_campaign, run_campaign
+    from ..sweep.scenario_runner import ScenarioRunner
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -13,14 +13,14 @@ from typing import Any
 
 import numpy as np
 
+from ..metrics import columns
+from ..results import is_partial, read_result
 from .ablation import COMPENSATORS, VARIANTS, AblationRow, on_frozen_ratio, rms_norm
 from .identification import gravity_load, input_gain_error, inverse_inertia_range
 from .learning_map import COMPENSATORS as LM_COMPENSATORS
 from .learning_map import CONDITIONS, TABLE, ratio_cells, read_learning_map
-from .metrics import columns
 from .plots import plot_ratio_heatmap, plot_relative_error, plot_rms_summary
 from .report_format import fmt, manifest_entry, marked, matrix, partial_note, status, t_change
-from .results import is_partial, read_result
 
 # ------------------------------------------------------------------------------- headline
 

@@ -9,7 +9,7 @@
   control run against its baselines, sharing the time axis (a diverged run over its lifetime).
 - :func:`plot_rms_summary`: RMS after the robot change of every run, bars on a log axis, with
   PD 10/5 as the reference line.
-- :func:`plot_ratio_heatmap`: the "learning on / frozen" map of :mod:`cosim.learning_map`.
+- :func:`plot_ratio_heatmap`: the "learning on / frozen" map of :mod:`cosim.study.learning_map`.
 - :func:`plot_relative_error`: curves of a relative error over time (W2φ against M(θ)⁻¹).
 
 Every figure is checked before it is saved: each panel must show finite data
@@ -30,7 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .metrics import columns
+from ..metrics import columns
 
 FORMATS = ("png", "svg")
 

@@ -6,8 +6,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from ..results import is_partial
 from .plots import Saved
-from .results import is_partial
 
 
 def fmt(value: Any) -> str:
