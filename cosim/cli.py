@@ -41,7 +41,28 @@ DEMO_SCENARIOS = (
     "pd_matched_velocity_b",
     "pd_matched_velocity_c",
     "pd_matched_velocity_d",
+    "pd_gravity_velocity",
+    "velocity_noisy",
+    "velocity_b_noisy",
 )
+
+#: The paper's arm as a URDF: ``two_link_baseline.fmu``, its model-based baselines (nominal model,
+#: PD + gravity compensation or computed torque), is built from it when a scenario needs it.
+TWO_LINK_URDF = Path(__file__).resolve().parents[1] / "plant_models" / "robots" / "two_link.urdf"
+MODEL_BASED_FMU = "two_link_baseline.fmu"
+
+
+def _build_model_based(scenario: Any) -> None:
+    """Build ``two_link_baseline.fmu`` into the scenario's dist folder if it uses it and it is
+    missing (a second or two); any other FMU is the user's to build."""
+    for component in scenario.system.components:
+        fmu = Path(component.fmu)
+        if fmu.name == MODEL_BASED_FMU and not fmu.is_file():
+            import build_fmu
+            from plant_models.build import build_baseline_fmu
+
+            print(f"neurofmu: building {fmu} (model-based baselines of {TWO_LINK_URDF.name})")
+            build_fmu.validate(build_baseline_fmu(TWO_LINK_URDF, fmu.parent))
 
 
 def _fail(message: str, code: int = 2) -> int:
@@ -152,6 +173,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     for note in scenario.notes:
         print(f"neurofmu: note: {note}", file=sys.stderr)
+    _build_model_based(scenario)
     if args.ssp is not None:
         from .ssp import export_scenario
 
@@ -292,7 +314,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     # longest first so that two workers finish together
     from .scenario import load_scenario
 
-    cost = {n: _estimated_steps(load_scenario(n, dist=dist)) for n in names}
+    loaded = {n: load_scenario(n, dist=dist) for n in names}
+    for scenario in loaded.values():
+        _build_model_based(scenario)
+    cost = {n: _estimated_steps(s) for n, s in loaded.items()}
     jobs.sort(key=lambda j: -cost[j[0]])
     failures = 0
     print(f"demo: {len(jobs)} scenarios on {args.jobs} worker(s) -> {out}", flush=True)

@@ -8,7 +8,11 @@ optimal (78)) four variants run on the same robot, reference and change at 480 s
 - ``gain-matched PD``: a PD whose gains are the controller's effective linear gains
   (``kind = "matched_pd"``, :func:`cosim.runner.effective_gains`), run as an explicitly
   requested linear law even when the gains are indefinite;
-- ``PD 10/5``: the paper's baseline (87), one run shared by all four compensators.
+- ``PD 10/5``: the paper's baseline (87), one run shared by all four compensators;
+- ``PD + gravity (model-based)``: PD 10/5 plus the gravity torque of the nominal arm (the robot
+  before its change), at the neurocontroller's step and torque limit, one shared run;
+- ``noisy sensors`` (optional, only where a run exists): learning on with sensor noise on θ, θ̇
+  and θ̈ (the plant's ``noise_std``), for the compensators that feed back an acceleration.
 
 Scenarios join the table through their ``[report]`` keys ``compensator`` (A-D) and ``variant``.
 """
@@ -28,7 +32,11 @@ COMPENSATORS = {
     "C": "C: sliding mode (61)",
     "D": "D: local optimal (78)",
 }
-VARIANTS = ("learning on", "frozen", "gain-matched PD", "PD 10/5")
+MODEL_BASED = "PD + gravity (model-based)"
+NOISY = "noisy sensors"
+VARIANTS = ("learning on", "frozen", "gain-matched PD", "PD 10/5", MODEL_BASED)
+#: variants shown only for the compensators that have a run of them
+OPTIONAL_VARIANTS = (NOISY,)
 
 
 def rms_norm(meta: Mapping[str, Any], window: str) -> float:
@@ -75,7 +83,8 @@ class AblationRow:
 
 
 def ablation_rows(runs: Mapping[str, Mapping[str, Any]]) -> list[AblationRow]:
-    """One row per compensator and variant (``4 × 4``), in the order of the table.
+    """One row per compensator and variant of :data:`VARIANTS` (``4 × 5``), in the order of the
+    table, each followed by its rows of :data:`OPTIONAL_VARIANTS` that ran.
 
     A variant without a run gives a row with ``run = None`` (the table says "not run").
     """
@@ -84,17 +93,21 @@ def ablation_rows(runs: Mapping[str, Mapping[str, Any]]) -> list[AblationRow]:
     for name, meta in runs.items():
         rep = meta.get("report", {})
         variant = rep.get("variant")
-        if variant not in VARIANTS:
+        if variant not in VARIANTS and variant not in OPTIONAL_VARIANTS:
             continue
         if rep.get("compensator") in COMPENSATORS:
             index[(rep["compensator"], variant)] = name
         else:
-            shared[variant] = name  # PD 10/5: the same run for every compensator
+            shared[variant] = name  # PD 10/5, model-based: the same run for every compensator
     rows = []
     for comp in COMPENSATORS:
         for variant in VARIANTS:
             name = index.get((comp, variant), shared.get(variant))
             rows.append(AblationRow(comp, variant, name, runs.get(name) if name else None))
+        for variant in OPTIONAL_VARIANTS:
+            name = index.get((comp, variant))
+            if name is not None:
+                rows.append(AblationRow(comp, variant, name, runs.get(name)))
     return rows
 
 

@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import InputError
 from ..metrics import columns
 from ..results import is_partial, load_runs, read_result
-from .ablation import ablation_rows
+from .ablation import MODEL_BASED, ablation_rows
 from .arm_report import arm_section
 from .plots import plot_control_run, plot_overview
 from .report_findings import (
@@ -202,12 +202,18 @@ def _metrics_section(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
         m = meta.get("metrics", {})
         error = "θ − θ̂" if meta.get("report", {}).get("group") == "identification" else "θ − θ*"
         cells = [fmt(m.get(key)) for key, _ in _COLUMNS]
+        label = name + (" (model-based)" if _model_based(meta) else "")
         out.append(
-            f"| {name} | {error} | " + " | ".join(cells) + f" | {_ended(meta)} | "
+            f"| {label} | {error} | " + " | ".join(cells) + f" | {_ended(meta)} | "
             f"{fmt(m.get('us_per_step'))} |"
         )
     out += ["", "Columns:", ""] + [f"- {note}" for note in METRIC_NOTES] + [""]
     return out
+
+
+def _model_based(meta: Mapping[str, Any]) -> bool:
+    """A baseline that uses the arm's nominal model (labelled so in every table)."""
+    return meta.get("report", {}).get("variant") == MODEL_BASED
 
 
 def _ended(meta: Mapping[str, Any]) -> str:
@@ -270,9 +276,12 @@ def _run_figures(
                         "this window (see its own figure)."
                     )
             lifetime = "over its lifetime, every step recorded" if meta.get("diverged") else ""
+            # a model-based baseline FMU outputs τ as controller.tau, the neurocontroller as u
+            torque = "controller.u" if columns(result, "controller.u") else "controller.tau"
             saved = plot_control_run(
                 pair,
                 stem,
+                torque=torque,
                 t_change=t_change(meta),
                 title=heading
                 + (

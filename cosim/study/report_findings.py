@@ -15,7 +15,16 @@ import numpy as np
 
 from ..metrics import columns
 from ..results import is_partial, read_result
-from .ablation import COMPENSATORS, VARIANTS, AblationRow, on_frozen_ratio, rms_norm
+from .ablation import (
+    COMPENSATORS,
+    MODEL_BASED,
+    NOISY,
+    OPTIONAL_VARIANTS,
+    VARIANTS,
+    AblationRow,
+    on_frozen_ratio,
+    rms_norm,
+)
 from .identification import gravity_load, input_gain_error, inverse_inertia_range
 from .learning_map import COMPENSATORS as LM_COMPENSATORS
 from .learning_map import CONDITIONS, TABLE, ratio_cells, read_learning_map
@@ -107,11 +116,23 @@ def _velocity_verdict(rows: list[AblationRow]) -> str:
     if worst is not best:
         tracks += f" to {fmt(worst.after)} rad ({COMPENSATORS[worst.compensator]})"
         ratio = f"{_ratio(pd.after / worst.after)} to {ratio}"
-    return (
+    text = (
         f"**At velocity level: {word}.** After the robot changes, the neurocontrol tracks with "
         f"RMS ‖e‖ = {tracks}, PD 10/5 with {fmt(pd.after)} rad: ratio PD 10/5 / neurocontrol "
-        f"{ratio}."
+        f"{ratio}"
     )
+    model = by.get(("A", MODEL_BASED))
+    if _complete(model):
+        assert model is not None
+        ratio = _ratio(model.after / best.after)
+        if worst is not best:
+            ratio = f"{_ratio(model.after / worst.after)} to {ratio}"
+        text += (
+            f"; PD 10/5 with gravity compensation from the nominal model (model-based, "
+            f"{_setting(model.meta or {})}) with {fmt(model.after)} rad: ratio model-based PD / "
+            f"neurocontrol {ratio}"
+        )
+    return text + "."
 
 
 def _learning_verdict(rows: list[AblationRow], cells: Mapping[tuple[str, str], Any]) -> str:
@@ -140,20 +161,33 @@ def _headline_table(rows: list[AblationRow]) -> list[str]:
     shown = [c for c in COMPENSATORS if (c, "learning on") in by and by[(c, "learning on")].meta]
     if not shown:
         return []
+    model = any(r.meta for r in rows if r.variant == MODEL_BASED)
+    variants = ["learning on", "frozen", "gain-matched PD", "PD 10/5"] + (
+        [MODEL_BASED] if model else []
+    )
     out = [
         "| compensator | learning on (rad) | frozen at W⁰ (rad) | gain-matched PD (rad) "
-        "| PD 10/5 (rad) | ratio on / frozen | ratio PD 10/5 / on |",
-        "|---|---|---|---|---|---|---|",
+        "| PD 10/5 (rad) | "
+        + ("PD + gravity, model-based (rad) | " if model else "")
+        + "ratio on / frozen | ratio PD 10/5 / on |"
+        + (" ratio model-based PD / on |" if model else ""),
+        "|---|---|---|---|---|---|---|" + ("---|---|" if model else ""),
     ]
+
+    def over(baseline: str, cell: Mapping[str, AblationRow | None]) -> str:
+        on, base = cell["learning on"], cell[baseline]
+        if on is None or base is None or not (_complete(on) and _complete(base)):
+            return fmt(math.nan)
+        return fmt(base.after / on.after)
+
     for c in shown:
-        cell = {v: by.get((c, v)) for v in ("learning on", "frozen", "gain-matched PD", "PD 10/5")}
+        cell = {v: by.get((c, v)) for v in variants}
         value = {v: (r.after if r and r.meta else math.nan) for v, r in cell.items()}
-        fair = _complete(cell["learning on"]) and _complete(cell["PD 10/5"])
-        over_pd = value["PD 10/5"] / value["learning on"] if fair else math.nan
         out.append(
             f"| {COMPENSATORS[c]} | "
             + " | ".join(_cell(cell[v], value[v]) for v in cell)
-            + f" | {fmt(on_frozen_ratio(rows, c))} | {fmt(over_pd)} |"
+            + f" | {fmt(on_frozen_ratio(rows, c))} | {over('PD 10/5', cell)} |"
+            + (f" {over(MODEL_BASED, cell)} |" if model else "")
         )
     conditions = _conditions(rows)
     out += [
@@ -188,12 +222,13 @@ def _conditions(rows: list[AblationRow]) -> str:
             )
     if len(seen) <= 1:
         return f"every run {next(iter(seen))}" if seen else ""
-    split = {v for v in VARIANTS if sum(v in group for group in seen.values()) > 1}
+    every = (*VARIANTS, *OPTIONAL_VARIANTS)
+    split = {v for v in every if sum(v in group for group in seen.values()) > 1}
 
     def named(variant: str, compensators: set[str]) -> str:
         return f"{variant} ({', '.join(sorted(compensators))})" if variant in split else variant
 
-    order = {v: i for i, v in enumerate(VARIANTS)}
+    order = {v: i for i, v in enumerate(every)}
     groups = sorted(seen.items(), key=lambda kv: min(order[v] for v in kv[1]))
     return "; ".join(
         ", ".join(named(v, group[v]) for v in sorted(group, key=order.__getitem__)) + f": {text}"
@@ -230,7 +265,7 @@ def _partial_sentence(runs: Mapping[str, Mapping[str, Any]]) -> list[str]:
 
 def ablation_section(rows: list[AblationRow]) -> list[str]:
     """The ablation table: a block per compensator with a run of its own (none: no section)."""
-    ran = {r.compensator for r in rows if r.meta and r.variant != "PD 10/5"}
+    ran = {r.compensator for r in rows if r.meta and r.variant not in ("PD 10/5", MODEL_BASED)}
     rows = [r for r in rows if r.compensator in ran]
     if not rows:
         return []
@@ -239,8 +274,10 @@ def ablation_section(rows: list[AblationRow]) -> list[str]:
         "",
         "Same robot, smoothed reference and change at 480 s (800 s, D = 1) for each compensator: "
         "the neurocontroller with learning on, with learning frozen at W⁰, a PD with the "
-        "controller's own linearised gains, and PD 10/5 as printed (one run, repeated in each "
-        "block). RMS ‖e‖ = (RMS e1² + RMS e2²)^½ in rad.",
+        "controller's own linearised gains, PD 10/5 as printed and PD 10/5 with gravity "
+        "compensation from the nominal model (model-based: it knows the arm before its change; "
+        "one run each, repeated in each block), and where it ran the neurocontroller with "
+        "sensor noise. RMS ‖e‖ = (RMS e1² + RMS e2²)^½ in rad.",
         "",
         "| compensator | variant | run | RMS ‖e‖ [0,t_c) | RMS ‖e‖ [t_c,T] | max \\|τ\\| (N·m) "
         "| ratio on / frozen | outcome |",
@@ -265,8 +302,100 @@ def ablation_section(rows: list[AblationRow]) -> list[str]:
         "constant-gain PD reproduces the acceleration feedback — that PD is the comparison "
         "asked for, not an equivalent.",
         "",
+        *_model_based_paragraph(rows),
+        *_noise_paragraph(rows),
     ]
     return out
+
+
+def _model_based_paragraph(rows: list[AblationRow]) -> list[str]:
+    """The model-based PD before and after the change, against the best neurocontrol run and
+    against PD 10/5 (how much of PD 10/5's error is its missing gravity term)."""
+    by = {(r.compensator, r.variant): r for r in rows}
+    model = next((r for r in rows if r.variant == MODEL_BASED and r.meta), None)
+    on = [r for c in COMPENSATORS if _complete(r := by.get((c, "learning on")))]
+    if model is None or not on or not _complete(model):
+        return []
+    best = min(on, key=lambda r: r.after)
+    text = (
+        "**Model-based PD.** PD 10/5 plus the gravity torque G(θ) of the nominal arm (the robot "
+        f"before its change; {_setting(model.meta or {})}, the neurocontroller "
+        f"{_setting(best.meta or {})}). Before the change, where its model is the robot, it "
+        f"tracks with RMS ‖e‖ {fmt(model.before)} rad against {fmt(best.before)} rad for "
+        f"{COMPENSATORS[best.compensator]} (ratio {fmt(model.before / best.before)}); after the "
+        f"change, when the robot is no longer its model, {fmt(model.after)} rad against "
+        f"{fmt(best.after)} rad (ratio {fmt(model.after / best.after)})"
+    )
+    pd = by.get((best.compensator, "PD 10/5"))
+    if _complete(pd) and pd is not None and model.before > 0 and model.after > 0:
+        text += (
+            f". PD 10/5 without the gravity term has {fmt(pd.before)} rad before and "
+            f"{fmt(pd.after)} rad after ({_setting(pd.meta or {})}): the nominal gravity term "
+            f"divides its error by {fmt(pd.before / model.before)} before the change and by "
+            f"{fmt(pd.after / model.after)} after"
+        )
+    return [text + ".", ""]
+
+
+def _noise_paragraph(rows: list[AblationRow]) -> list[str]:
+    """Each noisy-sensor run beside its clean twin: the RMS, the part that is the sensor noise
+    itself, and the smallest error before the change (which noise-free θ̈ drives to ~1e-13)."""
+    by = {(r.compensator, r.variant): r for r in rows}
+    parts = []
+    sigma = math.nan
+    for c in COMPENSATORS:
+        noisy, clean = by.get((c, NOISY)), by.get((c, "learning on"))
+        if not (noisy and noisy.meta and clean and clean.meta):
+            continue
+        plant = noisy.meta.get("components", {}).get("plant", {}).get("parameters", {})
+        sigma = float(plant.get("noise_std", math.nan))
+        floor = math.sqrt(2.0) * sigma  # ‖n‖ of two joints' N(0, σ²) samples, RMS
+        net = math.sqrt(max(noisy.after**2 - floor**2, 0.0)) if _complete(noisy) else math.nan
+        text = (
+            f"{COMPENSATORS[c]}: RMS ‖e‖ after the change {fmt(noisy.after)} rad with noise, "
+            f"{fmt(clean.after)} rad without (ratio {fmt(noisy.after / clean.after)}); "
+            f"net of the noise floor {fmt(net)} rad"
+        )
+        low_noisy, low_clean = _smallest_error(noisy.meta), _smallest_error(clean.meta)
+        if math.isfinite(low_noisy) and math.isfinite(low_clean):
+            text += (
+                f"; the smallest recorded ‖e‖ before the change {fmt(low_noisy)} rad with noise, "
+                f"{fmt(low_clean)} rad without"
+            )
+        parts.append(text)
+    if not parts:
+        return []
+    return [
+        f"**Sensor noise.** With N(0, σ²) noise, σ = {fmt(sigma)}, on the measured θ, θ̇ and θ̈ "
+        "(the plant's `noise_std`): " + "; ".join(parts) + ". The RMS is of the measured "
+        f"error, so the noise alone contributes √2·σ = {fmt(math.sqrt(2.0) * sigma)} rad to it "
+        "('net of the noise floor' = (RMS² − 2σ²)^½). The noise sets the level the error "
+        "settles to between the switches of θ2*: the ~1e-13 rad of the clean runs comes from a "
+        "noise-free θ̈ (fed back by (43), differenced from θ̇ by (47)); the RMS over the run, "
+        "dominated by the transients after each switch and by the change, moves much less.",
+        "",
+    ]
+
+
+def _smallest_error(meta: Mapping[str, Any]) -> float:
+    """min over [0, t_c) of ‖θ − θ*‖ in a run's recorded CSV (NaN without one)."""
+    csv = meta.get("_csv")
+    if not csv or not Path(csv).is_file():
+        return math.nan
+    result = read_result(Path(csv))
+    thetas, refs = columns(result, "plant.theta"), columns(result, "reference.theta")
+    if not thetas or len(thetas) != len(refs):
+        return math.nan
+    change = t_change(meta)
+    if change is None:
+        return math.nan
+    before = result["time"] < change
+    if not np.any(before):
+        return math.nan
+    error = np.sqrt(
+        sum((result[c][before] - result[r][before]) ** 2 for c, r in zip(thetas, refs, strict=True))
+    )
+    return float(np.nanmin(error))
 
 
 def _outcome(row: AblationRow) -> str:
@@ -586,7 +715,10 @@ def summary_figure(
             note = f"diverged at {fmt(meta.get('diverged_at'))} s"
         else:
             note = ""
-        entries.append((f"{name} (partial)" if is_partial(meta) else name, value, note))
+        label = name + (
+            " (model-based)" if meta.get("report", {}).get("variant") == MODEL_BASED else ""
+        )
+        entries.append((f"{label} (partial)" if is_partial(meta) else label, value, note))
     pd = runs.get("pd_velocity")
     reference = rms_norm(pd, "after") if pd else None
     if not any(math.isfinite(v) for _, v, _ in entries):

@@ -12,7 +12,7 @@ import pytest
 from cosim.cli import DEMO_SCENARIOS
 from cosim.runner import run_scenario
 from cosim.scenario import load_scenario
-from cosim.study.ablation import COMPENSATORS, VARIANTS, ablation_rows
+from cosim.study.ablation import COMPENSATORS, MODEL_BASED, NOISY, VARIANTS, ablation_rows
 from cosim.study.learning_map import (
     CONDITIONS,
     Cell,
@@ -27,14 +27,16 @@ from cosim.study.report import write_report
 def test_the_demo_has_a_run_for_every_compensator_and_variant_of_the_ablation():
     runs = {name: {"report": load_scenario(name).report, "metrics": {}} for name in DEMO_SCENARIOS}
     rows = ablation_rows(runs)
+    noisy = {"A", "B"}  # the compensators that feed back a measured or differenced θ̈
     assert [(r.compensator, r.variant) for r in rows] == [
-        (c, v) for c in COMPENSATORS for v in VARIANTS
+        (c, v) for c in COMPENSATORS for v in (*VARIANTS, *([NOISY] if c in noisy else []))
     ]
     assert all(r.run in DEMO_SCENARIOS for r in rows)
-    # one PD 10/5 run shared by the four blocks, the other variants distinct per compensator
-    assert len({r.run for r in rows if r.variant == "PD 10/5"}) == 1
-    others = [r.run for r in rows if r.variant != "PD 10/5"]
-    assert len(set(others)) == len(others) == 12
+    # one PD 10/5 and one model-based run shared by the four blocks, the others distinct
+    shared = ("PD 10/5", MODEL_BASED)
+    assert [len({r.run for r in rows if r.variant == v}) for v in shared] == [1, 1]
+    others = [r.run for r in rows if r.variant not in shared]
+    assert len(set(others)) == len(others) == 12 + 2
 
 
 def test_a_figure_without_finite_data_is_refused(tmp_path):
@@ -78,7 +80,7 @@ def test_report_figures_show_data_and_a_diverged_run_spans_its_lifetime(fmu_dist
     assert all(any(ch.isdigit() for ch in line) for line in headline)
     assert "None" not in text
     ablation = text.split("\n## Ablation", 1)[1].split("\n## ", 1)[0]
-    assert ablation.count("| A: exact (43) |") == 4  # four variants of compensator A
+    assert ablation.count("| A: exact (43) |") == 5  # the five variants of compensator A
     manifest = json.loads((index.parent / "figures" / "manifest.json").read_text())
     for name in (*runs, "rms_after_change"):
         assert name in manifest
@@ -336,3 +338,63 @@ def test_a_torque_limit_of_zero_is_reported_as_none():
     text = "\n".join(ablation_section(ablation_rows(runs)))
     assert "PD 10/5: h = 5 ms, no torque limit." in text
     assert "≤ 0 N·m" not in text
+
+
+def test_the_headline_states_the_ratio_against_the_model_based_pd_too():
+    """'N× better than PD' also against PD + gravity compensation, labelled model-based."""
+    from cosim.study.report_findings import headline
+
+    runs = _velocity_runs()
+    runs["pd_gravity_velocity"] = _run({"variant": MODEL_BASED}, 1.28, limit=[50.0, 50.0])
+    lines = headline(runs, ablation_rows(runs), {})
+    verdict = next(line for line in lines if "**At velocity level" in line)
+    assert verdict.endswith(
+        "ratio PD 10/5 / neurocontrol 128 to 256; PD 10/5 with gravity compensation from the "
+        "nominal model (model-based, h = 1 ms, |τ| ≤ 50 N·m) with 1.28 rad: ratio model-based "
+        "PD / neurocontrol 64 to 128."
+    )
+    table = [line for line in lines if line.startswith("| ")]
+    assert table[0] == (
+        "| compensator | learning on (rad) | frozen at W⁰ (rad) | gain-matched PD (rad) "
+        "| PD 10/5 (rad) | PD + gravity, model-based (rad) | ratio on / frozen "
+        "| ratio PD 10/5 / on | ratio model-based PD / on |"
+    )
+    assert table[1:] == [
+        "| A: exact (43) | 0.01 | 0.01 | 0.5 | 2.56 | 1.28 | 1 | 256 | 128 |",
+        "| C: sliding mode (61) | 0.02 | 1 | not run | 2.56 | 1.28 | 0.02 | 128 | 64 |",
+    ]
+    assert "PD + gravity (model-based): h = 1 ms, |τ| ≤ 50 N·m" in lines[-2]
+
+
+def test_the_model_based_pd_is_labelled_so_in_every_table(tmp_path):
+    from cosim.study.report import _metrics_section
+    from cosim.study.report_findings import ablation_section
+
+    runs = _velocity_runs()
+    runs["pd_gravity_velocity"] = _run({"variant": MODEL_BASED}, 1.28, limit=[50.0, 50.0])
+    ablation = ablation_section(ablation_rows(runs))
+    rows = [line for line in ablation if "`pd_gravity_velocity`" in line]
+    assert [r.split(" | ")[1] for r in rows] == ["PD + gravity (model-based)"] * 2  # A and C
+    metrics = [line for line in _metrics_section(runs) if line.startswith("| pd_gravity")]
+    assert metrics[0].startswith("| pd_gravity_velocity (model-based) |")
+
+
+def test_the_noisy_run_is_reported_beside_the_clean_one_with_the_noise_floor():
+    """σ = 0.003 on two joints adds √2·σ = 0.004243 rad (RMS) to a measured ‖e‖: a noisy RMS
+    of 0.005 rad is (0.005² − 2·0.003²)^½ = 0.002646 rad net of it."""
+    from cosim.study.report_findings import ablation_section
+
+    runs = _velocity_runs()
+    runs["velocity"]["metrics"]["rms_theta1_after"] = 0.004
+    runs["velocity_noisy"] = _run({"compensator": "A", "variant": NOISY}, 0.005)
+    runs["velocity_noisy"]["components"]["plant"] = {"parameters": {"noise_std": 0.003}}
+    text = "\n".join(ablation_section(ablation_rows(runs)))
+    assert "| A: exact (43) | noisy sensors | `velocity_noisy` | – | 0.005 |" in text
+    assert "| C: sliding mode (61) | noisy sensors |" not in text  # C has no noisy run
+    noise = next(line for line in text.splitlines() if line.startswith("**Sensor noise.**"))
+    assert "σ = 0.003, on the measured θ, θ̇ and θ̈" in noise
+    assert (
+        "A: exact (43): RMS ‖e‖ after the change 0.005 rad with noise, 0.004 rad without "
+        "(ratio 1.25); net of the noise floor 0.002646 rad" in noise
+    )
+    assert "√2·σ = 0.004243 rad" in noise
