@@ -35,9 +35,10 @@ DEFAULT_STOP_TIME = 20.0
 def _ours(scenario, stop_time: float) -> tuple[float, dict[str, float]]:
     """µs/step of our master and the part of it spent inside each FMU's calls.
 
-    A second run times every FMI call the master makes (set/get/doStep per FMU) with
-    ``perf_counter``; the rest of a step is the master's own work (routing, sources,
-    divergence check, recording). The timers add ~0.2 µs per call to the FMU share.
+    The run takes the master's default loop (the C loop, ``benchmarks/bench_loop.py``). A
+    second run, in the Python loop, times every FMI call it makes (set/get/doStep per FMU)
+    with ``perf_counter``; the rest of its step is the Python loop's own work (routing,
+    sources, divergence check, recording). The timers add ~0.2 µs per call to the FMU share.
     """
     from cosim.master import Master
 
@@ -64,9 +65,11 @@ def _ours(scenario, stop_time: float) -> tuple[float, dict[str, float]]:
             route = master.routes[name]
             if route.read_other is not None:
                 route.read_other = timed(route.read_other, name)
-        timed_run = master.run(stop_time, sim.step_size, sim.output_interval, progress=False)
+        timed_run = master.run(
+            stop_time, sim.step_size, sim.output_interval, progress=False, loop="python"
+        )
     shares = {name: 1e6 * v / timed_run.steps for name, v in inside.items()}
-    shares["master (own work)"] = timed_run.us_per_step - sum(shares.values())
+    shares["Python loop (own work)"] = timed_run.us_per_step - sum(shares.values())
     return outcome.us_per_step, shares
 
 
@@ -174,9 +177,9 @@ def main(argv: list[str] | None = None) -> None:
             loop = min(loop, _monolithic(config, args.stop_time, h))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    print(f"  ours (cosim.master, Gauss-Seidel)   {ours:8.1f} µs/step")
+    print(f"  ours (cosim.master, Gauss-Seidel)   {ours:8.1f} µs/step (C loop)")
     for name, cost in bare.items():
-        print(f"      {name:<30} {cost:8.1f} µs/step (timed run)")
+        print(f"      {name:<30} {cost:8.1f} µs/step (timed run, Python loop)")
     print(f"  (a) fmpy simulate_ssp (Jacobi)      {ssp:8.1f} µs/step", end="")
     print(f"   ours is {ssp / ours:.2f}x faster")
     print(f"  (b) monolithic core + Python twin   {loop:8.1f} µs/step", end="")

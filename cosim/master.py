@@ -51,6 +51,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import ctypes
+import functools
 import math
 import operator
 import shutil
@@ -72,15 +73,20 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
+from . import fast_loop
 from .errors import ScenarioError, SimulationError
+from .source_fmus import reference_fmus, source_joints
+from .sources import Constant
 from .system import Component, System, split_signal
 
 Algorithm = Literal["gauss-seidel", "jacobi"]
+LoopChoice = Literal["auto", "fast", "python"]
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _WARNING_STATUS = {"warning", "error", "fatal"}  # log messages counted in RunOutcome.warnings
 INTERRUPTED = "interrupted by the user"
 MAX_MESSAGES = 1000  # FMU log messages kept per run (the most recent)
 CHUNK_ROWS = 4096  # rows a streaming run keeps in memory before handing them to its sink
+BLOCK_SECONDS = 0.02  # the C loop returns to Python about this often (bar, Ctrl-C)
 Sink = Callable[[np.ndarray], None]
 
 
@@ -405,8 +411,11 @@ class Master:
     def __init__(self, system: System) -> None:
         self.system = system
         self.messages: collections.deque[str] = collections.deque(maxlen=MAX_MESSAGES)
-        self._stop = [False]  # set by Ctrl-C during a run: stop cleanly, keep the results
+        # set by Ctrl-C, SIGTERM or stop() during a run: stop cleanly, keep the results (a C
+        # int, which the C loop reads at every step as the Python loop does)
+        self._stop = (ctypes.c_int * 1)()
         self.slaves: dict[str, _Slave] = {}
+        self._source_slaves: dict[str, _Slave | None] | None = None  # the C loop's, on demand
         try:
             for component in system.components:
                 self.slaves[component.name] = _Slave(component, self.messages)
@@ -414,6 +423,11 @@ class Master:
         except BaseException:
             self.close()
             raise
+
+    def stop(self) -> None:
+        """Ask the running loop to stop after the current step, as Ctrl-C does (from a sink,
+        a progress callback or another thread): the run ends interrupted, its rows kept."""
+        self._stop[0] = 1
 
     # -- layout ------------------------------------------------------------------------------
     def _signal_names(self, name: str, where: str) -> list[str]:
@@ -677,6 +691,7 @@ class Master:
         progress: bool | None = None,
         description: str = "co-simulation",
         sink: Sink | None = None,
+        loop: LoopChoice = "auto",
     ) -> RunOutcome:
         """Run the system once.
 
@@ -703,6 +718,12 @@ class Master:
             Receives the recorded rows in chunks (a 2-D float64 array, columns ``time`` and
             :attr:`signal_names`; valid only during the call) instead of keeping them: the
             returned result then has no rows (see "Streaming" in the module docstring).
+        loop : {"auto", "fast", "python"}
+            Which stepping loop runs the steps: the C loop (:mod:`cosim.fast_loop`, bit for
+            bit the Python one), the Python loop, or (``auto``) the C loop whenever the run
+            allows it. ``fast`` on a run that does not is a :class:`ScenarioError` saying why.
+            The outcome's ``settings["loop"]`` says which ran (and ``loop_note`` why not the
+            C loop under ``auto``).
 
         Returns
         -------
@@ -715,6 +736,11 @@ class Master:
             raise ScenarioError("simulation.algorithm", f"unknown algorithm {algorithm!r}")
         if ssp_compatible and algorithm != "jacobi":
             raise ScenarioError("simulation.ssp_compatible", "requires algorithm = 'jacobi'")
+        if loop not in ("auto", "fast", "python"):
+            raise ScenarioError("simulation.loop", f"must be auto, fast or python, got {loop!r}")
+        loop_note = self._fast_loop_obstacle(loop, ssp_compatible)
+        if loop_note and loop == "fast":
+            raise ScenarioError("simulation.loop", f"the C loop cannot run this: {loop_note}")
         parameters = parameters or {}
         unknown = set(parameters) - set(self.slaves)
         if unknown:
@@ -750,6 +776,8 @@ class Master:
                 ready.add(sname)
             if ssp_compatible:
                 sig[:] = 0.0
+            if not loop_note:
+                self._start_source_fmus(t0)
         except ScenarioError:
             raise
         except Exception as error:
@@ -759,7 +787,10 @@ class Master:
         records[0, 0] = t0
         records[0, 1:] = sig
         recorder.row = 1
-        stepper = self._gauss_seidel if algorithm == "gauss-seidel" else self._jacobi
+        if loop_note:
+            stepper = self._gauss_seidel if algorithm == "gauss-seidel" else self._jacobi
+        else:
+            stepper = functools.partial(self._fast, jacobi=algorithm == "jacobi")
         show = progress if progress is not None else _stderr_is_tty()
         clock = _time.perf_counter()
         with np.errstate(invalid="ignore", over="ignore"), _sigint_flag(self._stop):
@@ -799,21 +830,31 @@ class Master:
                 "step_size": h,
                 "output_interval": every * h,
                 "order": order,
+                "loop": "python" if loop_note else "fast",
+                **({"loop_note": loop_note} if loop_note else {}),
             },
         )
 
     def _check(self, check: np.ndarray) -> str:
-        """'' when every signal is finite and within its bound, else a one-line reason."""
+        """'' when every signal is finite and within its bound, else a one-line reason.
+
+        The test is ``|s·(1/b)| <= 1`` for every signal (NaN fails it; an unbounded signal has
+        1/b = 0, and a non-finite one gives inf·0 = NaN), the C loop's. Σ(s·(1/b))² <= 1, one
+        dot product, implies it (a sum of non-negative terms is at least its largest term, in
+        floating point too) and is tried first.
+        """
         sig = self.signal_view
         np.multiply(sig, self.inverse_bounds, out=check)
         if check.dot(check) <= 1.0:
             return ""
-        for name, value, bound in zip(self.signal_names, sig, self.bounds, strict=True):
+        for name, value, scaled, bound in zip(
+            self.signal_names, sig, check, self.bounds, strict=True
+        ):
             if not math.isfinite(value):
                 return f"{name} = {value} is not finite"
-            if abs(value) > bound:
+            if not abs(scaled) <= 1.0:
                 return f"|{name}| = {abs(value):.6g} exceeds the bound {bound:g}"
-        return "non-finite signal"  # pragma: no cover
+        return ""  # each signal within its bound, only their sum of squares beyond 1
 
     def _fmu_failure(self, sname: str, call: str, status: int) -> str:
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
@@ -994,11 +1035,133 @@ class Master:
             if bar is not None:
                 bar.close()
 
+    # -- the C loop ---------------------------------------------------------------------------
+    def _fast_loop_obstacle(self, loop: LoopChoice, ssp_compatible: bool) -> str:
+        """Why this run cannot use the C loop ('' when it can)."""
+        if loop == "python":
+            return "simulation.loop = python"
+        if ssp_compatible:
+            return "fmpy's SSP conventions (ssp_compatible) accumulate time as t += h"
+        try:
+            fast_loop.load_library()
+        except fast_loop.FastLoopError as error:
+            return str(error).splitlines()[0]
+        return self._load_source_fmus()
+
+    def _load_source_fmus(self) -> str:
+        """Load a reference-trajectory FMU for every source that is not a constant (once);
+        '' or why a source has none."""
+        if self._source_slaves is not None:
+            return self._source_obstacle
+        self._source_slaves, self._source_vrs, self._source_obstacle = {}, {}, ""
+        folders = sorted({component.fmu.resolve().parent for component in self.system.components})
+        for name, source in self.system.sources.items():
+            if isinstance(source, Constant):
+                self._source_slaves[name] = None
+                continue
+            n = source_joints(source)
+            found = [fmus[n] for fmus in map(reference_fmus, folders) if n in fmus]
+            try:
+                parameters = source.fmu_parameters()
+            except ScenarioError:
+                self._source_obstacle = f"source {name}: no FMU computes a {source.kind} source"
+                break
+            if not found:
+                self._source_obstacle = (
+                    f"source {name}: no reference-trajectory FMU for n = {n} beside the "
+                    "system's FMUs (python build_fmu.py writes ReferenceTrajectory.fmu)"
+                )
+                break
+            slave = _Slave(Component(name, found[0], parameters), self.messages)
+            self._source_slaves[name] = slave
+            self._source_vrs[name] = [slave.variables[v].valueReference for v in source.names]
+        return self._source_obstacle
+
+    def _start_source_fmus(self, t0: float) -> None:
+        """Instantiate (or reset) and initialise the sources' FMUs at ``t0``."""
+        for slave in (s for s in self._source_slaves.values() if s is not None):  # type: ignore[union-attr]
+            slave.start(t0, slave.parameter_values(slave.component.parameters))
+            slave.fmu.exitInitializationMode()
+
+    def _fast(
+        self,
+        t0: float,
+        h: float,
+        n_steps: int,
+        every: int,
+        recorder: _Recorder,
+        show: bool,
+        description: str,
+        ssp_compatible: bool,
+        *,
+        jacobi: bool,
+    ) -> tuple[int, str, float, int]:
+        """The steps in C (:mod:`cosim.fast_loop`), in blocks of about :data:`BLOCK_SECONDS`;
+        the same return as :meth:`_gauss_seidel` and :meth:`_jacobi`, bit for bit."""
+        order = list(self.system.order)  # type: ignore[arg-type]
+        plans = [
+            fast_loop.SourcePlan(
+                self._source_slaves[name],  # type: ignore[index]
+                self._source_vrs.get(name, []),
+                start,
+                values(t0),
+            )
+            for name, (values, start, _stop) in zip(
+                self.system.sources, self.source_slots, strict=True
+            )
+        ]
+        loop = fast_loop.FastLoop(
+            [(self.slaves[name], self.routes[name]) for name in order],
+            plans,
+            self.signals,
+            self.inverse_bounds,
+            recorder.buffer,
+            self._stop,
+            t0=t0,
+            h=h,
+            every=every,
+            jacobi=jacobi,
+        )
+        _sig, check, bar, _chunk = self._loop_setup(n_steps, show, description)
+        row, k, block = recorder.row, 0, 100
+        clock = _time.perf_counter
+        try:
+            while k < n_steps:
+                started = clock()
+                result = loop.run(k, min(n_steps, k + block), row)
+                # the next block takes about BLOCK_SECONDS: Python (the bar, Ctrl-C's handler,
+                # which sets the flag the C loop reads) gets control that often
+                elapsed = max(clock() - started, 1e-6)
+                block = max(1, min(100_000, int(block * BLOCK_SECONDS / elapsed)))
+                if bar is not None:
+                    bar.update(result.steps - k)
+                k, row, ending = result.steps, result.row, result.ending
+                if ending == fast_loop.BUFFER_FULL:
+                    row = recorder.full(row)
+                elif ending == fast_loop.STOPPED:
+                    return k, INTERRUPTED, t0 + k * h, row
+                elif ending == fast_loop.DIVERGED:
+                    return k, self._check(check), t0 + k * h, row
+                elif ending != fast_loop.DONE:
+                    name, call = loop.names[result.component], fast_loop.CALLS[result.call]
+                    failure = self._fmu_failure(name, call, result.status)
+                    if ending == fast_loop.READ_FAILED:  # at t_k + h, as the Python loop has it
+                        return k, failure, (t0 + (k - 1) * h) + h, row
+                    return k, failure, t0 + k * h, row
+            return n_steps, "", t0 + n_steps * h, row
+        except KeyboardInterrupt:
+            return k, INTERRUPTED, t0 + k * h, row
+        finally:
+            if bar is not None:
+                bar.close()
+
     def close(self) -> None:
         """Free every FMU instance and remove the unpacked files."""
-        for slave in self.slaves.values():
+        sources = [s for s in (self._source_slaves or {}).values() if s is not None]
+        for slave in [*self.slaves.values(), *sources]:
             slave.free()
         self.slaves.clear()
+        self._source_slaves = None
 
     def __enter__(self) -> Master:
         return self

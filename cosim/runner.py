@@ -266,6 +266,7 @@ def _run_once(
         progress=progress,
         description=description,
         sink=sink,
+        loop=sim.loop,
     )
 
 
@@ -371,6 +372,7 @@ def _weight_search(scenario: Scenario, out_dir: Path | None, progress: bool | No
                 start_time=sim.start_time,
                 algorithm=sim.algorithm,  # type: ignore[arg-type]
                 parameters={ctrl: {"W1_0": w1.tolist(), "W2_0": w2.tolist()}},
+                loop=sim.loop,  # type: ignore[arg-type]
                 progress=progress,
                 description=f"{scenario.name} window {loop + 1}",
             )

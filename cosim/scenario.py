@@ -75,6 +75,7 @@ _SIMULATION_KEYS = {
     "algorithm",
     "order",
     "seed",
+    "loop",
 }
 _METRIC_KEYS = {"theta", "theta_ref", "torque", "w2_distance", "dead_zone", "t_change"}
 _REPORT_KEYS = {
@@ -99,6 +100,7 @@ class Simulation:
     start_time: float = 0.0
     algorithm: str = "gauss-seidel"
     seed: int = 0
+    loop: str = "auto"  # the stepping loop: "auto" (the C loop when it can), "fast", "python"
 
 
 @dataclass(frozen=True)
@@ -376,6 +378,9 @@ def build_scenario(
             "simulation.algorithm", f"must be 'gauss-seidel' or 'jacobi', got {algorithm!r}"
         )
     seed = _number("simulation.seed", sim.get("seed", 0), integer=True)
+    loop = sim.get("loop", "auto")
+    if loop not in ("auto", "fast", "python"):
+        raise ScenarioError("simulation.loop", f"must be 'auto', 'fast' or 'python', got {loop!r}")
     if stop <= start:
         raise ScenarioError("simulation.stop_time", f"must be > start_time {start}")
     ratio = interval / step
@@ -383,7 +388,7 @@ def build_scenario(
         raise ScenarioError(
             "simulation.output_interval", f"{interval} is not a whole multiple of {step}"
         )
-    simulation = Simulation(stop, step, interval, start, algorithm, seed)
+    simulation = Simulation(stop, step, interval, start, algorithm, seed, loop)
 
     components_data = _table("components", data.get("components", {}))
     if not components_data:

@@ -36,6 +36,7 @@ from fmpy import read_model_description
 
 from .errors import ScenarioError
 from .master import Master, _flatten_parameter, _typed
+from .source_fmus import reference_fmus, source_joints
 from .system import Component, System, split_signal
 
 _NS = (
@@ -46,28 +47,6 @@ _NS = (
 #: The annotation of the SSD's DefaultExperiment that carries the step size and algorithm.
 EXPERIMENT_ANNOTATION = "org.neurofmu.experiment"
 _NEUROFMU_NS = "https://github.com/neurofmu/neurofmu/ssp"
-
-
-def reference_fmus(dist: Path) -> dict[int, Path]:
-    """The reference-trajectory FMUs in ``dist`` by their number of joints (an FMU with the
-    parameter ``shape`` and the outputs ``value[i]``: ``build_fmu.py`` writes
-    ``ReferenceTrajectory.fmu`` and, with ``--plant``, ``<robot>_reference.fmu``)."""
-    found: dict[int, Path] = {}
-    for fmu in sorted(Path(dist).glob("*.fmu")):
-        try:
-            variables = read_model_description(str(fmu), validate=False).modelVariables
-        except Exception:  # not an FMU we can read: not a reference FMU either
-            continue
-        names = {v.name for v in variables}
-        values = [name for name in names if name.startswith("value[")]
-        if "shape" in names and values and "theta[1]" in names:
-            found.setdefault(len(values), fmu)
-    return found
-
-
-def _joints(source) -> int:
-    """The number of joints of a source: the largest index of its output names."""
-    return max(int(name[name.index("[") + 1 : -1]) for name in source.names)
 
 
 def sources_as_fmus(system: System, dist: Path) -> System:
@@ -84,7 +63,7 @@ def sources_as_fmus(system: System, dist: Path) -> System:
     available = reference_fmus(dist)
     components = list(system.components)
     for name, source in system.sources.items():
-        n = _joints(source)
+        n = source_joints(source)
         if n not in available:
             raise ScenarioError(
                 f"sources.{name}",

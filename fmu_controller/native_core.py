@@ -142,13 +142,6 @@ class NativeCoreError(RuntimeError):
 # --------------------------------------------------------------------------------------------
 
 
-def _cache_root() -> Path:
-    base = os.environ.get("NEUROFMU_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "neurofmu"
-    )
-    return Path(base)
-
-
 def daqp_sources(cache: Path | None = None) -> Path | None:
     """daqp's ``csrc`` folder from its source distribution, downloaded once into ``cache``.
 
@@ -156,11 +149,13 @@ def daqp_sources(cache: Path | None = None) -> Path | None:
     with). Returns None (with a warning) when the download fails: the core is then built without
     the QP and rejects ``n_constraints > 0``.
     """
+    from fmukit.compiler import cache_folder
+
     try:
         version = metadata.version("daqp")
     except metadata.PackageNotFoundError:
         return None
-    folder = (cache or _cache_root() / "daqp") / version
+    folder = (cache or cache_folder() / "daqp") / version
     csrc = folder / f"daqp-{version}" / "csrc"
     if (csrc / "include" / "api.h").is_file():
         return csrc
@@ -232,9 +227,11 @@ def _source_digest(daqp: Path | None, sanitize: bool) -> str:
 def default_library(*, sanitize: bool = False) -> Path:
     """The core compiled once per source version into the cache folder (``$NEUROFMU_CACHE``,
     default ``~/.cache/neurofmu``), with the QP when daqp's sources are available."""
+    from fmukit.compiler import cache_folder
+
     daqp = daqp_sources()
     name = f"libneurofmu_core-{_source_digest(daqp, sanitize)}.so"
-    path = _cache_root() / "native-core" / name
+    path = cache_folder() / "native-core" / name
     if not path.is_file():
         compile_core(path, daqp=daqp, sanitize=sanitize)
     return path

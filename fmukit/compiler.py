@@ -8,7 +8,14 @@ import subprocess
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["CFLAGS", "SANITIZE_FLAGS", "CompilerError", "find_compiler", "run_compiler"]
+__all__ = [
+    "CFLAGS",
+    "SANITIZE_FLAGS",
+    "CompilerError",
+    "cache_folder",
+    "find_compiler",
+    "run_compiler",
+]
 
 #: Flags of every C build: C99, no contraction into fused multiply-adds (results do not depend
 #: on the target's instruction set), position-independent, only the declared API visible (the
@@ -24,6 +31,15 @@ _TIMEOUT_S = 300
 
 class CompilerError(RuntimeError):
     """No C compiler was found, or a compilation failed (the compiler's message included)."""
+
+
+def cache_folder() -> Path:
+    """Where compiled libraries are kept between runs: ``$NEUROFMU_CACHE``, else
+    ``$XDG_CACHE_HOME/neurofmu``, else ``~/.cache/neurofmu`` (never the repository)."""
+    base = os.environ.get("NEUROFMU_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "neurofmu"
+    )
+    return Path(base)
 
 
 def find_compiler() -> str | None:

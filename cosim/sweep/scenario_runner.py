@@ -119,7 +119,10 @@ class ScenarioRunner:
 
     @classmethod
     def for_campaign(cls, campaign: Campaign, dist: Path = Path("dist")) -> ScenarioRunner:
-        """The runner for every scenario the campaign's runs use, with the FMUs in ``dist``.
+        """The runner for every scenario the campaign's runs use, with the FMUs in ``dist``:
+        those the scenarios name, those the runs' parameters name (``components.X.fmu``), and
+        the reference-trajectory FMUs in ``dist``, which the master's C loop computes the
+        sources with (without them the workers would run the Python loop).
 
         Raises
         ------
@@ -127,31 +130,52 @@ class ScenarioRunner:
             An unknown scenario, or a scenario FMU missing from ``dist``.
         """
         from cosim.scenario import find_scenario, read_scenario_data
+        from cosim.source_fmus import reference_fmus
 
+        runs = expand_runs(campaign)
+        named = {
+            (key, value)
+            for spec in runs
+            for key, value in spec.parameters.items()
+            if key.startswith("components.") and key.endswith(".fmu") and isinstance(value, str)
+        }
         return cls._build(
-            {s.scenario for s in expand_runs(campaign)}, dist, find_scenario, read_scenario_data
+            {s.scenario for s in runs},
+            dist,
+            find_scenario,
+            read_scenario_data,
+            [*sorted(named), *(("reference FMU", p.name) for p in reference_fmus(dist).values())],
         )
 
     @classmethod
-    def _build(cls, refs: Iterable[str], dist: Path, find: Any, read: Any) -> ScenarioRunner:
+    def _build(
+        cls,
+        refs: Iterable[str],
+        dist: Path,
+        find: Any,
+        read: Any,
+        extra: Iterable[tuple[str, str]] = (),
+    ) -> ScenarioRunner:
+        """``extra``: (where, FMU file name) of FMUs to ship besides the scenarios'."""
         from cosim.errors import ScenarioError
 
         scenarios: dict[str, dict[str, Any]] = {}
-        fmus: dict[str, Path] = {}
+        named: list[tuple[str, str]] = []
         for ref in sorted(refs):
             data = read(find(ref))
             scenarios[ref] = data
             for cname, component in dict(data.get("components", {})).items():
                 name = component.get("fmu") if isinstance(component, Mapping) else None
-                if not isinstance(name, str):
-                    continue
-                path = Path(name) if Path(name).is_absolute() else Path(dist) / name
-                if not path.is_file():
-                    raise ScenarioError(
-                        f"{ref}: components.{cname}.fmu",
-                        f"no such file {str(path)!r} (build the FMUs or pass --dist)",
-                    )
-                fmus[Path(name).name] = path
+                if isinstance(name, str):
+                    named.append((f"{ref}: components.{cname}.fmu", name))
+        fmus: dict[str, Path] = {}
+        for where, name in [*named, *extra]:
+            path = Path(name) if Path(name).is_absolute() else Path(dist) / name
+            if not path.is_file():
+                raise ScenarioError(
+                    where, f"no such file {str(path)!r} (build the FMUs or pass --dist)"
+                )
+            fmus[Path(name).name] = path
         return cls(scenarios, fmus)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -159,9 +183,13 @@ class ScenarioRunner:
         state["shipped_files"] = None  # tasks carry digests only; bytes go by the plugin
         return state
 
-    #: The metrics of a run: those of :func:`cosim.runner.run_scenario` and the joint RMS.
+    #: The metrics of a run: those of :func:`cosim.runner.run_scenario`, the joint RMS, and
+    #: which stepping loop ran it (``fast`` or ``python``; empty for multi-run kinds).
     metric_names = MetricNames(
-        [*RUN_METRICS.names, "rms_before", "rms_after", "reused_instances", "diverged_reason"]
+        [
+            *RUN_METRICS.names,
+            *("rms_before", "rms_after", "reused_instances", "diverged_reason", "loop"),
+        ]
     )
 
     def check(self, campaign: Campaign) -> None:
@@ -229,7 +257,11 @@ class ScenarioRunner:
         else:
             outcome, reused = self._run(sc)
             metrics = outcome_metrics(sc, outcome)
-            metrics.update(reused_instances=reused, diverged_reason=outcome.reason)
+            metrics.update(
+                reused_instances=reused,
+                diverged_reason=outcome.reason,
+                loop=outcome.settings.get("loop", ""),
+            )
         metrics["rms_before"] = _combined_rms(metrics, "before")
         metrics["rms_after"] = _combined_rms(metrics, "after")
         return metrics
@@ -278,4 +310,5 @@ class ScenarioRunner:
             parameters={c.name: c.parameters for c in sc.system.components},
             progress=False,
             description=sc.name,
+            loop=sim.loop,
         )

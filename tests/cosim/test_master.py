@@ -6,6 +6,7 @@ Expected values come from the exact zero-order-hold discretisation of the test l
 
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
@@ -52,22 +53,59 @@ def test_steady_state_of_the_loop(lag_loop):
     assert len(result) == 31
 
 
-def test_one_batched_set_and_get_per_fmu_and_step(lag_loop):
+def _count_python_calls(master: Master, counts: dict[str, int]) -> None:
+    """Count the Python loop's FMI calls (it calls the slaves' ctypes functions)."""
+    for slave in master.slaves.values():
+        for key, attr in (("set", "set_real"), ("get", "get_real"), ("step", "do_step")):
+            original = getattr(slave, attr)
+
+            def counted(*args, _f=original, _k=key):
+                counts[_k] += 1
+                return _f(*args)
+
+            setattr(slave, attr, counted)
+
+
+def _count_c_calls(master: Master, counts: dict[str, int]) -> None:
+    """Count the C loop's FMI calls: it calls the functions fmpy resolved by address, so each
+    is replaced by a C-callable counting wrapper of the same prototype."""
+    vr, real = ctypes.POINTER(ctypes.c_uint), ctypes.POINTER(ctypes.c_double)
+    io = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, vr, ctypes.c_size_t, real)
+    step = ctypes.CFUNCTYPE(
+        ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
+    )
+    keep = []
+    for slave in master.slaves.values():
+        dll = slave.fmu.dll
+        for key, name, prototype in (
+            ("set", "fmi2SetReal", io),
+            ("get", "fmi2GetReal", io),
+            ("step", "fmi2DoStep", step),
+        ):
+            original = getattr(dll, name)
+
+            def counted(*args, _f=original, _k=key):
+                counts[_k] += 1
+                return _f(*args)
+
+            wrapper = prototype(counted)
+            keep.append(wrapper)
+            setattr(dll, name, wrapper)
+    master._count_wrappers = keep  # alive while the master runs
+
+
+@pytest.mark.parametrize("loop", ["python", "fast"])
+def test_one_batched_set_and_get_per_fmu_and_step(lag_loop, loop):
     with Master(lag_loop()) as master:
         counts = {"set": 0, "get": 0, "step": 0}
-        for slave in master.slaves.values():
-            for key, attr in (("set", "set_real"), ("get", "get_real"), ("step", "do_step")):
-                original = getattr(slave, attr)
-
-                def counted(*args, _f=original, _k=key):
-                    counts[_k] += 1
-                    return _f(*args)
-
-                setattr(slave, attr, counted)
-        master.run(1.0, H, progress=False)
+        (_count_python_calls if loop == "python" else _count_c_calls)(master, counts)
+        outcome = master.run(1.0, H, progress=False, loop=loop)
+    assert outcome.settings["loop"] == loop
     # 100 steps, 2 FMUs: one setReal (all connected inputs), one doStep, one getReal each,
-    # plus one getReal per FMU after initialization
-    assert counts == {"set": 200, "get": 202, "step": 200}
+    # plus one getReal per FMU after initialization (made through the slaves' own functions,
+    # which only the Python loop's count sees)
+    initial = 2 if loop == "python" else 0
+    assert counts == {"set": 200, "get": 200 + initial, "step": 200}
 
 
 def test_reused_master_reproduces_a_run_after_reset(lag_loop):

@@ -89,3 +89,44 @@ def test_workers_get_the_fmus_as_bytes_not_from_the_clients_folder(
     result = run_campaign(small, runner, executor=DaskExecutor(client))
     assert [row["status"] for row in result.rows] == ["ok", "ok"], result.rows
     assert runner.metadata()["fmus"]["TwoLinkRobot.fmu"]["guid"]
+
+
+@pytest.mark.slow
+def test_dask_workers_run_the_c_loop_with_the_fmus_the_runs_name(
+    tmp_path: Path, fmu_dist: Path, native_fmu: Path, client: Any
+) -> None:
+    """The FMU a run's parameters name (``components.controller.fmu``) and the reference FMU
+    the C loop computes the sources with are shipped: every run on the workers takes the C
+    loop, with the serial rows."""
+    from plant_models.build import build_reference_fmu
+
+    dist = tmp_path / "dist"
+    shutil.copytree(fmu_dist, dist)
+    shutil.copy(native_fmu, dist / "NeuroControllerNative.fmu")
+    build_reference_fmu(dist)
+
+    def plan(name: str):
+        return parse_campaign(
+            {
+                "campaign": {
+                    "name": name,
+                    "scenario": "velocity_d",
+                    "output": str(tmp_path / f"{name}.csv"),
+                },
+                "base": {
+                    "simulation.stop_time": 0.5,
+                    "components.controller.fmu": "NeuroControllerNative.fmu",
+                },
+                "grid": {"plant.D": [1.0, 2.0, 3.0]},
+            }
+        )
+
+    runner = ScenarioRunner.for_campaign(plan("serial"), dist)
+    serial = run_campaign(plan("serial"), runner)
+    parallel = run_campaign(plan("dask"), runner, executor=DaskExecutor(client))
+    assert parallel.complete
+    assert [row["status"] for row in parallel.rows] == ["ok"] * 3, parallel.rows[0]["message"]
+    assert {row["loop"] for row in parallel.rows} == {"fast"}
+    assert comparable(parallel.rows, VOLATILE_PLACEMENT) == comparable(
+        serial.rows, VOLATILE_PLACEMENT
+    )
