@@ -66,7 +66,10 @@ def _build_model_based(scenario: Any) -> None:
 
 
 def _fail(message: str, code: int = 2) -> int:
-    print(f"neurofmu: error: {message}", file=sys.stderr)
+    """Print the one-line error (a stderr nobody reads any more changes nothing) and return
+    the exit code."""
+    with contextlib.suppress(OSError):
+        print(f"neurofmu: error: {message}", file=sys.stderr)
     return code
 
 
@@ -196,18 +199,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"{record.outcome.reason}"
         )
     print("wrote " + ", ".join(str(p) for p in record.files))
+    if record.outcome.error:
+        return _fail(f"{where}: {record.outcome.reason}; {_partial_files(record)}", 1)
     if record.partial:
         return _fail(_interrupted_message(record), 130)
     return 0
 
 
-def _interrupted_message(record: Any) -> str:
-    """Where an interrupted run's partial results went, and whether a complete one is kept."""
+def _partial_files(record: Any) -> str:
+    """Where a partial run's results went, and whether a complete one is kept."""
     complete = record.csv.parent / f"{record.scenario.name}.csv"
     kept = f"; the complete {complete} of an earlier run is kept" if complete.is_file() else ""
+    return f"partial results in {record.csv} and {record.json.name}{kept}"
+
+
+def _interrupted_message(record: Any) -> str:
+    """An interrupted run's time and where its partial results went."""
     at = record.outcome.diverged_at
     when = f" at t = {at} s" if at is not None else ""
-    return f"interrupted{when}; partial results in {record.csv} and {record.json.name}{kept}"
+    return f"interrupted{when}; {_partial_files(record)}"
 
 
 def _cmd_ssp(args: argparse.Namespace) -> int:

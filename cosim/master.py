@@ -84,6 +84,7 @@ LoopChoice = Literal["auto", "fast", "python"]
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 _WARNING_STATUS = {"warning", "error", "fatal"}  # log messages counted in RunOutcome.warnings
 INTERRUPTED = "interrupted by the user"
+STOPPED_BY_ERROR = "stopped by an error in the master: "  # + the exception
 MAX_MESSAGES = 1000  # FMU log messages kept per run (the most recent)
 CHUNK_ROWS = 4096  # rows a streaming run keeps in memory before handing them to its sink
 BLOCK_SECONDS = 0.02  # the C loop returns to Python about this often (bar, Ctrl-C)
@@ -121,6 +122,10 @@ class RunOutcome:
         Algorithm, step size, output interval, start and stop time of the run.
     interrupted : bool
         True when Ctrl-C stopped the run (``diverged_at`` is then the stop time).
+    error : bool
+        True when an exception raised in the master's own work (a sink, the progress bar: a
+        closed stderr pipe) stopped the run part-way; ``reason`` names it, the rows so far are
+        kept as for an interrupted run.
     warnings : dict
         Every distinct message the FMUs logged with a warning, error or fatal status, with the
         number of times it was logged (kept whole: ``messages`` keeps only the latest).
@@ -138,6 +143,7 @@ class RunOutcome:
     interrupted: bool = False
     rows: int = 0
     warnings: dict[str, int] = field(default_factory=dict)
+    error: bool = False
 
     @property
     def us_per_step(self) -> float:
@@ -798,7 +804,11 @@ class Master:
                 t0, h, n_steps, every, recorder, show, description, ssp_compatible
             )
         wall = _time.perf_counter() - clock
-        if failure:
+        error = failure.startswith(STOPPED_BY_ERROR)
+        if error:  # the rows recorded so far are the result: it ends at the last of them
+            steps = (recorder.flushed + rows - 1) * every
+            t_fail = t0 + steps * h
+        elif failure:
             if not ssp_compatible:
                 self._set_sources(t_fail)
             with contextlib.suppress(Exception):  # the FMU may refuse after an error
@@ -812,9 +822,10 @@ class Master:
         result = recorder.result(self.signal_names)
         return RunOutcome(
             result=result,
-            diverged=bool(failure) and failure != INTERRUPTED,
+            diverged=bool(failure) and failure != INTERRUPTED and not error,
             diverged_at=t_fail if failure else None,
             interrupted=failure == INTERRUPTED,
+            error=error,
             rows=recorder.total,
             reason=failure,
             steps=steps,
@@ -970,9 +981,10 @@ class Master:
             return n_steps, "", t0 + n_steps * h, row
         except KeyboardInterrupt:
             return k, INTERRUPTED, t0 + k * h, row
+        except Exception as exc:  # an error of the master's own work: keep the rows
+            return k, _stopped_by(exc), t0 + k * h, row
         finally:
-            if bar is not None:
-                bar.close()
+            _close(bar)
 
     def _jacobi(
         self,
@@ -1031,9 +1043,10 @@ class Master:
             return n_steps, "", t, row
         except KeyboardInterrupt:
             return k, INTERRUPTED, t, row
+        except Exception as exc:  # an error of the master's own work: keep the rows
+            return k, _stopped_by(exc), t, row
         finally:
-            if bar is not None:
-                bar.close()
+            _close(bar)
 
     # -- the C loop ---------------------------------------------------------------------------
     def _fast_loop_obstacle(self, loop: LoopChoice, ssp_compatible: bool) -> str:
@@ -1151,9 +1164,10 @@ class Master:
             return n_steps, "", t0 + n_steps * h, row
         except KeyboardInterrupt:
             return k, INTERRUPTED, t0 + k * h, row
+        except Exception as exc:  # an error of the master's own work: keep the rows
+            return k, _stopped_by(exc), t0 + k * h, row
         finally:
-            if bar is not None:
-                bar.close()
+            _close(bar)
 
     def close(self) -> None:
         """Free every FMU instance and remove the unpacked files."""
@@ -1251,6 +1265,19 @@ def _sigint_flag(flag: list[bool]) -> Any:
     finally:
         for signum, old in previous.items():
             signal.signal(signum, old)
+
+
+def _stopped_by(error: Exception) -> str:
+    """The reason of a run an exception in the master's own work stopped."""
+    return f"{STOPPED_BY_ERROR}{type(error).__name__}: {error}"
+
+
+def _close(bar: Any) -> None:
+    """Close a progress bar (None: none); a stderr that can no longer be written (a closed
+    pipe) does not turn the end of a run into an error."""
+    if bar is not None:
+        with contextlib.suppress(OSError):
+            bar.close()
 
 
 def _stderr_is_tty() -> bool:

@@ -9,8 +9,10 @@ streams its rows into temporary files beside the targets (its memory does not gr
 horizon) and renames them into place when it ends, completed or diverged. An interrupted run
 (Ctrl-C, SIGTERM) renames them beside the complete ones instead, as ``<name>.partial.csv`` and
 ``<name>.partial.json`` (marked ``"partial": true``), so the last complete result of the same
-name survives; a later complete run removes the partial files it supersedes. A run that fails
-before its first step (an FMU rejects a parameter) writes nothing.
+name survives; a later complete run removes the partial files it supersedes. So does a run that
+an error in the master's own work stops part-way (a closed stderr pipe under the progress bar),
+marked ``"error": "<reason>"``. A run that fails before its first step (an FMU rejects a
+parameter) writes nothing.
 """
 
 from __future__ import annotations
@@ -62,8 +64,9 @@ class RunRecord:
 
     @property
     def partial(self) -> bool:
-        """True when the run stopped before its end without diverging (interrupted)."""
-        return self.outcome.interrupted or bool(self.extra.get("interrupted"))
+        """True when the run stopped before its end without diverging (interrupted, or an
+        error in the master's own work)."""
+        return self.outcome.interrupted or self.outcome.error or bool(self.extra.get("interrupted"))
 
 
 def _metadata(
@@ -128,7 +131,10 @@ def _commit(record: RunRecord, files: ResultFiles, out_dir: Path, names: list[st
     """
     paths = _files(out_dir, record.scenario.name)
     meta = _metadata(record.scenario, record.outcome, record.metrics, names)
-    meta.update(record.extra, interrupted=record.partial, partial=record.partial)
+    interrupted = record.partial and not record.outcome.error
+    meta.update(record.extra, interrupted=interrupted, partial=record.partial)
+    if record.outcome.error:
+        meta["error"] = record.outcome.reason
     files.write_text(paths[1], format_metadata(meta))
     record.files = files.commit(partial=record.partial)
     record.csv, record.json = (partial_path(p) if record.partial else p for p in paths)

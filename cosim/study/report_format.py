@@ -51,11 +51,13 @@ def matrix(rows: list[list[float]]) -> str:
 
 
 def partial_note(meta: Mapping[str, Any]) -> str:
-    """``"partial: interrupted at t = 29.27 s"`` for a partial run, else ``""``."""
+    """``"partial: interrupted at t = 29.27 s"`` for a partial run (``stopped by an error``
+    for one an error in the master stopped), else ``""``."""
     if not is_partial(meta):
         return ""
     at = meta.get("diverged_at")
-    return "partial: interrupted" + (f" at t = {fmt(at)} s" if at is not None else "")
+    how = "stopped by an error" if meta.get("error") else "interrupted"
+    return f"partial: {how}" + (f" at t = {fmt(at)} s" if at is not None else "")
 
 
 def marked(label: str, meta: Mapping[str, Any]) -> str:

@@ -76,7 +76,7 @@ def assert_same_run(python, fast) -> None:
     assert fast.settings["loop"] == "fast", fast.settings.get("loop_note")
     assert fast.result.dtype == python.result.dtype
     assert fast.result.tobytes() == python.result.tobytes()
-    for field in ("steps", "reason", "diverged", "diverged_at", "interrupted", "rows"):
+    for field in ("steps", "reason", "diverged", "diverged_at", "interrupted", "error", "rows"):
         assert getattr(fast, field) == getattr(python, field), field
     assert fast.messages == python.messages
     assert fast.warnings == python.warnings
@@ -143,6 +143,35 @@ def test_a_stop_requested_from_the_sink_ends_both_loops_at_the_same_step(dists, 
     assert outcomes["python"].reason == INTERRUPTED
     assert outcomes["python"].steps == 4096  # the chunk's last row is t_4095, then one step
     assert_same_run(outcomes["python"], outcomes["fast"])
+    assert chunks["fast"].tobytes() == chunks["python"].tobytes()
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_an_error_in_the_sink_ends_both_loops_at_the_last_recorded_row(dists, algorithm):
+    """The sink fails on the first chunk it is handed (a full disk, then space again): both
+    loops stop there, marked as an error, with the same rows, handed over once more."""
+    scenario = _scenario("velocity_d", dists, NATIVE, "simulation.stop_time=6.0")
+    outcomes, chunks = {}, {}
+    with Master(scenario.system) as master:
+        for loop in ("python", "fast"):
+            received: list[np.ndarray] = []
+
+            def sink(rows: np.ndarray, _received=received) -> None:
+                _received.append(rows.copy())
+                if len(_received) == 1:
+                    raise OSError(28, "No space left on device")
+
+            outcomes[loop] = _run(
+                master, scenario, loop, algorithm=algorithm, output_interval=0.001, sink=sink
+            )
+            chunks[loop] = np.concatenate(received)
+    python = outcomes["python"]
+    assert python.error
+    assert not python.diverged
+    assert "OSError" in python.reason
+    assert python.steps == 4095  # the chunk's last row is t_4095
+    assert python.diverged_at == pytest.approx(4.095)
+    assert_same_run(python, outcomes["fast"])
     assert chunks["fast"].tobytes() == chunks["python"].tobytes()
 
 

@@ -197,6 +197,49 @@ def test_ctrl_c_writes_partial_results_beside_the_complete_ones(tmp_path, test_f
     assert sorted(p.name for p in out.iterdir()) == names  # no .tmp left
 
 
+@pytest.mark.timeout(120)
+def test_a_run_stopped_by_an_error_keeps_its_rows_beside_the_complete_ones(tmp_path, test_fmus):
+    """The reader of the progress bar goes away (its pipe closes): the bar's next write raises
+    BrokenPipeError inside the run. The rows so far go to ``loop.partial.*`` marked with the
+    error, the complete result of the run before stays, the exit code is not 0."""
+    import os
+    import select
+    import subprocess
+    import sys
+    import time
+
+    scenario = _write_scenario(tmp_path, test_fmus)
+    out = tmp_path / "results"
+    assert main(["run", str(scenario), "--out", str(out), "--no-progress"]) == 0
+    complete = {name: (out / name).read_bytes() for name in ("loop.csv", "loop.json")}
+    scenario.write_text(scenario.read_text().replace("stop_time = 2.0", "stop_time = 100000.0"))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cosim.cli", "run", str(scenario), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "COLUMNS": "80"},
+    )
+    seen, deadline = "", time.monotonic() + 120
+    while "step" not in seen and time.monotonic() < deadline:
+        ready, _, _ = select.select([proc.stderr], [], [], 1.0)
+        if ready:
+            seen += os.read(proc.stderr.fileno(), 4096).decode(errors="replace")
+    assert "step" in seen, "no progress bar appeared"
+    proc.stderr.close()  # the bar's reader leaves
+    out_text, _ = proc.communicate(timeout=60)
+    assert proc.returncode not in (0, 130), out_text
+    assert {name: (out / name).read_bytes() for name in complete} == complete
+    meta = json.loads((out / "loop.partial.json").read_text())
+    assert meta["partial"] is True
+    assert meta["interrupted"] is False
+    assert meta["diverged"] is False
+    assert meta["error"].startswith("stopped by an error in the master: BrokenPipeError")
+    result = read_result(out / "loop.partial.csv")
+    assert 1 < len(result) < 1_000_000
+    assert result["time"][-1] == meta["diverged_at"]
+
+
 def test_a_complete_commit_supersedes_the_partial_twins_and_a_partial_one_keeps_the_targets(
     tmp_path,
 ):
