@@ -7,9 +7,10 @@ system as the SSP export has it (the reference as ``ReferenceTrajectory.fmu``, t
 parameters), our master runs the scenario, whose Python reference source its C loop computes
 with the same FMU. Measured in one run, in interleaved rounds (best of each kept):
 
-- **ecos**: ``EcosSimulation.step(N)`` (ecos's C++ loop), no observer;
-- **C loop**: ``Master.run(loop="fast")``, recording every 0.1 s, divergence check included;
-- **Python loop**: ``Master.run(loop="python")``, the same run;
+- **ecos**: ``EcosSimulation.step(N)`` (ecos's C++ loop, a Jacobi master), no observer;
+- **C loop**: ``Master.run(loop="fast")`` in Jacobi, the same work (its end state is ecos's),
+  recording every 0.1 s, divergence check included; and in the scenario's Gauss–Seidel;
+- **Python loop**: ``Master.run(loop="python")``, Jacobi;
 - **FMUs' own cost**: the C loop's timing build times every FMU call (set, doStep, get) per
   FMU; the cost of the timer itself, measured on an empty call, is taken off.
 
@@ -88,10 +89,19 @@ def _ecos(structure: Any, h: float, steps: int, state: list[str]) -> tuple[float
     return 1e6 * elapsed / steps, end
 
 
-def _ours(master: Any, scenario: Any, loop: str, stop_time: float) -> tuple[float, np.ndarray]:
+def _ours(
+    master: Any, scenario: Any, loop: str, algorithm: str, stop_time: float
+) -> tuple[float, np.ndarray]:
     """µs per step of our master's stepping loop and the end state θ."""
     sim = scenario.simulation
-    outcome = master.run(stop_time, sim.step_size, sim.output_interval, progress=False, loop=loop)
+    outcome = master.run(
+        stop_time,
+        sim.step_size,
+        sim.output_interval,
+        algorithm=algorithm,
+        progress=False,
+        loop=loop,
+    )
     assert outcome.settings["loop"] == loop, outcome.settings.get("loop_note")
     if outcome.diverged:
         print(f"  ({loop} loop: stopped at {outcome.diverged_at}: {outcome.reason})")
@@ -135,33 +145,39 @@ def _measure(label: str, scenario: Any, dist: Path, stop_time: float, repeats: i
     h = scenario.simulation.step_size
     steps = round(stop_time / h)
     structure, _parameters, state = _ecos_structure(scenario, dist)
-    best = {"ecos": np.inf, "fast": np.inf, "python": np.inf}
+    ours = {  # ecos's master is a Jacobi one: ours in Jacobi does exactly its work
+        "C loop, Jacobi": ("fast", "jacobi"),
+        "Python loop, Jacobi": ("python", "jacobi"),
+        "C loop, Gauss–Seidel": ("fast", "gauss-seidel"),
+    }
+    best = dict.fromkeys(["ecos", *ours], np.inf)
     ends: dict[str, np.ndarray] = {}
     with Master(scenario.system) as master:
         for _ in range(max(1, repeats)):  # interleaved, so load changes hit every engine
             cost, ends["ecos"] = _ecos(structure, h, steps, state)
             best["ecos"] = min(best["ecos"], cost)
-            for loop in ("fast", "python"):
-                cost, ends[loop] = _ours(master, scenario, loop, stop_time)
-                best[loop] = min(best[loop], cost)
+            for name, (loop, algorithm) in ours.items():
+                cost, ends[name] = _ours(master, scenario, loop, algorithm, stop_time)
+                best[name] = min(best[name], cost)
         own, timed_total = _fmu_costs(master, scenario, stop_time)
     structure.free()
     ecos = best["ecos"]
     print(f"\n{label}: h = {h * 1e3:g} ms, {steps} steps, best of {max(1, repeats)} rounds")
     print("| engine | µs per step | ratio to ecos |")
     print("|---|---|---|")
-    print(f"| ecospy (ecos, C++ loop) | {ecos:.2f} | 1.00 |")
-    print(f"| our master, C loop | {best['fast']:.2f} | {best['fast'] / ecos:.2f} |")
-    print(f"| our master, Python loop | {best['python']:.2f} | {best['python'] / ecos:.2f} |")
+    print(f"| ecospy (ecos, C++ loop, Jacobi) | {ecos:.2f} | 1.00 |")
+    for name in ours:
+        print(f"| our master, {name} | {best[name]:.2f} | {best[name] / ecos:.2f} |")
     inside = sum(own.values())
     parts = ", ".join(f"{name} {cost:.2f}" for name, cost in own.items())
-    print(f"timing build, timers' cost taken off: {timed_total:.2f} µs/step, of which in the FMUs'")
-    print(f"calls: {parts} (sum {inside:.2f})")
+    print(f"timing build (Gauss–Seidel), timers' cost taken off: {timed_total:.2f} µs/step,")
+    print(f"of which in the FMUs' calls: {parts} (sum {inside:.2f})")
     print(f"C loop / FMUs' own cost: {timed_total / inside:.2f} (target <= 1.5; in the timing run)")
-    print(f"C loop / ecos: {best['fast'] / ecos:.2f} (target <= 1.0)")
-    same = ends["fast"].tobytes() == ends["python"].tobytes()
-    gap = np.max(np.abs(ends["ecos"] - ends["fast"]))
-    print(f"end state: C loop = Python loop bit for bit: {same}; |ecos - ours| = {gap:.3g} rad")
+    print(f"C loop / ecos: {best['C loop, Jacobi'] / ecos:.2f} (target <= 1.0)")
+    jacobi = ends["C loop, Jacobi"]
+    same = jacobi.tobytes() == ends["Python loop, Jacobi"].tobytes()
+    gap = np.max(np.abs(ends["ecos"] - jacobi))
+    print(f"end state θ: C loop = Python loop bit for bit: {same}; |ecos − ours| = {gap:.3g} rad")
 
 
 def _sweep(dist: Path, folder: Path, runs: int, stop_time: float) -> None:

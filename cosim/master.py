@@ -39,6 +39,11 @@ rows are handed over in chunks of at most :data:`CHUNK_ROWS` as they are recorde
 master keeps only one chunk: memory does not grow with the horizon (``neurofmu run`` writes the
 CSV this way). Without a sink the whole result is kept in memory and returned.
 
+Loops. The steps run in C (:mod:`cosim.fast_loop`) whenever the run allows it, bit for bit
+the Python loops of this module (:meth:`Master._gauss_seidel`, :meth:`Master._jacobi`), which
+stay the readable reference; ``run(loop="python")`` forces them (``docs/cosim.md``, "The C
+loop").
+
 Divergence. After every step the master checks the signals it holds (routed and bounded ones
 every step, recorded ones at the recording points): a non-finite value, a value beyond its bound
 (``System.bounds``), or an FMU call returning ``fmi2Error``/``fmi2Fatal`` stops the run. The

@@ -299,7 +299,7 @@ SANITIZED_RUN = textwrap.dedent(
     dist = Path(sys.argv[2])
     for name, extra in (("velocity_d", []), ("neuro_d", []), ("identification", [])):
         for algorithm in ("gauss-seidel", "jacobi"):
-            overrides = ["simulation.stop_time=5.0", f"simulation.algorithm={algorithm!r}"]
+            overrides = ["simulation.stop_time=20.0", f"simulation.algorithm={algorithm!r}"]
             overrides.append("components.controller.fmu='NeuroControllerNative.fmu'")
             scenario = load_scenario(name, overrides + extra, dist=dist)
             sim = scenario.simulation
@@ -318,8 +318,9 @@ SANITIZED_RUN = textwrap.dedent(
 @pytest.mark.timeout(600)
 def test_the_c_loop_is_clean_under_address_and_undefined_behaviour_sanitizers(dists, tmp_path):
     """The loop built with ASan/UBSan, loaded into a Python preloaded with the ASan runtime,
-    runs scenarios that fill and hand over the recording buffer many times (every step
-    recorded), that diverge, in both algorithms: no out-of-bounds access, no UB."""
+    runs scenarios that fill and hand over the recording buffer several times (20 s, every
+    step recorded), that diverge and end in an FMU error, in both algorithms: no out-of-bounds
+    access, no undefined behaviour."""
     try:
         library = build_library(sanitize=True)
     except FastLoopError as error:
