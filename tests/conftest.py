@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -42,3 +43,29 @@ def native_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from fmu_controller.native_fmu.build import build_native_controller_fmu
 
     return build_native_controller_fmu(tmp_path_factory.mktemp("dist-native"), n=2)
+
+
+#: The arms of the built-in scenarios (robot → joints): ``cosim/scenarios/<robot>_*.toml``.
+ARM_JOINTS = {"ur5": 6, "panda": 7}
+
+
+@pytest.fixture(scope="session")
+def arm_dist(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
+    """``arm_dist(robot)``: a ``--dist`` folder built as a user builds it for that arm
+    (``build_fmu.py --n N --preset velocity --only native --plant ROBOT.urdf``: the n-joint
+    native controller, the plant, its baselines and its reference), once per session."""
+    import build_fmu
+    from plant_models.serial_arm import ROBOTS
+
+    built: dict[str, Path] = {}
+
+    def dist(robot: str) -> Path:
+        if robot not in built:
+            folder = tmp_path_factory.mktemp(f"dist-{robot}")
+            argv = ["--dist", str(folder), "--n", str(ARM_JOINTS[robot]), "--preset", "velocity"]
+            argv += ["--only", "native", "--plant", str(ROBOTS / f"{robot}.urdf")]
+            assert build_fmu.main(argv) == 0
+            built[robot] = folder
+        return built[robot]
+
+    return dist

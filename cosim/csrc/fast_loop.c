@@ -281,12 +281,22 @@ static int fail(LoopResult *result, long long steps, int ending, size_t componen
     return ending;
 }
 
+/* After the components of step k at t: a requested stop ends the run, else the sources' FMUs
+ * step over [t, t + h]; LOOP_DONE when the run goes on. */
+static int stop_or_step_sources(const Loop *loop, long long k, double t, LoopResult *result) {
+    int call = 0, status = 0;
+    long failed;
+    if (*loop->stop) return fail(result, k + 1, LOOP_STOPPED, 0, 0, 0);
+    failed = step_sources(loop, t, &call, &status);
+    if (failed < 0) return LOOP_DONE;
+    return fail(result, k, LOOP_FMU_FAILED, loop->n_components + (size_t)failed, call, status);
+}
+
 /* One Gauss–Seidel step k; LOOP_DONE when the run goes on. */
 static int gauss_seidel_step(const Loop *loop, long long k, LoopResult *result) {
     double t = loop->t0 + (double)k * loop->h;
     size_t c;
-    long failed;
-    int call = 0, status = 0, recording;
+    int ending, recording;
     sources_to_signals(loop);
     for (c = 0; c < loop->n_components; c++) {
         const LoopComponent *component = &loop->components[c];
@@ -300,12 +310,8 @@ static int gauss_seidel_step(const Loop *loop, long long k, LoopResult *result) 
             return fail(result, k, LOOP_FMU_FAILED, c, CALL_GET_REAL, fmi2Error);
         }
     }
-    if (*loop->stop) return fail(result, k + 1, LOOP_STOPPED, 0, 0, 0);
-    failed = step_sources(loop, t, &call, &status);
-    if (failed >= 0) {
-        return fail(result, k, LOOP_FMU_FAILED, loop->n_components + (size_t)failed, call,
-                    status);
-    }
+    ending = stop_or_step_sources(loop, k, t, result);
+    if (ending != LOOP_DONE) return ending;
     recording = (k + 1) % loop->every == 0;
     if (recording) {
         sources_to_signals(loop);
@@ -329,8 +335,7 @@ static int gauss_seidel_step(const Loop *loop, long long k, LoopResult *result) 
 static int jacobi_step(const Loop *loop, long long k, LoopResult *result) {
     double t = loop->t0 + (double)k * loop->h;
     size_t c;
-    long failed;
-    int call = 0, status = 0;
+    int ending;
     sources_to_signals(loop);
     for (c = 0; c < loop->n_components; c++) {
         const LoopComponent *component = &loop->components[c];
@@ -347,12 +352,8 @@ static int jacobi_step(const Loop *loop, long long k, LoopResult *result) {
             return fail(result, k, LOOP_FMU_FAILED, c, CALL_GET_REAL, fmi2Error);
         }
     }
-    if (*loop->stop) return fail(result, k + 1, LOOP_STOPPED, 0, 0, 0);
-    failed = step_sources(loop, t, &call, &status);
-    if (failed >= 0) {
-        return fail(result, k, LOOP_FMU_FAILED, loop->n_components + (size_t)failed, call,
-                    status);
-    }
+    ending = stop_or_step_sources(loop, k, t, result);
+    if (ending != LOOP_DONE) return ending;
     if ((k + 1) % loop->every == 0) sources_to_signals(loop);
     if (!within_bounds(loop)) return fail(result, k + 1, LOOP_DIVERGED, 0, 0, 0);
     if ((k + 1) % loop->every == 0) {
@@ -367,7 +368,8 @@ LOOP_EXPORT int neurofmu_loop_run(const Loop *loop, long long k_begin, long long
                                   LoopResult *result) {
     long long k;
     for (k = k_begin; k < k_end; k++) {
-        int ending = loop->jacobi ? jacobi_step(loop, k, result) : gauss_seidel_step(loop, k, result);
+        int ending =
+            loop->jacobi ? jacobi_step(loop, k, result) : gauss_seidel_step(loop, k, result);
         if (ending != LOOP_DONE) return ending;
         if (result->row == loop->capacity) {
             result->steps = k + 1;

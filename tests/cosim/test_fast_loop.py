@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -19,35 +20,36 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import build_fmu
 from cosim.errors import ScenarioError
 from cosim.fast_loop import FastLoopError, build_library
 from cosim.master import INTERRUPTED, Master
 from cosim.scenario import SCENARIO_DIR, load_scenario
-from plant_models.build import build_baseline_fmu
+from plant_models.build import build_baseline_fmu, build_reference_fmu
 from plant_models.serial_arm import ROBOTS
 
 SCENARIOS = sorted(p.stem for p in SCENARIO_DIR.glob("[a-z]*.toml"))
-ARMS = {"ur5": 6, "panda": 7}  # robot (scenario prefix) → joints
+ARMS = ("ur5", "panda")  # the arms of the built-in scenarios (their names' prefix)
 HORIZON = 2.0  # s of every scenario: past the position-level divergence of neuro_d (0.52 s)
 NATIVE = "components.controller.fmu='NeuroControllerNative.fmu'"
 
 
 @pytest.fixture(scope="module")
-def dists(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """The FMUs of every built-in scenario, built as a user builds them: the two-link ones
-    (with the model-based baselines of the two-link URDF), and per arm the n-joint native
-    controller with the arm's plant, baseline and reference."""
-    folders = {"two_link": tmp_path_factory.mktemp("dist-two-link")}
-    assert build_fmu.main(["--dist", str(folders["two_link"])]) == 0
-    # the paper's arm's model-based baselines (neurofmu run builds them when a scenario needs them)
-    build_baseline_fmu(ROBOTS / "two_link.urdf", folders["two_link"])
-    for robot, n in ARMS.items():
-        folders[robot] = tmp_path_factory.mktemp(f"dist-{robot}")
-        argv = ["--dist", str(folders[robot]), "--n", str(n), "--preset", "velocity"]
-        argv += ["--only", "native", "--plant", str(ROBOTS / f"{robot}.urdf")]
-        assert build_fmu.main(argv) == 0
-    return folders
+def dists(
+    tmp_path_factory: pytest.TempPathFactory,
+    plant_fmu: Path,
+    controller_fmu: Path,
+    native_fmu: Path,
+    arm_dist,
+) -> dict[str, Path]:
+    """The FMUs of every built-in scenario: the two-link ones (the session's plant and
+    controllers, the reference FMU, the model-based baselines of the two-link URDF, which
+    neurofmu run builds when a scenario needs them), and each arm's folder."""
+    two_link = tmp_path_factory.mktemp("dist-two-link")
+    for fmu in (plant_fmu, controller_fmu, native_fmu):
+        shutil.copy(fmu, two_link / fmu.name)
+    build_reference_fmu(two_link)
+    build_baseline_fmu(ROBOTS / "two_link.urdf", two_link)
+    return {"two_link": two_link, **{robot: arm_dist(robot) for robot in ARMS}}
 
 
 def _scenario(name: str, dists: dict[str, Path], *overrides: str):
@@ -120,59 +122,58 @@ def test_an_unbounded_divergence_ends_in_the_same_fmu_error(dists):
     assert_same_run(python, fast)
 
 
-@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-def test_a_stop_requested_from_the_sink_ends_both_loops_at_the_same_step(dists, algorithm):
-    """Recording every step, the sink receives the first chunk (4096 rows) and asks the
-    master to stop, as Ctrl-C does: the run ends interrupted one step later in both loops,
-    with the same rows handed over and kept."""
+def _runs_with_sink(dists, algorithm: str, on_chunk) -> dict[str, tuple[object, np.ndarray]]:
+    """velocity_d for 6 s recorded at every step, in both loops, its rows streamed to a sink
+    that keeps them and calls ``on_chunk(master, chunks_so_far)``: loop → (outcome, rows)."""
     scenario = _scenario("velocity_d", dists, NATIVE, "simulation.stop_time=6.0")
-    outcomes, chunks = {}, {}
+    runs = {}
     with Master(scenario.system) as master:
         for loop in ("python", "fast"):
             received: list[np.ndarray] = []
 
             def sink(rows: np.ndarray, _received=received) -> None:
                 _received.append(rows.copy())
-                master.stop()
+                on_chunk(master, len(_received))
 
-            outcomes[loop] = _run(
+            outcome = _run(
                 master, scenario, loop, algorithm=algorithm, output_interval=0.001, sink=sink
             )
-            chunks[loop] = np.concatenate(received)
-    assert outcomes["python"].interrupted
-    assert outcomes["python"].reason == INTERRUPTED
-    assert outcomes["python"].steps == 4096  # the chunk's last row is t_4095, then one step
-    assert_same_run(outcomes["python"], outcomes["fast"])
-    assert chunks["fast"].tobytes() == chunks["python"].tobytes()
+            runs[loop] = (outcome, np.concatenate(received))
+    return runs
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_stop_requested_from_the_sink_ends_both_loops_at_the_same_step(dists, algorithm):
+    """Recording every step, the sink receives the first chunk (4096 rows) and asks the
+    master to stop, as Ctrl-C does: the run ends interrupted one step later in both loops,
+    with the same rows handed over and kept."""
+    runs = _runs_with_sink(dists, algorithm, lambda master, _chunks: master.stop())
+    (python, python_rows), (fast, fast_rows) = runs["python"], runs["fast"]
+    assert python.interrupted
+    assert python.reason == INTERRUPTED
+    assert python.steps == 4096  # the chunk's last row is t_4095, then one step
+    assert_same_run(python, fast)
+    assert fast_rows.tobytes() == python_rows.tobytes()
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_an_error_in_the_sink_ends_both_loops_at_the_last_recorded_row(dists, algorithm):
     """The sink fails on the first chunk it is handed (a full disk, then space again): both
     loops stop there, marked as an error, with the same rows, handed over once more."""
-    scenario = _scenario("velocity_d", dists, NATIVE, "simulation.stop_time=6.0")
-    outcomes, chunks = {}, {}
-    with Master(scenario.system) as master:
-        for loop in ("python", "fast"):
-            received: list[np.ndarray] = []
 
-            def sink(rows: np.ndarray, _received=received) -> None:
-                _received.append(rows.copy())
-                if len(_received) == 1:
-                    raise OSError(28, "No space left on device")
+    def disk_full_once(_master, chunks: int) -> None:
+        if chunks == 1:
+            raise OSError(28, "No space left on device")
 
-            outcomes[loop] = _run(
-                master, scenario, loop, algorithm=algorithm, output_interval=0.001, sink=sink
-            )
-            chunks[loop] = np.concatenate(received)
-    python = outcomes["python"]
+    runs = _runs_with_sink(dists, algorithm, disk_full_once)
+    (python, python_rows), (fast, fast_rows) = runs["python"], runs["fast"]
     assert python.error
     assert not python.diverged
     assert "OSError" in python.reason
     assert python.steps == 4095  # the chunk's last row is t_4095
     assert python.diverged_at == pytest.approx(4.095)
-    assert_same_run(python, outcomes["fast"])
-    assert chunks["fast"].tobytes() == chunks["python"].tobytes()
+    assert_same_run(python, fast)
+    assert fast_rows.tobytes() == python_rows.tobytes()
 
 
 def test_a_stop_from_another_thread_reaches_the_c_loop_within_its_block(dists):

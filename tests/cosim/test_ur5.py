@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import build_fmu
 from cosim.runner import run_scenario
 from cosim.scenario import load_scenario
 from plant_models.serial_arm import ROBOTS
@@ -21,11 +20,8 @@ UR5_LIMITS = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
 
 
 @pytest.fixture(scope="module")
-def ur5_dist(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    dist = tmp_path_factory.mktemp("dist-ur5")
-    argv = ["--dist", str(dist), "--n", "6", "--preset", "velocity", "--only", "native"]
-    assert build_fmu.main([*argv, "--plant", str(ROBOTS / "ur5.urdf")]) == 0
-    return dist
+def ur5_dist(arm_dist) -> Path:
+    return arm_dist("ur5")
 
 
 def _run(name: str, dist: Path):
@@ -105,12 +101,9 @@ def test_design_probes_the_plant_through_fmi_and_its_proposal_tracks(ur5_dist, t
 
 
 @pytest.mark.timeout(900)
-def test_the_seven_joint_panda_is_tracked_with_the_designed_weights(tmp_path_factory):
+def test_the_seven_joint_panda_is_tracked_with_the_designed_weights(arm_dist):
     """The other arm: n = 7, W2⁰ and r as `neurofmu design` proposes them for the Panda."""
-    dist = tmp_path_factory.mktemp("dist-panda")
-    argv = ["--dist", str(dist), "--n", "7", "--preset", "velocity", "--only", "native"]
-    assert build_fmu.main([*argv, "--plant", str(ROBOTS / "panda.urdf")]) == 0
-    record = _run("panda_exact", dist)
+    record = _run("panda_exact", arm_dist("panda"))
     for joint in range(1, 8):
         assert record.metrics[f"rms_theta{joint}_after"] < 0.15, joint
     result = record.outcome.result
