@@ -153,7 +153,8 @@ def build_library(*, sanitize: bool = False, timing: bool = False) -> Path:
     Raises
     ------
     FastLoopError
-        Without a C compiler, or when the compilation fails.
+        Without a C compiler, when the compilation fails, or when the cache folder cannot be
+        written.
     """
     from fmukit import INCLUDE_DIR
     from fmukit.compiler import CFLAGS, SANITIZE_FLAGS, CompilerError, cache_folder, run_compiler
@@ -162,14 +163,14 @@ def build_library(*, sanitize: bool = False, timing: bool = False) -> Path:
     path = cache_folder() / "fast-loop" / f"libneurofmu_loop-{_digest(flags)}.so"
     if path.is_file():
         return path
-    path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     arguments = [*flags, "-shared", f"-I{INCLUDE_DIR}", "-o", str(partial), str(SOURCE), "-lm"]
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         run_compiler(arguments, "the co-simulation loop")
-    except CompilerError as error:
-        raise FastLoopError(str(error)) from None
-    partial.replace(path)  # atomic: processes compiling at once all end with one whole file
+        partial.replace(path)  # atomic: processes compiling at once all end with one whole file
+    except (CompilerError, OSError) as error:  # no compiler, a cache folder we cannot write
+        raise FastLoopError(f"cannot build the C loop in {path.parent}: {error}") from None
     return path
 
 

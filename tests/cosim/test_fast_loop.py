@@ -276,6 +276,49 @@ def test_the_loop_is_chosen_and_said(dists, tmp_path: Path):
             _run(master, scenario, "fast")
 
 
+UNBUILDABLE_RUN = textwrap.dedent(
+    """
+    import sys
+    from pathlib import Path
+    from cosim.errors import ScenarioError
+    from cosim.master import Master
+    from cosim.scenario import load_scenario
+
+    overrides = ["simulation.stop_time=0.1", sys.argv[2]]
+    scenario = load_scenario("velocity_d", overrides, dist=Path(sys.argv[1]))
+    with Master(scenario.system) as master:
+        auto = master.run(0.1, 0.001, progress=False)
+        print("auto:", auto.settings["loop"], auto.settings["loop_note"], auto.steps)
+        try:
+            master.run(0.1, 0.001, progress=False, loop="fast")
+        except ScenarioError as error:
+            print("fast:", error)
+    """
+)
+
+
+def test_a_cache_folder_that_cannot_be_written_falls_back_to_the_python_loop(dists, tmp_path):
+    """The C loop cannot be built (its cache folder is under a file): auto runs the Python
+    loop and says why, fast refuses with that reason; nothing crashes."""
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file where the cache folder should be")
+    script = tmp_path / "unbuildable.py"
+    script.write_text(UNBUILDABLE_RUN)
+    done = subprocess.run(
+        [sys.executable, str(script), str(dists["two_link"]), NATIVE],
+        env={**os.environ, "NEUROFMU_CACHE": str(blocker / "cache")},
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    auto, fast = done.stdout.splitlines()[-2:]
+    assert auto.startswith("auto: python cannot build the C loop in ")
+    assert auto.endswith(" 100")  # the run itself completed, in the Python loop
+    assert fast.startswith("fast: simulation.loop: the C loop cannot run this: cannot build")
+
+
 def test_simulation_loop_is_a_scenario_setting_and_lands_in_the_json(dists, tmp_path: Path):
     from cosim.runner import run_scenario
 
