@@ -112,8 +112,8 @@ class _Slave:
         self.slave.freeInstance()
 
 
-def _loop_cost(dist: Path) -> float:
-    """µs per communication step of the velocity-level loop through our master."""
+def _loop_cost(dist: Path, loop: str) -> float:
+    """µs per communication step of the velocity-level loop through our master's ``loop``."""
     from cosim.master import Master
     from cosim.scenario import load_scenario
 
@@ -126,7 +126,9 @@ def _loop_cost(dist: Path) -> float:
     sim = scenario.simulation
     with Master(scenario.system) as master:
         start = time.process_time()  # the FMUs run in this process: CPU time, not wall-clock
-        outcome = master.run(LOOP_STOP_TIME, sim.step_size, sim.output_interval, progress=False)
+        outcome = master.run(
+            LOOP_STOP_TIME, sim.step_size, sim.output_interval, progress=False, loop=loop
+        )
         cpu = time.process_time() - start
     if outcome.diverged:
         print(f"  (diverged at {outcome.diverged_at}: {outcome.reason})")
@@ -136,7 +138,7 @@ def _loop_cost(dist: Path) -> float:
 def main() -> None:
     """Print the doStep and closed-loop costs with their ratios to the do-nothing FMU."""
     from fmu_controller.native_fmu.build import build_native_controller_fmu
-    from plant_models.build import build_plant_fmu
+    from plant_models.build import build_plant_fmu, build_reference_fmu
 
     folder = Path(tempfile.mkdtemp(prefix="bench-native-"))
     try:
@@ -159,16 +161,20 @@ def main() -> None:
                 print(f"  {n:3d} {what:12} {best[0][i]:10.2f} {best[1][i]:14.2f} {ratio:6.2f}")
         print("  target: doStep <= 1.5x the do-nothing C FMU")
         dist = folder / "n2"
-        build_plant_fmu(dist)
-        shutil.copy(dist / "TwoLinkRobot.fmu", folder / "n2" / "null" / "TwoLinkRobot.fmu")
-        loops = [math.inf, math.inf]
-        for _ in range(5):  # interleaved rounds, the best of each kept
-            loops[0] = min(loops[0], _loop_cost(dist))
-            loops[1] = min(loops[1], _loop_cost(dist / "null"))
-        print(f"velocity-level closed loop through cosim.master, {LOOP_STOP_TIME:g} s at 1 ms")
-        print(f"  native controller   {loops[0]:8.2f} µs/step")
-        print(f"  do-nothing C FMU    {loops[1]:8.2f} µs/step")
-        print(f"  ratio               {loops[0] / loops[1]:8.2f}   target <= 1.3")
+        for fmu in (build_plant_fmu(dist), build_reference_fmu(dist)):
+            shutil.copy(fmu, folder / "n2" / "null" / fmu.name)
+        for loop in ("python", "fast"):
+            costs = [math.inf, math.inf]
+            for _ in range(5):  # interleaved rounds, the best of each kept
+                costs[0] = min(costs[0], _loop_cost(dist, loop))
+                costs[1] = min(costs[1], _loop_cost(dist / "null", loop))
+            print(
+                f"velocity-level closed loop through cosim.master ({loop} loop), "
+                f"{LOOP_STOP_TIME:g} s at 1 ms"
+            )
+            print(f"  native controller   {costs[0]:8.2f} µs/step")
+            print(f"  do-nothing C FMU    {costs[1]:8.2f} µs/step")
+            print(f"  ratio               {costs[0] / costs[1]:8.2f}   target <= 1.3")
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
