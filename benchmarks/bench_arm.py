@@ -21,7 +21,7 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from plant_models.build import build_arm_fmu, build_plant_fmu
+from plant_models.build import build_arm_fmu, build_arm_reference_fmu, build_plant_fmu
 from plant_models.serial_arm import ROBOTS
 
 H = 1e-3
@@ -64,7 +64,9 @@ def _loop_cost(dist: Path) -> tuple[float, int]:
     sim = scenario.simulation
     with Master(scenario.system) as master:
         start = time.process_time()
-        outcome = master.run(sim.stop_time, sim.step_size, sim.output_interval, progress=False)
+        outcome = master.run(
+            sim.stop_time, sim.step_size, sim.output_interval, progress=False, loop="fast"
+        )
         cpu = time.process_time() - start
     return cpu / outcome.steps * 1e6, outcome.steps
 
@@ -78,14 +80,18 @@ def closed_loop(folder: Path) -> None:
 
     dist = folder / "ur5"
     native = build_native_controller_fmu(dist, n=6, preset="velocity", compensator="exact")
-    build_arm_fmu(ROBOTS / "ur5.urdf", dist)
     null = _null_twin(native, folder)
-    shutil.copy(dist / "ur5.fmu", null.parent / "ur5.fmu")
+    # the plant, and the reference FMU with which the master's C loop computes the reference
+    for fmu in (
+        build_arm_fmu(ROBOTS / "ur5.urdf", dist),
+        build_arm_reference_fmu(ROBOTS / "ur5.urdf", dist),
+    ):
+        shutil.copy(fmu, null.parent / fmu.name)
     best = [float("inf"), float("inf")]
     for _ in range(3):
         for k, where in enumerate((dist, null.parent)):
             best[k] = min(best[k], _loop_cost(where)[0])
-    print("ur5_exact closed loop, 40 s at 1 ms through cosim.master (CPU time, best of 3):")
+    print("ur5_exact closed loop, 40 s at 1 ms through cosim.master's C loop (CPU, best of 3):")
     print(f"  native controller, n = 6  {best[0]:7.2f} µs/step  {1e3 / best[0]:5.1f}× real time")
     print(f"  do-nothing controller     {best[1]:7.2f} µs/step  {1e3 / best[1]:5.1f}× real time")
     print(f"  ratio                     {best[0] / best[1]:7.2f}   (target: >= 20× real time)")

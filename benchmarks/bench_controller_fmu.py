@@ -108,7 +108,11 @@ class _Instance:
         if integers:
             self.slave.setInteger([self.vr[k] for k in integers], list(integers.values()))
         if reals:
-            self.slave.setReal([self.vr[k] for k in reals], list(reals.values()))
+            from cosim.master import _flatten_parameter  # a scalar for a vector: every element
+
+            flat = {k: v for name, value in reals.items()
+                    for k, v in _flatten_parameter(name, value, self.vr).items()}  # fmt: skip
+            self.slave.setReal([self.vr[k] for k in flat], list(flat.values()))
         self.slave.exitInitializationMode()
 
     def free(self) -> None:
