@@ -166,6 +166,13 @@ def _print_warnings(counted: dict[str, int]) -> None:
         print(f"neurofmu: {line}{times}", file=sys.stderr)
 
 
+def _print_loop_note(settings: dict) -> None:
+    """Why the run took the Python loop, when it was not asked for (10× slower)."""
+    note = settings.get("loop_note", "")
+    if settings.get("loop") == "python" and note != "simulation.loop = python":
+        print(f"neurofmu: note: the Python stepping loop ran: {note}", file=sys.stderr)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .master import check_loadable
     from .runner import run_scenario
@@ -192,6 +199,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     except SimulationError as error:
         return _fail(f"{where}: {error}; nothing written, earlier results kept", 1)
     _print_warnings(record.outcome.warnings)
+    _print_loop_note(record.outcome.settings)
     _print_metrics(scenario.name, record.metrics)
     if record.outcome.diverged:
         print(

@@ -276,6 +276,23 @@ def test_the_loop_is_chosen_and_said(dists, tmp_path: Path):
             _run(master, scenario, "fast")
 
 
+def test_neurofmu_run_says_when_the_python_loop_ran_unasked(dists, tmp_path: Path, capsys):
+    from cosim.cli import main
+
+    bare = tmp_path / "dist"
+    bare.mkdir()
+    for name in ("NeuroControllerNative.fmu", "TwoLinkRobot.fmu"):
+        shutil.copy(dists["two_link"] / name, bare / name)
+    argv = ["run", "velocity_d", "--stop-time", "0.1", "--no-progress", "--set", NATIVE]
+    assert main([*argv, "--dist", str(bare), "--out", str(tmp_path / "a")]) == 0
+    assert "note: the Python stepping loop ran: source reference: no reference-trajectory" in (
+        capsys.readouterr().err
+    )
+    asked = ["--set", "simulation.loop=python", "--dist", str(dists["two_link"])]
+    assert main([*argv, *asked, "--out", str(tmp_path / "b")]) == 0
+    assert "Python stepping loop" not in capsys.readouterr().err
+
+
 UNBUILDABLE_RUN = textwrap.dedent(
     """
     import sys
