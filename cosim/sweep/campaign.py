@@ -190,6 +190,10 @@ class Campaign:
         axis named ``*compensator`` when one is swept).
     description : str
         Free text.
+    run_timeout : float or None
+        Seconds a run may take on a Dask worker; a run still busy then (a hung FMU call) ends
+        its worker process, and after the retry it becomes an error row. None: no limit. The
+        serial executor never applies it (it would end the user's own process).
     source : Path or None
         File the campaign was read from (scenario paths are resolved relative to it).
     text : str
@@ -209,6 +213,7 @@ class Campaign:
     metric: str = "rms_after"
     group_by: str | None = None
     description: str = ""
+    run_timeout: float | None = None
     source: Path | None = None
     text: str = ""
 
@@ -236,6 +241,16 @@ class Campaign:
         if not isinstance(self.samples, int) or isinstance(self.samples, bool) or self.samples < 0:
             raise CampaignError(
                 "campaign.samples", f"must be an integer >= 0, got {self.samples!r}"
+            )
+        limit = self.run_timeout
+        if limit is not None and (
+            isinstance(limit, bool)
+            or not isinstance(limit, int | float)
+            or not math.isfinite(limit)
+            or limit <= 0
+        ):
+            raise CampaignError(
+                "campaign.run_timeout", f"must be a number of seconds > 0, got {limit!r}"
             )
         if self.random and self.samples == 0:
             raise CampaignError("campaign.samples", "must be >= 1 when [random] axes are given")

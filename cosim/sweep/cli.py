@@ -180,7 +180,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             result = run_campaign(campaign, runner, executor=SerialExecutor(), **common)
         else:
             with dask_client(args.scheduler, args.workers) as client:
-                result = run_campaign(campaign, runner, executor=DaskExecutor(client), **common)
+                executor = DaskExecutor(client, run_timeout=campaign.run_timeout)
+                result = run_campaign(campaign, runner, executor=executor, **common)
     except CampaignError as exc:  # e.g. the table belongs to another campaign
         print(f"neurofmu sweep: {exc}", file=sys.stderr)
         return 2

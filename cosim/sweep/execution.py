@@ -18,6 +18,8 @@ import logging
 import math
 import os
 import socket
+import sys
+import threading
 import time
 import uuid
 from collections.abc import Iterable, Iterator, Mapping
@@ -99,13 +101,38 @@ def _status(metrics: Mapping[str, Any]) -> tuple[str, str]:
     return "diverged", _one_line(f"{where}: {reason}" if reason else where)
 
 
-def execute_run(runner: Runner, spec: RunSpec) -> RunOutcome:
+#: Exit status of a worker process a run's time limit ended.
+TIMEOUT_EXIT = 70
+
+
+def _watchdog(seconds: float, spec: RunSpec) -> threading.Timer:
+    """A timer that ends this (worker) process after ``seconds``: a call hung inside an FMU
+    cannot be interrupted, only its process ended (the nanny starts a new worker)."""
+
+    def expire() -> None:
+        with contextlib.suppress(Exception):
+            print(
+                f"neurofmu sweep: run {spec.index} ({spec.key}) still running after its "
+                f"run_timeout of {seconds:g} s: ending worker {os.getpid()}",
+                file=sys.stderr,
+                flush=True,
+            )
+        os._exit(TIMEOUT_EXIT)
+
+    timer = threading.Timer(seconds, expire)
+    timer.daemon = True
+    return timer
+
+
+def execute_run(runner: Runner, spec: RunSpec, run_timeout: float | None = None) -> RunOutcome:
     """Run ``spec`` with ``runner``; never raises (except ``KeyboardInterrupt``/``SystemExit``).
 
     Parameters
     ----------
     runner : Runner
     spec : RunSpec
+    run_timeout : float, optional
+        Seconds after which a run still going ends this process (only on a Dask worker).
 
     Returns
     -------
@@ -114,6 +141,9 @@ def execute_run(runner: Runner, spec: RunSpec) -> RunOutcome:
     """
     worker = f"{socket.gethostname()}:{os.getpid()}"
     start, cpu = time.perf_counter(), time.process_time()
+    watchdog = _watchdog(run_timeout, spec) if run_timeout is not None else None
+    if watchdog is not None:
+        watchdog.start()
     try:
         raw = runner(spec.scenario, dict(spec.parameters))
         metrics = {str(k): _plain(v) for k, v in dict(raw).items()}
@@ -121,6 +151,9 @@ def execute_run(runner: Runner, spec: RunSpec) -> RunOutcome:
     except Exception as exc:  # a failed run is a row, not the end of the campaign
         metrics, status = {}, "error"
         message = _one_line(f"{type(exc).__name__}: {exc}")
+    finally:
+        if watchdog is not None:
+            watchdog.cancel()
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     return RunOutcome(spec.key, status, message, metrics, wall, worker, cpu)
 
@@ -167,11 +200,16 @@ class DaskExecutor:
     """
 
     def __init__(
-        self, client: Any, window: int | None = None, killed_worker_retries: int = 1
+        self,
+        client: Any,
+        window: int | None = None,
+        killed_worker_retries: int = 1,
+        run_timeout: float | None = None,
     ) -> None:
         self.client = client
         self.window = window
         self.killed_worker_retries = killed_worker_retries
+        self.run_timeout = run_timeout
 
     def _install(self, runner: Runner) -> None:
         files = getattr(runner, "shipped_files", None)
@@ -195,7 +233,9 @@ class DaskExecutor:
         def submit(spec: RunSpec) -> None:
             attempt = attempts[spec.key] = attempts.get(spec.key, 0) + 1
             key = f"neurofmu-run-{spec.index}-{spec.key}-{token}-{attempt}"
-            future = self.client.submit(execute_run, runner, spec, key=key, pure=False)
+            future = self.client.submit(
+                execute_run, runner, spec, self.run_timeout, key=key, pure=False
+            )
             in_flight[future.key] = (spec, future)
             completed.add(future)
 
@@ -221,8 +261,13 @@ class DaskExecutor:
                     if killed and attempts[spec.key] <= self.killed_worker_retries:
                         submit(spec)
                         continue
-                    message = _one_line(f"{type(exc).__name__}: {exc}")
-                    outcome = RunOutcome(spec.key, "error", message)
+                    message = f"{type(exc).__name__}: {exc}"
+                    if killed and self.run_timeout is not None:
+                        message += (
+                            f" (the run crashed its worker, or was still running after its "
+                            f"run_timeout of {self.run_timeout:g} s)"
+                        )
+                    outcome = RunOutcome(spec.key, "error", _one_line(message))
                 finally:
                     future.release()
                 yield spec, outcome

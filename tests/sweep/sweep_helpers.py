@@ -7,7 +7,8 @@ Test-control parameters (removed before the synthetic run sees the rest):
 - ``test.crash_marker`` with ``test.crash_if = [NAME, VALUE]``: the first invocation whose
   parameter NAME equals VALUE creates the marker and kills its own process with ``os._exit``
   (a worker dying mid-run); later invocations run normally;
-- ``test.always_crash = true``: every invocation kills its process.
+- ``test.always_crash = true``: every invocation kills its process;
+- ``test.hang = true``: the invocation never returns (a call hung inside an FMU).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -29,6 +31,7 @@ def logged_run(scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any]:
     marker = params.pop("test.crash_marker", None)
     crash_if = params.pop("test.crash_if", None)
     always = params.pop("test.always_crash", False)
+    hang = params.pop("test.hang", False)
     if log is not None:
         line = f"{os.getpid()} {json.dumps(dict(parameters), sort_keys=True)}\n"
         fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT)
@@ -38,6 +41,8 @@ def logged_run(scenario: str, parameters: Mapping[str, Any]) -> dict[str, Any]:
             os.close(fd)
     if always:
         os._exit(13)
+    while hang:  # only a run_timeout (its worker ended) gets out of this
+        time.sleep(1.0)
     crash = crash_if is not None and parameters.get(crash_if[0]) == crash_if[1]
     if crash and marker is not None and not Path(marker).exists():
         Path(marker).write_text("crashed once\n")

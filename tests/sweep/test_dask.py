@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -110,6 +111,43 @@ def test_a_run_that_always_kills_its_worker_becomes_an_error_row(
         (1.0, True): "error",
     }
     assert all("KilledWorker" in r["message"] for r in result.rows if r["status"] == "error")
+
+
+def test_a_run_over_its_run_timeout_ends_its_worker_and_becomes_an_error_row(
+    tmp_path: Path, own_client: Any
+) -> None:
+    """A run that never returns (as a call hung inside an FMU would) is ended with its worker
+    after campaign.run_timeout, retried once, then recorded as an error saying so; the other
+    runs complete."""
+    import time
+
+    grid = {"plant.D": [0.0, 1.0], "test.hang": [False, True]}
+    plan = campaign(tmp_path, "hung", {"sleep": 0.05}, grid, samples=1)
+    plan = dataclasses.replace(plan, run_timeout=3.0)
+    started = time.monotonic()
+    result = run_campaign(
+        plan, logged_run, executor=DaskExecutor(own_client, run_timeout=plan.run_timeout)
+    )
+    assert time.monotonic() - started < 300
+    assert result.complete
+    statuses = {(r["plant.D"], r["test.hang"]): r["status"] for r in result.rows}
+    assert statuses == {
+        (0.0, False): "ok",
+        (1.0, False): "ok",
+        (0.0, True): "error",
+        (1.0, True): "error",
+    }
+    for row in result.rows:
+        if row["status"] == "error":
+            assert "run_timeout of 3 s" in row["message"], row["message"]
+
+
+def test_a_run_timeout_must_be_a_positive_number_of_seconds(tmp_path: Path) -> None:
+    from cosim.sweep.campaign import CampaignError
+
+    for bad in (0, -1.0, float("nan"), "10", True):
+        with pytest.raises(CampaignError, match=r"campaign\.run_timeout"):
+            parse_campaign({"campaign": {"scenario": "synthetic", "name": "x", "run_timeout": bad}})
 
 
 def test_cli_runs_on_an_existing_scheduler_and_resumes(tmp_path: Path, client: Any, capsys) -> None:
