@@ -306,6 +306,10 @@ class FastLoop:
 
     def _component(self, slave: Any, route: Any) -> LoopComponent:
         dll = slave.fmu.dll
+        for kind, *_rest in route.other:  # never call a getter the FMU does not export
+            getter = "fmi2GetBoolean" if kind == "Boolean" else "fmi2GetInteger"
+            if getattr(dll, getter, None) is None:
+                raise FastLoopError(f"{slave.name} records {kind} outputs but has no {getter}")
         in_index = (ctypes.c_size_t * max(len(route.in_index), 1))(*route.in_index.tolist())
         groups = [
             LoopGroup(
@@ -324,8 +328,9 @@ class FastLoop:
             set_real=_address(dll.fmi2SetReal),
             do_step=_address(dll.fmi2DoStep),
             get_real=_address(dll.fmi2GetReal),
-            get_integer=_address(dll.fmi2GetInteger),
-            get_boolean=_address(dll.fmi2GetBoolean),
+            # called only for outputs of their type (checked above)
+            get_integer=_address(getattr(dll, "fmi2GetInteger", None)),
+            get_boolean=_address(getattr(dll, "fmi2GetBoolean", None)),
             n_in=len(route.in_names),
             in_vr=ctypes.cast(route.in_vr, _P_VR),
             in_index=in_index,
