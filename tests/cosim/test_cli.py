@@ -434,7 +434,8 @@ def test_switching_the_compensator_brings_its_velocity_settings_and_says_what_st
     # a setting given in the same command is the user's, and the note says so
     argv = [*argv[:-1], str(tmp_path / "mine"), "--set", "controller.r=0.25"]
     assert main([*argv, *common]) == 0
-    note = next(x for x in capsys.readouterr().err.splitlines() if x.startswith("neurofmu: note"))
+    lines = capsys.readouterr().err.splitlines()
+    note = next(x for x in lines if x.startswith("neurofmu: note: controller.compensator"))
     assert note.endswith("; yours: r")
     meta = json.loads((tmp_path / "mine" / "velocity.json").read_text())
     assert meta["components"]["controller"]["parameters"]["r"] == 0.25
