@@ -214,10 +214,6 @@ def _address(function: Any) -> int | None:
     return ctypes.cast(function, ctypes.c_void_p).value if function is not None else None
 
 
-def _vr_array(refs: Sequence[int]) -> Any:
-    return (ctypes.c_uint * max(len(refs), 1))(*refs)
-
-
 @dataclass
 class SourcePlan:
     """One source of the C loop: where its values go and the FMU computing them.
@@ -269,7 +265,8 @@ class FastLoop:
         self._run = load_library().neurofmu_loop_run
         self._keep: list[Any] = [inverse_bounds, records]
         self.names = [slave.name for slave, _route in components]
-        self.names += [f"source {plan.slave.name}" if plan.slave else "" for plan in sources]
+        # a failing source FMU is named as its instance, which its log messages carry
+        self.names += [plan.slave.name if plan.slave else "" for plan in sources]
         entries = [self._component(slave, route) for slave, route in components]
         self.components = (LoopComponent * max(len(entries), 1))(*entries)
         staged = [self._source(plan) for plan in sources]
@@ -345,7 +342,7 @@ class FastLoop:
 
     def _source(self, plan: SourcePlan) -> LoopSource:
         stage = (ctypes.c_double * max(len(plan.values), 1))(*plan.values)
-        vr = _vr_array(plan.vr)
+        vr = (ctypes.c_uint * max(len(plan.vr), 1))(*plan.vr)
         self._keep += [stage, vr]
         slave = plan.slave
         return LoopSource(

@@ -1071,28 +1071,26 @@ class Master:
         '' or why a source has none."""
         if self._source_slaves is not None:
             return self._source_obstacle
-        self._source_slaves, self._source_vrs, self._source_obstacle = {}, {}, ""
+        self._source_slaves, self._source_obstacle = {}, ""
         folders = sorted({component.fmu.resolve().parent for component in self.system.components})
         for name, source in self.system.sources.items():
             if isinstance(source, Constant):
                 self._source_slaves[name] = None
                 continue
-            n = source_joints(source)
-            found = [fmus[n] for fmus in map(reference_fmus, folders) if n in fmus]
             try:
                 parameters = source.fmu_parameters()
             except ScenarioError:
                 self._source_obstacle = f"source {name}: no FMU computes a {source.kind} source"
                 break
+            n = source_joints(source)
+            found = [fmus[n] for fmus in map(reference_fmus, folders) if n in fmus]
             if not found:
                 self._source_obstacle = (
                     f"source {name}: no reference-trajectory FMU for n = {n} beside the "
                     "system's FMUs (python build_fmu.py writes ReferenceTrajectory.fmu)"
                 )
                 break
-            slave = _Slave(Component(name, found[0], parameters), self.messages)
-            self._source_slaves[name] = slave
-            self._source_vrs[name] = [slave.variables[v].valueReference for v in source.names]
+            self._source_slaves[name] = _Slave(Component(name, found[0], parameters), self.messages)
         return self._source_obstacle
 
     def _start_source_fmus(self, t0: float) -> None:
@@ -1117,17 +1115,13 @@ class Master:
         """The steps in C (:mod:`cosim.fast_loop`), in blocks of about :data:`BLOCK_SECONDS`;
         the same return as :meth:`_gauss_seidel` and :meth:`_jacobi`, bit for bit."""
         order = list(self.system.order)  # type: ignore[arg-type]
-        plans = [
-            fast_loop.SourcePlan(
-                self._source_slaves[name],  # type: ignore[index]
-                self._source_vrs.get(name, []),
-                start,
-                values(t0),
-            )
-            for name, (values, start, _stop) in zip(
-                self.system.sources, self.source_slots, strict=True
-            )
-        ]
+        plans = []
+        for (name, source), (values, start, _stop) in zip(
+            self.system.sources.items(), self.source_slots, strict=True
+        ):
+            slave = self._source_slaves[name]  # type: ignore[index]
+            vrs = [slave.variables[v].valueReference for v in source.names] if slave else []
+            plans.append(fast_loop.SourcePlan(slave, vrs, start, values(t0)))
         loop = fast_loop.FastLoop(
             [(self.slaves[name], self.routes[name]) for name in order],
             plans,
@@ -1245,7 +1239,7 @@ def _gatherer(signals: Any, index: list[int], buffer: Any) -> Callable[[], None]
 
 
 @contextlib.contextmanager
-def _sigint_flag(flag: list[bool]) -> Any:
+def _sigint_flag(flag: Any) -> Any:
     """While active, Ctrl-C (SIGINT) and SIGTERM set ``flag[0]`` instead of ending the process.
 
     A KeyboardInterrupt raised inside a pythonfmu callback would become an FMI error (or a

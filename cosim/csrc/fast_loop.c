@@ -214,28 +214,16 @@ static fmi2Status read_groups(const Loop *loop, const LoopComponent *c) {
     return worst;
 }
 
-/* The outputs read only at the recording points (Gauss–Seidel). */
-static fmi2Status read_recorded(const Loop *loop, const LoopComponent *c) {
+/* The Real outputs first ... first + count - 1 of one component, then its non-Real ones:
+ * Gauss–Seidel reads those only recorded at the recording points (first = n_step), Jacobi
+ * every output at every step (first = 0). The worst status of the calls (all are made). */
+static fmi2Status read_outputs(const Loop *loop, const LoopComponent *c, size_t first,
+                               size_t count) {
     fmi2Status worst = fmi2OK, done;
-    if (c->n_recorded) {
+    if (count) {
         worst = FMU_CALL(COMPONENT_SLOT(loop, c),
-                         c->get_real(c->component, c->out_vr + c->n_step, c->n_recorded,
-                                     loop->signals + c->out_offset + c->n_step));
-    }
-    if (c->n_groups) {
-        done = read_groups(loop, c);
-        if (done > worst) worst = done;
-    }
-    return worst;
-}
-
-/* Every output of one component (Jacobi reads them all at every step). */
-static fmi2Status read_all(const Loop *loop, const LoopComponent *c) {
-    fmi2Status worst = fmi2OK, done;
-    size_t n = c->n_step + c->n_recorded;
-    if (n) {
-        worst = FMU_CALL(COMPONENT_SLOT(loop, c),
-                         c->get_real(c->component, c->out_vr, n, loop->signals + c->out_offset));
+                         c->get_real(c->component, c->out_vr + first, count,
+                                     loop->signals + c->out_offset + first));
     }
     if (c->n_groups) {
         done = read_groups(loop, c);
@@ -318,7 +306,8 @@ static int gauss_seidel_step(const Loop *loop, long long k, LoopResult *result) 
         for (c = 0; c < loop->n_components; c++) {
             const LoopComponent *component = &loop->components[c];
             if ((component->n_recorded || component->n_groups) &&
-                read_recorded(loop, component) > fmi2Discard) {
+                read_outputs(loop, component, component->n_step, component->n_recorded) >
+                    fmi2Discard) {
                 return fail(result, k + 1, LOOP_READ_FAILED, c, CALL_GET, fmi2Error);
             }
         }
@@ -348,7 +337,9 @@ static int jacobi_step(const Loop *loop, long long k, LoopResult *result) {
         if (done > fmi2Discard) return fail(result, k, LOOP_FMU_FAILED, c, CALL_DO_STEP, done);
     }
     for (c = 0; c < loop->n_components; c++) {
-        if (read_all(loop, &loop->components[c]) > fmi2Discard) {
+        const LoopComponent *component = &loop->components[c];
+        if (read_outputs(loop, component, 0, component->n_step + component->n_recorded) >
+            fmi2Discard) {
             return fail(result, k, LOOP_FMU_FAILED, c, CALL_GET_REAL, fmi2Error);
         }
     }

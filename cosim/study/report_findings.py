@@ -112,25 +112,26 @@ def _velocity_verdict(rows: list[AblationRow]) -> str:
     )
     best, worst = min(on, key=lambda r: r.after), max(on, key=lambda r: r.after)
     tracks = f"{fmt(best.after)} rad ({COMPENSATORS[best.compensator]})"
-    ratio = _ratio(pd.after / best.after)
     if worst is not best:
         tracks += f" to {fmt(worst.after)} rad ({COMPENSATORS[worst.compensator]})"
-        ratio = f"{_ratio(pd.after / worst.after)} to {ratio}"
+
+    def ratios(baseline: AblationRow) -> str:
+        """baseline / neurocontrol, from the worst run to the best."""
+        ratio = _ratio(baseline.after / best.after)
+        return ratio if worst is best else f"{_ratio(baseline.after / worst.after)} to {ratio}"
+
     text = (
         f"**At velocity level: {word}.** After the robot changes, the neurocontrol tracks with "
         f"RMS ‖e‖ = {tracks}, PD 10/5 with {fmt(pd.after)} rad: ratio PD 10/5 / neurocontrol "
-        f"{ratio}"
+        f"{ratios(pd)}"
     )
     model = by.get(("A", MODEL_BASED))
     if _complete(model):
         assert model is not None
-        ratio = _ratio(model.after / best.after)
-        if worst is not best:
-            ratio = f"{_ratio(model.after / worst.after)} to {ratio}"
         text += (
             f"; PD 10/5 with gravity compensation from the nominal model (model-based, "
             f"{_setting(model.meta or {})}) with {fmt(model.after)} rad: ratio model-based PD / "
-            f"neurocontrol {ratio}"
+            f"neurocontrol {ratios(model)}"
         )
     return text + "."
 

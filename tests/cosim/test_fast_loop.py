@@ -214,14 +214,8 @@ def _inject_failure(master: Master, loop: str, component: str, call: str, at: in
     setattr(slave, SLAVE_ATTRIBUTES[call], failing)  # the Python loop's, and initialization's
     if loop == "python":
         return []
-    vr, real = ctypes.POINTER(ctypes.c_uint), ctypes.POINTER(ctypes.c_double)
-    if call == "doStep":
-        prototype = ctypes.CFUNCTYPE(
-            ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
-        )
-    else:
-        prototype = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, vr, ctypes.c_size_t, real)
-    wrapper = prototype(failing)
+    function = getattr(slave.fmu.dll, CALLS[call])  # with the prototype fmpy gave it
+    wrapper = ctypes.CFUNCTYPE(function.restype, *function.argtypes)(failing)
     setattr(slave.fmu.dll, CALLS[call], wrapper)
     return [wrapper]
 

@@ -68,27 +68,18 @@ def _count_python_calls(master: Master, counts: dict[str, int]) -> None:
 
 def _count_c_calls(master: Master, counts: dict[str, int]) -> None:
     """Count the C loop's FMI calls: it calls the functions fmpy resolved by address, so each
-    is replaced by a C-callable counting wrapper of the same prototype."""
-    vr, real = ctypes.POINTER(ctypes.c_uint), ctypes.POINTER(ctypes.c_double)
-    io = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, vr, ctypes.c_size_t, real)
-    step = ctypes.CFUNCTYPE(
-        ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int
-    )
+    is replaced by a C-callable counting wrapper of the prototype fmpy gave it."""
     keep = []
     for slave in master.slaves.values():
         dll = slave.fmu.dll
-        for key, name, prototype in (
-            ("set", "fmi2SetReal", io),
-            ("get", "fmi2GetReal", io),
-            ("step", "fmi2DoStep", step),
-        ):
+        for key, name in (("set", "fmi2SetReal"), ("get", "fmi2GetReal"), ("step", "fmi2DoStep")):
             original = getattr(dll, name)
 
             def counted(*args, _f=original, _k=key):
                 counts[_k] += 1
                 return _f(*args)
 
-            wrapper = prototype(counted)
+            wrapper = ctypes.CFUNCTYPE(original.restype, *original.argtypes)(counted)
             keep.append(wrapper)
             setattr(dll, name, wrapper)
     master._count_wrappers = keep  # alive while the master runs
